@@ -1,0 +1,288 @@
+"""Typed scenarios: one YAML file per experiment, loaded with yaml_load_typed.
+
+A scenario is a tree of dataclasses with a default for every field, so a file
+names only what differs from the nominal robot on flat ground. Variants are
+chosen with YAML tags, e.g. `terrain: !Stairs {steps: [...]}`.
+
+Errors are reported as `ScenarioError("FILE: field 'a.b[2].c': why")`: the raw
+YAML is checked against the schema before it is loaded, so that an unknown
+key, a wrong type or a bad value names the field it is in.
+"""
+
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+from saurian_drake.errors import ScenarioError
+from saurian_drake.model import FRICTION_COEFFICIENT, ModelParameters
+
+
+@dataclasses.dataclass
+class ContactParameters:
+    """Point contact between the robot and the terrain (effective values)."""
+
+    # Effective normal stiffness of a foot on the ground (N/m).
+    stiffness_N_per_m: float = 3.0e5
+    # Hunt-Crossley dissipation (s/m).
+    dissipation_s_per_m: float = 5.0
+    # Coulomb friction coefficient (static and dynamic).
+    friction: float = FRICTION_COEFFICIENT
+
+
+@dataclasses.dataclass
+class PlantConfig:
+    """The simulated MultibodyPlant."""
+
+    # Discrete time step of the plant (s).
+    time_step_s: float = 1.0e-3
+    # Drake's discrete contact approximation: tamsi, sap, similar or lagged.
+    discrete_contact_approximation: str = "tamsi"
+    # Masses and inertias of the simulated robot (the real one, in studies).
+    model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
+    contact: ContactParameters = dataclasses.field(default_factory=ContactParameters)
+
+
+@dataclasses.dataclass
+class Flat:
+    """Level ground at height 0."""
+
+
+@dataclasses.dataclass
+class Slope:
+    # Inclination (rad); positive is uphill in the walking direction.
+    angle_rad: float = 0.0
+    # Horizontal length of this slope (m).
+    length_m: float = 0.5
+
+
+@dataclasses.dataclass
+class Slopes:
+    """Level ground until start_x_m, then the slopes in order, then level."""
+
+    segments: typing.List[Slope] = dataclasses.field(default_factory=list)
+    # Where the first slope starts (m).
+    start_x_m: float = 0.5
+
+
+@dataclasses.dataclass
+class Step:
+    # Height change at the start of this step (m); positive is up.
+    height_m: float = 0.0
+    # Horizontal length of the step's tread (m).
+    length_m: float = 0.3
+
+
+@dataclasses.dataclass
+class Stairs:
+    """Level ground until start_x_m, then steps up or down, then level."""
+
+    steps: typing.List[Step] = dataclasses.field(default_factory=list)
+    # Where the first height change is (m).
+    start_x_m: float = 0.5
+
+
+@dataclasses.dataclass
+class Rough:
+    """Seeded random ground: a piecewise-linear profile of random heights."""
+
+    # Seed of the random heights (the same seed gives the same ground).
+    seed: int = 0
+    # Heights are uniform in [-amplitude_m, amplitude_m].
+    amplitude_m: float = 0.005
+    # Horizontal distance between the profile's vertices (m).
+    segment_length_m: float = 0.1
+    # Where the rough part starts, and its length (m).
+    start_x_m: float = 0.5
+    length_m: float = 5.0
+
+
+Terrain = typing.Union[Flat, Slopes, Stairs, Rough]
+
+
+@dataclasses.dataclass
+class InitialState:
+    """The robot at rest at t = 0."""
+
+    # Hip position along the walk (m).
+    hip_x_m: float = 0.0
+    # Height of the lowest foot above the terrain below it (m).
+    clearance_m: float = 0.0
+    # Torso pitch q_T (rad).
+    torso_pitch_rad: float = 0.0
+    # Joint angles [h_l, h_r, k_l, k_r] (rad).
+    joints_rad: typing.List[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 0.0, 0.0, 0.0]
+    )
+
+
+@dataclasses.dataclass
+class JointHold:
+    """A saturated PD that holds the joints at a posture (tests, drop)."""
+
+    # Posture [h_l, h_r, k_l, k_r] (rad); empty holds the initial joints.
+    posture_rad: typing.List[float] = dataclasses.field(default_factory=list)
+    # Proportional gain (N·m/rad) and derivative gain (N·m·s/rad).
+    kp_Nm_per_rad: float = 40.0
+    kd_Nms_per_rad: float = 1.0
+
+
+@dataclasses.dataclass
+class Scenario:
+    """One experiment."""
+
+    plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
+    terrain: Terrain = dataclasses.field(default_factory=Flat)
+    initial: InitialState = dataclasses.field(default_factory=InitialState)
+    # Simulated time (s).
+    duration_s: float = 2.0
+    # Joint hold for `saurian simulate`; none means zero torque.
+    joint_hold: typing.Optional[JointHold] = None
+
+
+# ---- loading and checking ---------------------------------------------------
+
+
+class _TagLoader(yaml.SafeLoader):
+    """Reads `!Tag {...}` as {"__tag__": "Tag", ...} for the schema check."""
+
+
+def _tagged(loader, tag_suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        value = loader.construct_mapping(node, deep=True)
+    else:
+        value = {}
+    return {"__tag__": tag_suffix, **value}
+
+
+_TagLoader.add_multi_constructor("!", _tagged)
+
+# Fields that must be strictly positive, by name.
+_POSITIVE = {
+    "mass",
+    "inertia",
+    "time_step_s",
+    "stiffness_N_per_m",
+    "friction",
+    "length_m",
+    "segment_length_m",
+    "duration_s",
+}
+_NON_NEGATIVE = {
+    "dissipation_s_per_m",
+    "clearance_m",
+    "amplitude_m",
+    "kp_Nm_per_rad",
+    "kd_Nms_per_rad",
+}
+_CHOICES = {"discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged")}
+_LENGTHS = {"joints_rad": (4,), "posture_rad": (0, 4)}
+
+
+def _check(schema, raw, path: str) -> None:
+    """Raises ScenarioError(message) naming the first bad field under path."""
+    where = f"field '{path}'" if path else "the top level"
+    origin = typing.get_origin(schema)
+    args = typing.get_args(schema)
+    if origin is typing.Union:
+        options = [a for a in args if a is not type(None)]
+        if raw is None and type(None) in args:
+            return
+        if len(options) == 1:
+            return _check(options[0], raw, path)
+        names = [o.__name__ for o in options]
+        tag = raw.get("__tag__") if isinstance(raw, dict) else None
+        if tag is None:
+            raise ScenarioError(f"{where}: needs a tag, one of !{', !'.join(names)}")
+        if tag not in names:
+            raise ScenarioError(
+                f"{where}: unknown tag !{tag}; expected one of !{', !'.join(names)}"
+            )
+        return _check(options[names.index(tag)], raw, path)
+    if origin in (list, typing.List):
+        if not isinstance(raw, list):
+            raise ScenarioError(f"{where}: expected a list, got {raw!r}")
+        for i, item in enumerate(raw):
+            _check(args[0], item, f"{path}[{i}]")
+        name = path.rsplit(".", 1)[-1]
+        if name in _LENGTHS and len(raw) not in _LENGTHS[name]:
+            raise ScenarioError(
+                f"{where}: expected {' or '.join(map(str, _LENGTHS[name]))} "
+                f"values, got {len(raw)}"
+            )
+        return
+    if dataclasses.is_dataclass(schema):
+        if raw is None:
+            raw = {}
+        if not isinstance(raw, dict):
+            raise ScenarioError(f"{where}: expected a mapping, got {raw!r}")
+        hints = typing.get_type_hints(schema)
+        known = {f.name for f in dataclasses.fields(schema)}
+        for key, value in raw.items():
+            if key == "__tag__":
+                continue
+            sub = f"{path}.{key}" if path else str(key)
+            if key not in known:
+                raise ScenarioError(
+                    f"field '{sub}': unknown; known fields: {', '.join(sorted(known))}"
+                )
+            _check(hints[key], value, sub)
+        return
+    name = path.rsplit(".", 1)[-1].split("[")[0]
+    if schema is str:
+        if not isinstance(raw, str):
+            raise ScenarioError(f"{where}: expected text, got {raw!r}")
+        if name in _CHOICES and raw not in _CHOICES[name]:
+            raise ScenarioError(
+                f"{where}: {raw!r} is not one of {', '.join(_CHOICES[name])}"
+            )
+        return
+    if schema in (float, int):
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise ScenarioError(f"{where}: expected a number, got {raw!r}")
+        if schema is int and not float(raw).is_integer():
+            raise ScenarioError(f"{where}: expected a whole number, got {raw!r}")
+        if not math.isfinite(raw):
+            raise ScenarioError(f"{where}: must be finite, got {raw!r}")
+        if name in _POSITIVE and raw <= 0:
+            raise ScenarioError(f"{where}: must be positive, got {raw!r}")
+        if name in _NON_NEGATIVE and raw < 0:
+            raise ScenarioError(f"{where}: must not be negative, got {raw!r}")
+        return
+    if schema is bool and not isinstance(raw, bool):
+        raise ScenarioError(f"{where}: expected true or false, got {raw!r}")
+
+
+def load_scenario(filename=None, *, data=None, schema=Scenario):
+    """Loads a scenario file, then applies the optional `data` override.
+
+    Raises ScenarioError naming the file and the field on any bad input.
+    """
+    sources = []
+    if filename is not None:
+        path = Path(filename)
+        if not path.is_file():
+            raise ScenarioError(f"{filename}: no such scenario file")
+        sources.append((str(filename), path.read_text()))
+    if data is not None:
+        sources.append(("<override>", data))
+    for name, text in sources:
+        try:
+            raw = yaml.load(text, Loader=_TagLoader)
+        except yaml.YAMLError as e:
+            raise ScenarioError(f"{name}: not valid YAML: {e}".replace("\n", " "))
+        try:
+            _check(schema, raw if raw is not None else {}, "")
+        except ScenarioError as e:
+            raise ScenarioError(f"{name}: {e}") from None
+    result = schema()
+    for name, text in sources:
+        try:
+            result = yaml_load_typed(schema=schema, data=text, defaults=result)
+        except (RuntimeError, ValueError) as e:  # what the check did not catch
+            raise ScenarioError(f"{name}: {e}") from None
+    return result

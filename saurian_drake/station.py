@@ -1,0 +1,218 @@
+"""The Saurian station: the robot behind the ports every controller uses.
+
+`MakeSaurianStation(scenario)` builds the simulated station, a Diagram around
+a discrete MultibodyPlant with point contact on the scenario's terrain.
+
+.. pydrake_system::
+
+    name: SaurianStation
+    input_ports:
+    - actuation      (4: [h_l, h_r, k_l, k_r], N·m)
+    - hip_force      (2: [F_x, F_z] on the hip, N; simulated only)
+    output_ports:
+    - measured_state (14: [hip_x, hip_z, q_T, h_l, h_r, k_l, k_r] in m and
+                      rad, then their rates)
+    - contact_forces (4: [F_x, F_z] on the left foot, then the right, N;
+                      simulated only)
+    - nonfoot_contact (1: number of robot bodies other than the feet that
+                      touch the terrain; simulated only)
+    - contact_results (Drake's ContactResults; simulated only)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    AddContactMaterial,
+    Meshcat,
+    ProximityProperties,
+    RoleAssign,
+)
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import (
+    AddMultibodyPlantSceneGraph,
+    ContactResults,
+    CoulombFriction,
+    DiscreteContactApproximation,
+    ExternallyAppliedSpatialForce,
+    MultibodyPlant,
+)
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain
+
+from saurian_drake.model import FOOT_BODIES, CoordinateMap, add_saurian
+from saurian_drake.scenario import ContactParameters, Scenario
+from saurian_drake.terrain import add_terrain, make_profile
+
+_APPROXIMATIONS = {
+    "tamsi": DiscreteContactApproximation.kTamsi,
+    "sap": DiscreteContactApproximation.kSap,
+    "similar": DiscreteContactApproximation.kSimilar,
+    "lagged": DiscreteContactApproximation.kLagged,
+}
+
+
+def contact_properties(contact: ContactParameters, *, side_stiffness_factor=2.0):
+    """Point-contact material for one side of a robot-terrain pair.
+
+    Drake combines two point stiffnesses in series, so each side gets twice
+    the effective stiffness; dissipation and friction combine to themselves.
+    """
+    properties = ProximityProperties()
+    AddContactMaterial(
+        dissipation=contact.dissipation_s_per_m,
+        point_stiffness=side_stiffness_factor * contact.stiffness_N_per_m,
+        friction=CoulombFriction(contact.friction, contact.friction),
+        properties=properties,
+    )
+    return properties
+
+
+class FootContact(LeafSystem):
+    """Sorts the plant's contact results into foot forces and other contacts.
+
+    .. pydrake_system::
+
+        name: FootContact
+        input_ports:
+        - contact_results
+        output_ports:
+        - contact_forces (4: [F_x, F_z] on the left foot, then the right, N)
+        - nonfoot_contact (1: count of other robot bodies on the ground)
+    """
+
+    def __init__(self, plant: MultibodyPlant, instance):
+        super().__init__()
+        self._foot_bodies = [int(plant.GetBodyByName(n).index()) for n in FOOT_BODIES]
+        self._robot_bodies = {
+            int(i) for i in plant.GetBodyIndices(instance)
+        } - set(self._foot_bodies)
+        self._results = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
+        self.DeclareVectorOutputPort("contact_forces", 4, self._calc_forces)
+        self.DeclareVectorOutputPort("nonfoot_contact", 1, self._calc_other)
+
+    def _calc_forces(self, context, output):
+        results: ContactResults = self._results.Eval(context)
+        forces = np.zeros(4)
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            f = info.contact_force()  # on B, in World
+            for k, foot in enumerate(self._foot_bodies):
+                if b == foot:
+                    forces[2 * k : 2 * k + 2] += f[[0, 2]]
+                elif a == foot:
+                    forces[2 * k : 2 * k + 2] -= f[[0, 2]]
+        output.SetFromVector(forces)
+
+    def _calc_other(self, context, output):
+        results: ContactResults = self._results.Eval(context)
+        touching = set()
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            for body in (int(info.bodyA_index()), int(info.bodyB_index())):
+                if body in self._robot_bodies:
+                    touching.add(body)
+        output.SetFromVector([float(len(touching))])
+
+
+class HipForce(LeafSystem):
+    """An external force [F_x, F_z] (N) applied at the hip (torso origin).
+
+    .. pydrake_system::
+
+        name: HipForce
+        input_ports:
+        - hip_force (2, N)
+        output_ports:
+        - spatial_forces (list of ExternallyAppliedSpatialForce)
+    """
+
+    def __init__(self, plant: MultibodyPlant):
+        super().__init__()
+        self._body = plant.GetBodyByName("torso").index()
+        self._input = self.DeclareVectorInputPort("hip_force", 2)
+        self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+        )
+
+    def _calc(self, context, output):
+        fx, fz = self._input.Eval(context)
+        force = ExternallyAppliedSpatialForce()
+        force.body_index = self._body
+        force.p_BoBq_B = np.zeros(3)
+        force.F_Bq_W = SpatialForce(np.zeros(3), np.array([fx, 0.0, fz]))
+        output.set_value([force])
+
+
+def _assign_robot_contact(plant, scene_graph, instance, properties):
+    """Replaces the URDF's contact material with the scenario's."""
+    for index in plant.GetBodyIndices(instance):
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
+            scene_graph.AssignRole(
+                plant.get_source_id(),
+                geometry,
+                ProximityProperties(properties),
+                RoleAssign.kReplace,
+            )
+
+
+def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None):
+    """Builds the simulated station (see the module docstring for ports)."""
+    builder = DiagramBuilder()
+    config = scenario.plant
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step_s)
+    plant.set_name("plant")
+    plant.set_discrete_contact_approximation(
+        _APPROXIMATIONS[config.discrete_contact_approximation]
+    )
+    instance = add_saurian(plant, config.model)
+    properties = contact_properties(config.contact)
+    _assign_robot_contact(plant, scene_graph, instance, properties)
+    add_terrain(plant, make_profile(scenario.terrain), properties)
+    plant.Finalize()
+    coordinates = CoordinateMap(plant)
+    actuation = builder.AddNamedSystem(
+        "actuation_order", MatrixGain(coordinates.actuation_matrix)
+    )
+    builder.Connect(actuation.get_output_port(), plant.get_actuation_input_port())
+    builder.ExportInput(actuation.get_input_port(), "actuation")
+
+    state = builder.AddNamedSystem(
+        "state_order", MatrixGain(coordinates.state_permutation)
+    )
+    builder.Connect(plant.get_state_output_port(), state.get_input_port())
+    builder.ExportOutput(state.get_output_port(), "measured_state")
+
+    contact = builder.AddNamedSystem("foot_contact", FootContact(plant, instance))
+    builder.Connect(plant.get_contact_results_output_port(), contact.get_input_port())
+    builder.ExportOutput(contact.GetOutputPort("contact_forces"), "contact_forces")
+    builder.ExportOutput(contact.GetOutputPort("nonfoot_contact"), "nonfoot_contact")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+
+    hip = builder.AddNamedSystem("hip_force", HipForce(plant))
+    builder.Connect(hip.get_output_port(), plant.get_applied_spatial_force_input_port())
+    builder.ExportInput(hip.get_input_port(), "hip_force")
+
+    if meshcat is not None:
+        from saurian_drake.visualization import add_visualization
+
+        add_visualization(builder, plant, scene_graph, meshcat)
+
+    station = builder.Build()
+    station.set_name("saurian_station")
+    return station
+
+
+def set_station_state(station, station_context, q_station, v_station) -> None:
+    """Sets the simulated robot from station-order q (7) and v (7)."""
+    plant = station.GetSubsystemByName("plant")
+    coordinates = CoordinateMap(plant)
+    plant_context = station.GetMutableSubsystemContext(plant, station_context)
+    plant.SetPositions(plant_context, coordinates.plant_q(q_station))
+    plant.SetVelocities(plant_context, coordinates.plant_v(v_station))

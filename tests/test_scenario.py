@@ -1,0 +1,75 @@
+"""Scenario files: every shipped one loads; bad ones name the file and field."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from saurian_drake.errors import ScenarioError
+from saurian_drake.scenario import Rough, Scenario, Stairs, load_scenario
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+
+
+@pytest.mark.parametrize("path", sorted(DIAGRAMS.glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_scenario_loads(path):
+    assert isinstance(load_scenario(path), Scenario)
+
+
+def test_override_merges_into_the_file():
+    dut = load_scenario(DIAGRAMS / "drop.yaml", data="terrain: !Stairs {steps: [{height_m: 0.01}]}")
+    assert isinstance(dut.terrain, Stairs)
+    assert dut.terrain.steps[0].height_m == 0.01
+    assert dut.initial.clearance_m == 0.05  # kept from the file
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("duration_s: 2\nbogus: 1\n", "bogus"),
+        ("plant: {model: {torso: {mass: -0.5}}}\n", "plant.model.torso.mass"),
+        ("plant: {time_step_s: fast}\n", "plant.time_step_s"),
+        ("initial: {joints_rad: [0, 0]}\n", "initial.joints_rad"),
+        ("terrain: !Stairs {steps: [{height_m: 0.01}, {lenght_m: 0.2}]}\n",
+         "terrain.steps[1].lenght_m"),
+        ("terrain: !Moon {}\n", "terrain"),
+        ("terrain: !Rough {seed: 1.5}\n", "terrain.seed"),
+        ("plant: {discrete_contact_approximation: magic}\n",
+         "plant.discrete_contact_approximation"),
+        ("plant: {contact: {friction: 0}}\n", "plant.contact.friction"),
+    ],
+)
+def test_bad_field_is_named_with_the_file(tmp_path, text, field):
+    path = tmp_path / "broken.yaml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert str(path) in message and f"'{field}'" in message
+    assert "\n" not in message
+
+
+def test_missing_file_is_a_scenario_error(tmp_path):
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(tmp_path / "nope.yaml")
+
+
+def test_rough_terrain_is_seeded():
+    from saurian_drake.terrain import make_profile
+
+    a = make_profile(Rough(seed=3)).segments
+    b = make_profile(Rough(seed=3)).segments
+    c = make_profile(Rough(seed=4)).segments
+    assert (a == b).all() and not (a == c).all()
+
+
+def test_cli_reports_a_broken_scenario_in_one_line(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("initial: {clearance_m: -1}\n")
+    run = subprocess.run([sys.executable, "-m", "saurian_drake.cli", "simulate", str(path)],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.strip().count("\n") == 0
+    assert "initial.clearance_m" in run.stderr and str(path) in run.stderr
+    assert "Traceback" not in run.stderr
