@@ -39,9 +39,14 @@ _ROLE_JOINTS_LEFT_STANCE = ACTUATED_JOINTS + ("torso_pitch",)
 RELABEL = np.array([1, 0, 3, 2, 4])
 
 
-def relabel(q_s: np.ndarray) -> np.ndarray:
-    """Δ_q: swaps stance and swing roles (also for rates)."""
-    return np.asarray(q_s)[..., RELABEL]
+def relabel(q: np.ndarray) -> np.ndarray:
+    """Δ_q: swaps stance and swing roles of q_s (5) or of the joints (4).
+
+    Also maps station-order joints [h_l, h_r, k_l, k_r] to role order with the
+    right leg in support, and back (it is its own inverse).
+    """
+    q = np.asarray(q)
+    return q[..., RELABEL[: q.shape[-1]]]
 
 
 @dataclasses.dataclass
@@ -132,6 +137,30 @@ class PinnedDynamics:
         self._set_q(q_s)
         T = self._tangent(q_s)
         return self._foot_jacobian(1) @ (T @ np.asarray(v_s, float))
+
+    def hip_velocity(self, q_s, v_s) -> np.ndarray:
+        """Hip velocity [ẋ, ż] (m/s) with the stance foot pinned."""
+        self._set_q(q_s)
+        return -self._foot_jacobian(0) @ (self._S @ np.asarray(v_s, float))
+
+    def theta_rate(self, q_s, v_s) -> tuple[float, float]:
+        """(Θ, Θ̇) of a pinned state (rad, rad/s)."""
+        x, z = self.hip_position(q_s)
+        xd, zd = -self._foot_jacobian(0) @ (self._S @ np.asarray(v_s, float))
+        return float(np.arctan2(z, x)), float((x * zd - z * xd) / (x * x + z * z))
+
+    def feet(self, q_station, v_station):
+        """World positions and velocities of the feet, rows [left, right], [x, z].
+
+        Takes the station-order state (floating, no foot pinned).
+        """
+        plant, context = self.plant, self.context
+        plant.SetPositions(context, self.map.plant_q(q_station))
+        plant.SetVelocities(context, self.map.plant_v(v_station))
+        v = plant.GetVelocities(context)
+        p = np.array([self._foot(i) for i in (0, 1)])
+        pd = np.array([self._foot_jacobian(i) @ v for i in (0, 1)])
+        return p, pd
 
     def full_state(self, q_s, v_s, stance: int = 0, stance_foot=(0.0, 0.0)):
         """Station-order q (7) and v (7) for a pinned state.

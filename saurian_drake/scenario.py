@@ -18,8 +18,10 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from saurian_drake.control.impact import ImpactDetectorConfig
+from saurian_drake.control.trajectory import TrajectoryConfig
 from saurian_drake.errors import ScenarioError
-from saurian_drake.model import FRICTION_COEFFICIENT, ModelParameters
+from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM, ModelParameters
 
 
 @dataclasses.dataclass
@@ -36,8 +38,11 @@ class ContactParameters:
 
 @dataclasses.dataclass
 class PlantConfig:
-    """The simulated MultibodyPlant."""
+    """The simulated robot."""
 
+    # "contact": the MultibodyPlant with point contact on the terrain;
+    # "rigid": the pinned model with rigid impacts (eqs. 1, 7-10).
+    kind: str = "contact"
     # Discrete time step of the plant (s).
     time_step_s: float = 1.0e-3
     # Drake's discrete contact approximation: tamsi, sap, similar or lagged.
@@ -132,6 +137,55 @@ class JointHold:
 
 
 @dataclasses.dataclass
+class ControllerConfig:
+    """The GPI controller (Sec. 3) and its sampling."""
+
+    # Closed-loop roots of the dominant polynomial (33) (1/s), Sec. 6.
+    roots: typing.List[float] = dataclasses.field(
+        default_factory=lambda: [-40.0, -50.0, -60.0, -65.0, -70.0, -75.0]
+    )
+    # Sampling period of the controller, generator and detector (s).
+    period_s: float = 1.0e-3
+    # Torque saturation of every joint (N·m), eq. (52).
+    torque_limit_Nm: float = TORQUE_LIMIT_NM
+    # The controller's own model (feedback linearization, z⁻); it stays
+    # nominal when the simulated robot's masses change.
+    internal_model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
+
+
+@dataclasses.dataclass
+class GaitConfig:
+    """The adaptive trajectory generator (Sec. 5.3)."""
+
+    # Target step length sl_d (m), within the gait library's range.
+    step_length_m: float = 0.15
+    # The gait whose fixed point starts the walk (m).
+    initial_step_length_m: float = 0.15
+    trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
+    detector: ImpactDetectorConfig = dataclasses.field(
+        default_factory=ImpactDetectorConfig
+    )
+
+
+@dataclasses.dataclass
+class FallLimits:
+    """When a walk counts as a fall (it then ends)."""
+
+    # Lowest hip height above the ground below it (m).
+    min_hip_height_m: float = 0.2
+    # Largest |torso pitch| (rad).
+    max_torso_pitch_rad: float = 1.0
+
+
+@dataclasses.dataclass
+class Disturbances:
+    """External disturbances during a walk."""
+
+    # A persistent force on the hip [F_x, F_z] (N), Sec. 6.3.
+    hip_force_N: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+
+
+@dataclasses.dataclass
 class Scenario:
     """One experiment."""
 
@@ -142,6 +196,12 @@ class Scenario:
     duration_s: float = 2.0
     # Joint hold for `saurian simulate`; none means zero torque.
     joint_hold: typing.Optional[JointHold] = None
+    controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
+    gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
+    disturbances: Disturbances = dataclasses.field(default_factory=Disturbances)
+    fall: FallLimits = dataclasses.field(default_factory=FallLimits)
+    # Support-leg exchanges a walk takes (`saurian walk --steps` overrides).
+    steps: int = 20
 
 
 # ---- loading and checking ---------------------------------------------------
@@ -163,6 +223,17 @@ _TagLoader.add_multi_constructor("!", _tagged)
 
 # Fields that must be strictly positive, by name.
 _POSITIVE = {
+    "period_s",
+    "torque_limit_Nm",
+    "step_length_m",
+    "initial_step_length_m",
+    "tau_sl_s",
+    "k_tau_per_s",
+    "min_swing_time_s",
+    "contact_force_N",
+    "min_hip_height_m",
+    "max_torso_pitch_rad",
+    "steps",
     "mass",
     "inertia",
     "time_step_s",
@@ -178,9 +249,15 @@ _NON_NEGATIVE = {
     "amplitude_m",
     "kp_Nm_per_rad",
     "kd_Nms_per_rad",
+    "min_step_length_m",
+    "height_tolerance_m",
 }
-_CHOICES = {"discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged")}
-_LENGTHS = {"joints_rad": (4,), "posture_rad": (0, 4)}
+_NEGATIVE = {"roots"}
+_CHOICES = {
+    "discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged"),
+    "kind": ("contact", "rigid"),
+}
+_LENGTHS = {"joints_rad": (4,), "posture_rad": (0, 4), "roots": (6,), "hip_force_N": (2,)}
 
 
 def _check(schema, raw, path: str) -> None:
@@ -252,6 +329,8 @@ def _check(schema, raw, path: str) -> None:
             raise ScenarioError(f"{where}: must be positive, got {raw!r}")
         if name in _NON_NEGATIVE and raw < 0:
             raise ScenarioError(f"{where}: must not be negative, got {raw!r}")
+        if name in _NEGATIVE and raw >= 0:
+            raise ScenarioError(f"{where}: must be negative (a stable root), got {raw!r}")
         return
     if schema is bool and not isinstance(raw, bool):
         raise ScenarioError(f"{where}: expected true or false, got {raw!r}")

@@ -163,7 +163,16 @@ def _assign_robot_contact(plant, scene_graph, instance, properties):
 
 
 def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None):
-    """Builds the simulated station (see the module docstring for ports)."""
+    """Builds the simulated station (see the module docstring for ports).
+
+    With `scenario.plant.kind == "rigid"` it is the pinned model with rigid
+    impacts instead (`rigid.RigidWalker`), with the same ports but for
+    `contact_results`, and no visualization.
+    """
+    if scenario.plant.kind == "rigid":
+        from saurian_drake.rigid import make_rigid_station
+
+        return make_rigid_station(scenario)
     builder = DiagramBuilder()
     config = scenario.plant
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step_s)
@@ -209,8 +218,19 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None):
     return station
 
 
-def set_station_state(station, station_context, q_station, v_station) -> None:
-    """Sets the simulated robot from station-order q (7) and v (7)."""
+def set_station_state(station, station_context, q_station, v_station, stance=0) -> None:
+    """Sets the simulated robot from station-order q (7) and v (7).
+
+    `stance` (0 left, 1 right) only matters for the rigid model, whose state
+    is pinned at that foot.
+    """
+    if station.HasSubsystemNamed("rigid_walker"):
+        walker = station.GetSubsystemByName("rigid_walker")
+        walker.set_station_state(
+            station.GetMutableSubsystemContext(walker, station_context),
+            q_station, v_station, stance,
+        )
+        return
     plant = station.GetSubsystemByName("plant")
     coordinates = CoordinateMap(plant)
     plant_context = station.GetMutableSubsystemContext(plant, station_context)

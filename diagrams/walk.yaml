@@ -1,0 +1,15 @@
+# Nominal walking on level ground (Sec. 6.1): the compound controller with
+# the paper's GPI roots, target step length 0.15 m, 20 support-leg exchanges.
+# Pass: no fall, |u| <= 5 N·m, stance normal force > 0 and |F_h/F_v| <= 0.6
+# after the first step, |λ(Φ)| < 1.
+steps: 20
+terrain: !Flat {}
+gait:
+  step_length_m: 0.15
+  initial_step_length_m: 0.15
+  trajectory:
+    tau_sl_s: 0.05
+    k_tau_per_s: 12.0
+controller:
+  roots: [-40, -50, -60, -65, -70, -75]
+  period_s: 0.001
