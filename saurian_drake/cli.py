@@ -16,7 +16,11 @@ log = logging.getLogger("saurian")
 
 # Modules that contribute subcommands, in the order `--help` lists them.
 _COMMAND_MODULES = (
+    "saurian_drake.walk",
     "saurian_drake.simulate",
+    "saurian_drake.gaits.commands",
+    "saurian_drake.pictures",
+    "saurian_drake.bench",
 )
 
 
@@ -30,9 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
             "the Saurian five-link planar biped, on Drake."
         ),
     )
-    parser.add_argument(
-        "-v", "--verbose", action="store_true", help="log debug messages"
-    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in _COMMAND_MODULES:

@@ -49,6 +49,14 @@ def relabel(q: np.ndarray) -> np.ndarray:
     return q[..., RELABEL[: q.shape[-1]]]
 
 
+def pinned_state(y: np.ndarray, stance: int):
+    """(q_s, v_s) in role order from a station-order state y (14)."""
+    joints, rates = y[3:7], y[10:14]
+    if stance == 1:
+        joints, rates = joints[[1, 0, 3, 2]], rates[[1, 0, 3, 2]]
+    return np.append(joints, y[2]), np.append(rates, y[9])
+
+
 @dataclasses.dataclass
 class SwingDynamics:
     """D q̈ + C_v + G = B u for the stance foot pinned (eq. 1)."""
@@ -96,9 +104,7 @@ class PinnedDynamics:
         self.plant.SetPositions(self.context, self._Sq @ np.asarray(q_s, float))
 
     def _foot(self, i: int) -> np.ndarray:
-        p = self.plant.CalcPointsPositions(
-            self.context, self._frames[i], np.zeros(3), self._world
-        )
+        p = self.plant.CalcPointsPositions(self.context, self._frames[i], np.zeros(3), self._world)
         return p[[0, 2], 0]
 
     def _foot_jacobian(self, i: int) -> np.ndarray:

@@ -6,7 +6,6 @@ inertias, for model-mismatch studies) are applied to the parsed URDF text, so
 that they become the plant's *default* parameters and every context sees them.
 """
 
-
 import dataclasses
 import functools
 import xml.etree.ElementTree as ET
@@ -57,9 +56,7 @@ class ModelParameters:
 
     def key(self) -> tuple:
         """A hashable key, for caching models per variant."""
-        return tuple(
-            (s.mass, s.inertia) for s in (self.torso, self.thigh, self.shin)
-        )
+        return tuple((s.mass, s.inertia) for s in (self.torso, self.thigh, self.shin))
 
 
 # Keep the `drake:` prefix when the URDF is written back (Drake's parser
@@ -108,12 +105,8 @@ class CoordinateMap:
     """
 
     def __init__(self, plant: MultibodyPlant):
-        self.q_index = np.array(
-            [plant.GetJointByName(n).position_start() for n in STATION_JOINTS]
-        )
-        self.v_index = np.array(
-            [plant.GetJointByName(n).velocity_start() for n in STATION_JOINTS]
-        )
+        self.q_index = np.array([plant.GetJointByName(n).position_start() for n in STATION_JOINTS])
+        self.v_index = np.array([plant.GetJointByName(n).velocity_start() for n in STATION_JOINTS])
         self.num_positions = plant.num_positions()
         # Permutation P with x_station = P @ x_plant, for x = [q; v].
         n = len(STATION_JOINTS)
@@ -126,6 +119,11 @@ class CoordinateMap:
         for j, name in enumerate(ACTUATED_JOINTS):
             actuator = plant.GetJointActuatorByName(f"{name}_motor")
             self.actuation_matrix[int(actuator.input_start()), j] = 1.0
+
+        # Hip force [F_x, F_z] -> generalized forces (on hip_x and hip_z).
+        self.hip_force_matrix = np.zeros((len(self.v_index), 2))
+        self.hip_force_matrix[self.v_index[0], 0] = 1.0
+        self.hip_force_matrix[self.v_index[1], 1] = 1.0
 
     def plant_q(self, q_station: np.ndarray) -> np.ndarray:
         q = np.zeros(self.num_positions)

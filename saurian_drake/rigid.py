@@ -18,7 +18,7 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
-from saurian_drake.dynamics import pinned_model, relabel
+from saurian_drake.dynamics import pinned_model, pinned_state, relabel
 from saurian_drake.model import ModelParameters
 
 # The swing foot must be this far ahead of the stance foot to land (m).
@@ -52,12 +52,16 @@ class RigidWalker(LeafSystem):
         self._f = self.DeclareVectorInputPort("hip_force", 2)
         self.DeclareContinuousState(5, 5, 0)
         self._foot = self.DeclareDiscreteState(3)
-        self.DeclareVectorOutputPort("measured_state", 14, self._calc_state,
-                                     {self.all_state_ticket()})
+        self.DeclareVectorOutputPort(
+            "measured_state", 14, self._calc_state, {self.all_state_ticket()}
+        )
         self.DeclareVectorOutputPort("contact_forces", 4, self._calc_forces)
-        self.DeclareVectorOutputPort("nonfoot_contact", 1,
-                                     lambda context, out: out.SetFromVector([0.0]),
-                                     {self.nothing_ticket()})
+        self.DeclareVectorOutputPort(
+            "nonfoot_contact",
+            1,
+            lambda context, out: out.SetFromVector([0.0]),
+            {self.nothing_ticket()},
+        )
         self._guard = self.MakeWitnessFunction(
             "swing foot reaches the terrain",
             WitnessFunctionDirection.kPositiveThenNonPositive,
@@ -67,10 +71,7 @@ class RigidWalker(LeafSystem):
 
     def set_station_state(self, context, q_station, v_station, stance: int) -> None:
         """Sets the walker from a station-order state pinned at `stance`."""
-        joints, rates = np.asarray(q_station[3:]), np.asarray(v_station[3:])
-        if stance == 1:
-            joints, rates = relabel(joints), relabel(rates)
-        q_s, v_s = np.r_[joints, q_station[2]], np.r_[rates, v_station[2]]
+        q_s, v_s = pinned_state(np.concatenate([q_station, v_station]), stance)
         foot = np.asarray(q_station[:2]) - self._model.hip_position(q_s)
         context.SetContinuousState(np.concatenate([q_s, v_s]))
         context.SetDiscreteState(np.array([stance, *foot], float))

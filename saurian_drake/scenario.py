@@ -9,9 +9,9 @@ YAML is checked against the schema before it is loaded, so that an unknown
 key, a wrong type or a bad value names the field it is in.
 """
 
-
 import dataclasses
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -20,6 +20,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from saurian_drake.control.impact import ImpactDetectorConfig
 from saurian_drake.control.trajectory import TrajectoryConfig
+from saurian_drake.disturbances import Disturbances
 from saurian_drake.errors import ScenarioError
 from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM, ModelParameters
 
@@ -29,9 +30,9 @@ class ContactParameters:
     """Point contact between the robot and the terrain (effective values)."""
 
     # Effective normal stiffness of a foot on the ground (N/m).
-    stiffness_N_per_m: float = 3.0e5
+    stiffness_N_per_m: float = 1.0e6
     # Hunt-Crossley dissipation (s/m).
-    dissipation_s_per_m: float = 5.0
+    dissipation_s_per_m: float = 20.0
     # Coulomb friction coefficient (static and dynamic).
     friction: float = FRICTION_COEFFICIENT
 
@@ -120,9 +121,7 @@ class InitialState:
     # Torso pitch q_T (rad).
     torso_pitch_rad: float = 0.0
     # Joint angles [h_l, h_r, k_l, k_r] (rad).
-    joints_rad: typing.List[float] = dataclasses.field(
-        default_factory=lambda: [0.0, 0.0, 0.0, 0.0]
-    )
+    joints_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
 
 
 @dataclasses.dataclass
@@ -162,9 +161,7 @@ class GaitConfig:
     # The gait whose fixed point starts the walk (m).
     initial_step_length_m: float = 0.15
     trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
-    detector: ImpactDetectorConfig = dataclasses.field(
-        default_factory=ImpactDetectorConfig
-    )
+    detector: ImpactDetectorConfig = dataclasses.field(default_factory=ImpactDetectorConfig)
 
 
 @dataclasses.dataclass
@@ -175,14 +172,6 @@ class FallLimits:
     min_hip_height_m: float = 0.2
     # Largest |torso pitch| (rad).
     max_torso_pitch_rad: float = 1.0
-
-
-@dataclasses.dataclass
-class Disturbances:
-    """External disturbances during a walk."""
-
-    # A persistent force on the hip [F_x, F_z] (N), Sec. 6.3.
-    hip_force_N: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
 
 
 @dataclasses.dataclass
@@ -220,6 +209,12 @@ def _tagged(loader, tag_suffix, node):
 
 
 _TagLoader.add_multi_constructor("!", _tagged)
+# Read 1e5 and 1.0e6 as numbers (YAML 1.2), as yaml_load_typed does.
+_TagLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
+    list("-+0123456789."),
+)
 
 # Fields that must be strictly positive, by name.
 _POSITIVE = {
@@ -234,6 +229,7 @@ _POSITIVE = {
     "min_hip_height_m",
     "max_torso_pitch_rad",
     "steps",
+    "after_step",
     "mass",
     "inertia",
     "time_step_s",
@@ -251,13 +247,21 @@ _NON_NEGATIVE = {
     "kd_Nms_per_rad",
     "min_step_length_m",
     "height_tolerance_m",
+    "delay_s",
+    "duration_s",
 }
 _NEGATIVE = {"roots"}
 _CHOICES = {
     "discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged"),
     "kind": ("contact", "rigid"),
 }
-_LENGTHS = {"joints_rad": (4,), "posture_rad": (0, 4), "roots": (6,), "hip_force_N": (2,)}
+_LENGTHS = {
+    "joints_rad": (4,),
+    "posture_rad": (0, 4),
+    "roots": (6,),
+    "hip_force_N": (2,),
+    "joint_torques_Nm": (4,),
+}
 
 
 def _check(schema, raw, path: str) -> None:
@@ -288,8 +292,7 @@ def _check(schema, raw, path: str) -> None:
         name = path.rsplit(".", 1)[-1]
         if name in _LENGTHS and len(raw) not in _LENGTHS[name]:
             raise ScenarioError(
-                f"{where}: expected {' or '.join(map(str, _LENGTHS[name]))} "
-                f"values, got {len(raw)}"
+                f"{where}: expected {' or '.join(map(str, _LENGTHS[name]))} values, got {len(raw)}"
             )
         return
     if dataclasses.is_dataclass(schema):
@@ -314,9 +317,7 @@ def _check(schema, raw, path: str) -> None:
         if not isinstance(raw, str):
             raise ScenarioError(f"{where}: expected text, got {raw!r}")
         if name in _CHOICES and raw not in _CHOICES[name]:
-            raise ScenarioError(
-                f"{where}: {raw!r} is not one of {', '.join(_CHOICES[name])}"
-            )
+            raise ScenarioError(f"{where}: {raw!r} is not one of {', '.join(_CHOICES[name])}")
         return
     if schema in (float, int):
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):

@@ -60,9 +60,7 @@ def initial_state(scenario: Scenario):
     left = -hip
     right = model.swing_foot_position(q_s) - hip
     profile = make_profile(scenario.terrain)
-    z = [
-        foot[1] - profile.height(init.hip_x_m + foot[0]) for foot in (left, right)
-    ]
+    z = [foot[1] - profile.height(init.hip_x_m + foot[0]) for foot in (left, right)]
     q[1] = init.clearance_m - min(z)
     return q, np.zeros(7)
 
@@ -77,9 +75,7 @@ def simulate(*, scenario: Scenario, duration_s: float | None = None) -> Tape:
         builder.Connect(torques.get_output_port(), station.GetInputPort("actuation"))
     else:
         posture = hold.posture_rad or scenario.initial.joints_rad
-        select = builder.AddNamedSystem(
-            "joint_state", MatrixGain(np.eye(14)[_JOINT_STATE_ROWS])
-        )
+        select = builder.AddNamedSystem("joint_state", MatrixGain(np.eye(14)[_JOINT_STATE_ROWS]))
         pid = builder.AddNamedSystem(
             "joint_hold",
             PidController(
@@ -178,11 +174,15 @@ def register(subparsers) -> None:
     )
     parser.add_argument("scenario", help="scenario YAML file, e.g. diagrams/drop.yaml")
     parser.add_argument(
-        "--duration", type=float, default=None, metavar="S",
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
         help="simulated time in seconds (default: the scenario's duration_s)",
     )
     parser.add_argument(
-        "--limp", action="store_true",
+        "--limp",
+        action="store_true",
         help="ignore the scenario's joint_hold and apply zero torque",
     )
     parser.set_defaults(func=_run)

@@ -22,20 +22,17 @@ a discrete MultibodyPlant with point contact on the scenario's terrain.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     AddContactMaterial,
     Meshcat,
     ProximityProperties,
     RoleAssign,
 )
-from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph,
     ContactResults,
     CoulombFriction,
     DiscreteContactApproximation,
-    ExternallyAppliedSpatialForce,
     MultibodyPlant,
 )
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
@@ -85,9 +82,9 @@ class FootContact(LeafSystem):
     def __init__(self, plant: MultibodyPlant, instance):
         super().__init__()
         self._foot_bodies = [int(plant.GetBodyByName(n).index()) for n in FOOT_BODIES]
-        self._robot_bodies = {
-            int(i) for i in plant.GetBodyIndices(instance)
-        } - set(self._foot_bodies)
+        self._robot_bodies = {int(i) for i in plant.GetBodyIndices(instance)} - set(
+            self._foot_bodies
+        )
         self._results = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
         )
@@ -119,37 +116,6 @@ class FootContact(LeafSystem):
         output.SetFromVector([float(len(touching))])
 
 
-class HipForce(LeafSystem):
-    """An external force [F_x, F_z] (N) applied at the hip (torso origin).
-
-    .. pydrake_system::
-
-        name: HipForce
-        input_ports:
-        - hip_force (2, N)
-        output_ports:
-        - spatial_forces (list of ExternallyAppliedSpatialForce)
-    """
-
-    def __init__(self, plant: MultibodyPlant):
-        super().__init__()
-        self._body = plant.GetBodyByName("torso").index()
-        self._input = self.DeclareVectorInputPort("hip_force", 2)
-        self.DeclareAbstractOutputPort(
-            "spatial_forces",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc,
-        )
-
-    def _calc(self, context, output):
-        fx, fz = self._input.Eval(context)
-        force = ExternallyAppliedSpatialForce()
-        force.body_index = self._body
-        force.p_BoBq_B = np.zeros(3)
-        force.F_Bq_W = SpatialForce(np.zeros(3), np.array([fx, 0.0, fz]))
-        output.set_value([force])
-
-
 def _assign_robot_contact(plant, scene_graph, instance, properties):
     """Replaces the URDF's contact material with the scenario's."""
     for index in plant.GetBodyIndices(instance):
@@ -162,13 +128,19 @@ def _assign_robot_contact(plant, scene_graph, instance, properties):
             )
 
 
-def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None):
+def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardware: bool = False):
     """Builds the simulated station (see the module docstring for ports).
 
-    With `scenario.plant.kind == "rigid"` it is the pinned model with rigid
-    impacts instead (`rigid.RigidWalker`), with the same ports but for
+    With `hardware`, the robot over CAN instead (`hardware.station`), with
+    the ports `actuation` and `measured_state` only. With
+    `scenario.plant.kind == "rigid"` it is the pinned model with rigid
+    impacts (`rigid.RigidWalker`), with the same ports but for
     `contact_results`, and no visualization.
     """
+    if hardware:
+        from saurian_drake.hardware.station import MakeCanHardwareStation
+
+        return MakeCanHardwareStation(scenario, meshcat=meshcat)
     if scenario.plant.kind == "rigid":
         from saurian_drake.rigid import make_rigid_station
 
@@ -177,24 +149,18 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None):
     config = scenario.plant
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step_s)
     plant.set_name("plant")
-    plant.set_discrete_contact_approximation(
-        _APPROXIMATIONS[config.discrete_contact_approximation]
-    )
+    plant.set_discrete_contact_approximation(_APPROXIMATIONS[config.discrete_contact_approximation])
     instance = add_saurian(plant, config.model)
     properties = contact_properties(config.contact)
     _assign_robot_contact(plant, scene_graph, instance, properties)
     add_terrain(plant, make_profile(scenario.terrain), properties)
     plant.Finalize()
     coordinates = CoordinateMap(plant)
-    actuation = builder.AddNamedSystem(
-        "actuation_order", MatrixGain(coordinates.actuation_matrix)
-    )
+    actuation = builder.AddNamedSystem("actuation_order", MatrixGain(coordinates.actuation_matrix))
     builder.Connect(actuation.get_output_port(), plant.get_actuation_input_port())
     builder.ExportInput(actuation.get_input_port(), "actuation")
 
-    state = builder.AddNamedSystem(
-        "state_order", MatrixGain(coordinates.state_permutation)
-    )
+    state = builder.AddNamedSystem("state_order", MatrixGain(coordinates.state_permutation))
     builder.Connect(plant.get_state_output_port(), state.get_input_port())
     builder.ExportOutput(state.get_output_port(), "measured_state")
 
@@ -204,14 +170,16 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None):
     builder.ExportOutput(contact.GetOutputPort("nonfoot_contact"), "nonfoot_contact")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
 
-    hip = builder.AddNamedSystem("hip_force", HipForce(plant))
-    builder.Connect(hip.get_output_port(), plant.get_applied_spatial_force_input_port())
+    # The boom's prismatic joints hip_x, hip_z act at the hip, so a hip force
+    # [F_x, F_z] is exactly their generalized force.
+    hip = builder.AddNamedSystem("hip_force", MatrixGain(coordinates.hip_force_matrix))
+    builder.Connect(hip.get_output_port(), plant.get_applied_generalized_force_input_port())
     builder.ExportInput(hip.get_input_port(), "hip_force")
 
     if meshcat is not None:
         from saurian_drake.visualization import add_visualization
 
-        add_visualization(builder, plant, scene_graph, meshcat)
+        add_visualization(builder, plant, scene_graph, meshcat, state.get_output_port())
 
     station = builder.Build()
     station.set_name("saurian_station")
@@ -228,7 +196,9 @@ def set_station_state(station, station_context, q_station, v_station, stance=0) 
         walker = station.GetSubsystemByName("rigid_walker")
         walker.set_station_state(
             station.GetMutableSubsystemContext(walker, station_context),
-            q_station, v_station, stance,
+            q_station,
+            v_station,
+            stance,
         )
         return
     plant = station.GetSubsystemByName("plant")

@@ -100,17 +100,11 @@ def add_terrain(
         pitch = -math.atan2(z1 - z0, x1 - x0)  # about +y: +z toward +x
         R = RotationMatrix.MakeYRotation(pitch)
         top_center = np.array([(x0 + x1) / 2, 0.0, (z0 + z1) / 2])
-        X_WB = RigidTransform(
-            R, top_center - R.multiply(np.array([0.0, 0.0, _THICKNESS_M / 2]))
-        )
+        X_WB = RigidTransform(R, top_center - R.multiply(np.array([0.0, 0.0, _THICKNESS_M / 2])))
         box = Box(length, _WIDTH_M, _THICKNESS_M)
         body = plant.world_body()
         ids.append(
-            plant.RegisterCollisionGeometry(
-                body, X_WB, box, f"terrain_{i}_collision", properties
-            )
+            plant.RegisterCollisionGeometry(body, X_WB, box, f"terrain_{i}_collision", properties)
         )
-        plant.RegisterVisualGeometry(
-            body, X_WB, box, f"terrain_{i}_visual", _COLORS[i % 2]
-        )
+        plant.RegisterVisualGeometry(body, X_WB, box, f"terrain_{i}_visual", _COLORS[i % 2])
     return ids

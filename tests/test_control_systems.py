@@ -44,12 +44,21 @@ def test_surface_jet_partials_match_finite_differences():
     q, q_t, q_tt, q_s, q_ss, q_ts = dut(theta, sl)
     f = surfaces.value
     np.testing.assert_allclose(q, f(theta, sl), atol=1e-12)
-    np.testing.assert_allclose(q_t, (f(theta + h, sl) - f(theta - h, sl)) / (2 * h), rtol=1e-6, atol=1e-8)
-    np.testing.assert_allclose(q_tt, (f(theta + h, sl) - 2 * q + f(theta - h, sl)) / h**2, rtol=1e-3, atol=1e-4)
-    np.testing.assert_allclose(q_s, (f(theta, sl + h) - f(theta, sl - h)) / (2 * h), rtol=1e-6, atol=1e-8)
-    np.testing.assert_allclose(q_ss, (f(theta, sl + h) - 2 * q + f(theta, sl - h)) / h**2, rtol=1e-3, atol=1e-2)
-    mixed = (f(theta + h, sl + h) - f(theta + h, sl - h) - f(theta - h, sl + h)
-             + f(theta - h, sl - h)) / (4 * h * h)
+    np.testing.assert_allclose(
+        q_t, (f(theta + h, sl) - f(theta - h, sl)) / (2 * h), rtol=1e-6, atol=1e-8
+    )
+    np.testing.assert_allclose(
+        q_tt, (f(theta + h, sl) - 2 * q + f(theta - h, sl)) / h**2, rtol=1e-3, atol=1e-4
+    )
+    np.testing.assert_allclose(
+        q_s, (f(theta, sl + h) - f(theta, sl - h)) / (2 * h), rtol=1e-6, atol=1e-8
+    )
+    np.testing.assert_allclose(
+        q_ss, (f(theta, sl + h) - 2 * q + f(theta, sl - h)) / h**2, rtol=1e-3, atol=1e-2
+    )
+    mixed = (
+        f(theta + h, sl + h) - f(theta + h, sl - h) - f(theta - h, sl + h) + f(theta - h, sl - h)
+    ) / (4 * h * h)
     np.testing.assert_allclose(q_ts, mixed, rtol=1e-3, atol=1e-3)
 
 
@@ -67,12 +76,15 @@ def _detector_context(dut, *, t, swing_ahead, swing_force, stance=0):
     return context
 
 
-@pytest.mark.parametrize("t, ahead, force, exchanged", [
-    (0.3, True, 20.0, True),     # lands ahead, after the minimum swing time
-    (0.05, True, 20.0, False),   # chatter right after the last exchange
-    (0.3, False, 20.0, False),   # scuffing behind the stance foot
-    (0.3, True, 1.0, False),     # a graze below the force threshold
-])
+@pytest.mark.parametrize(
+    "t, ahead, force, exchanged",
+    [
+        (0.3, True, 20.0, True),  # lands ahead, after the minimum swing time
+        (0.05, True, 20.0, False),  # chatter right after the last exchange
+        (0.3, False, 20.0, False),  # scuffing behind the stance foot
+        (0.3, True, 1.0, False),  # a graze below the force threshold
+    ],
+)
 def test_detector_exchanges_only_on_a_real_landing(t, ahead, force, exchanged):
     dut = ImpactDetector()
     context = _detector_context(dut, t=t, swing_ahead=ahead, swing_force=force)

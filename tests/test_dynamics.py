@@ -14,8 +14,7 @@ STATES = [
     (np.array([-0.3, 0.35, 0.15, 0.6, 0.05]), np.array([0.8, -1.5, 0.3, 2.0, -0.4])),
     (np.array([0.2, -0.25, 0.3, 0.2, -0.1]), np.array([-0.5, 1.0, -0.7, 0.4, 0.3])),
 ] + [
-    (RNG.uniform([-0.6, -0.6, 0.0, 0.0, -0.3], [0.6, 0.6, 1.0, 1.0, 0.3]),
-     RNG.uniform(-2, 2, 5))
+    (RNG.uniform([-0.6, -0.6, 0.0, 0.0, -0.3], [0.6, 0.6, 1.0, 1.0, 0.3]), RNG.uniform(-2, 2, 5))
     for _ in range(3)
 ]
 
@@ -28,8 +27,11 @@ def dut():
 def test_table1_figures_read_back_from_the_plant(dut):
     plant, context = dut.plant, dut.context
     assert dut.total_mass == pytest.approx(5.3, abs=1e-12)
-    table = {"torso": (2.5, 0.014, +0.062), "thigh": (1.0, 0.010, -0.086),
-             "shin": (0.4, 0.002, -0.055)}
+    table = {
+        "torso": (2.5, 0.014, +0.062),
+        "thigh": (1.0, 0.010, -0.086),
+        "shin": (0.4, 0.002, -0.055),
+    }
     for side in ("left", "right"):
         for link, (mass, inertia, com_z) in table.items():
             body = plant.GetBodyByName(link if link == "torso" else f"{side}_{link}")
@@ -65,12 +67,10 @@ def test_torso_length_from_its_geometry(dut):
 
 
 def test_mass_scaling_changes_the_model():
-    variant = PinnedDynamics(ModelParameters(torso=LinkScale(1.2, 1.2),
-                                             thigh=LinkScale(0.8, 0.8)))
+    variant = PinnedDynamics(ModelParameters(torso=LinkScale(1.2, 1.2), thigh=LinkScale(0.8, 0.8)))
     assert variant.total_mass == pytest.approx(2.5 * 1.2 + 2 * 0.8 + 0.8)
     q, v = STATES[0]
-    assert not np.allclose(variant.swing_dynamics(q, v).D,
-                           pinned_model().swing_dynamics(q, v).D)
+    assert not np.allclose(variant.swing_dynamics(q, v).D, pinned_model().swing_dynamics(q, v).D)
 
 
 @pytest.mark.parametrize("q, v", STATES)
@@ -84,10 +84,12 @@ def test_mass_matrix_symmetric_positive_definite(dut, q, v):
 @pytest.mark.parametrize("q, v", STATES)
 def test_gravity_is_the_gradient_of_the_potential(dut, q, v):
     h = 1e-6
-    grad = np.array([
-        (dut.potential_energy(q + h * e) - dut.potential_energy(q - h * e)) / (2 * h)
-        for e in np.eye(5)
-    ])
+    grad = np.array(
+        [
+            (dut.potential_energy(q + h * e) - dut.potential_energy(q - h * e)) / (2 * h)
+            for e in np.eye(5)
+        ]
+    )
     np.testing.assert_allclose(dut.swing_dynamics(q, v).G, grad, atol=1e-7)
 
 
@@ -108,8 +110,16 @@ def test_energy_conserved_in_unforced_swing(dut):
     def f(t, x):
         return np.concatenate([x[5:], dut.swing_dynamics(x[:5], x[5:]).acceleration(np.zeros(4))])
 
-    sol = solve_ivp(f, (0, 1.0), np.concatenate([q0, v0]), method="DOP853",
-                    rtol=1e-11, atol=1e-12, dense_output=False, t_eval=np.linspace(0, 1, 21))
+    sol = solve_ivp(
+        f,
+        (0, 1.0),
+        np.concatenate([q0, v0]),
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-12,
+        dense_output=False,
+        t_eval=np.linspace(0, 1, 21),
+    )
     energy = [dut.kinetic_energy(x[:5], x[5:]) + dut.potential_energy(x[:5]) for x in sol.y.T]
     drift = np.max(np.abs(np.array(energy) - energy[0])) / abs(energy[0])
     assert drift < 1e-6
@@ -134,8 +144,9 @@ def test_stance_force_obeys_newton_for_the_centre_of_mass(dut, q, v):
     path = lambda t: q + v * t + 0.5 * a * t * t  # noqa: E731
     a_com = (com(path(h)) - 2 * com(path(0)) + com(path(-h))) / h**2
     force = dut.stance_foot_force(q, v, u)
-    np.testing.assert_allclose(force + dut.total_mass * np.array([0, -9.81]),
-                               dut.total_mass * a_com, atol=2e-3)
+    np.testing.assert_allclose(
+        force + dut.total_mass * np.array([0, -9.81]), dut.total_mass * a_com, atol=2e-3
+    )
 
 
 def _downward_swing_state(dut):
@@ -159,7 +170,8 @@ def test_impact_conserves_momentum_about_the_new_contact(dut):
     plant.SetPositions(context, dut.map.plant_q(qf))
     plant.SetVelocities(context, dut.map.plant_v(vf))
     p_contact = plant.CalcPointsPositions(
-        context, plant.GetFrameByName("right_foot"), np.zeros(3), plant.world_frame())[:, 0]
+        context, plant.GetFrameByName("right_foot"), np.zeros(3), plant.world_frame()
+    )[:, 0]
     h_minus = plant.CalcSpatialMomentumInWorldAboutPoint(context, p_contact)
     L_minus, P_minus = h_minus.rotational(), h_minus.translational()
     ke_minus = plant.CalcKineticEnergy(context)
@@ -174,13 +186,19 @@ def test_impact_conserves_momentum_about_the_new_contact(dut):
     h_plus = plant.CalcSpatialMomentumInWorldAboutPoint(context, p_contact)
     np.testing.assert_allclose(h_plus.rotational(), L_minus, atol=1e-10)
     # The impulse is the change of linear momentum (the only external one).
-    np.testing.assert_allclose(h_plus.translational()[[0, 2]] - P_minus[[0, 2]],
-                               impulse, atol=1e-10)
+    np.testing.assert_allclose(
+        h_plus.translational()[[0, 2]] - P_minus[[0, 2]], impulse, atol=1e-10
+    )
     assert np.linalg.norm(impulse) > 0.05
     # New stance foot at rest; kinetic energy lost, not gained.
     J = plant.CalcJacobianTranslationalVelocity(
-        context, JacobianWrtVariable.kV, plant.GetFrameByName("right_foot"),
-        np.zeros(3), plant.world_frame(), plant.world_frame())
+        context,
+        JacobianWrtVariable.kV,
+        plant.GetFrameByName("right_foot"),
+        np.zeros(3),
+        plant.world_frame(),
+        plant.world_frame(),
+    )
     np.testing.assert_allclose(J @ plant.GetVelocities(context), 0, atol=1e-12)
     assert plant.CalcKineticEnergy(context) < ke_minus
 
@@ -200,12 +218,16 @@ def test_theta_and_swing_foot_agree_with_a_separate_plant(dut):
             qf, _ = dut.full_state(q, v, stance=stance, stance_foot=foot)
             other.SetPositions(ctx, cmap.plant_q(qf))
             names = ("left_foot", "right_foot")
-            p = [other.CalcPointsPositions(ctx, other.GetFrameByName(n), np.zeros(3),
-                                           other.world_frame())[[0, 2], 0] for n in names]
+            p = [
+                other.CalcPointsPositions(
+                    ctx, other.GetFrameByName(n), np.zeros(3), other.world_frame()
+                )[[0, 2], 0]
+                for n in names
+            ]
             p_stance, p_swing = p[stance], p[1 - stance]
             np.testing.assert_allclose(p_stance, foot, atol=1e-12)
             hip = qf[:2]
             assert dut.theta(q) == pytest.approx(
-                np.arctan2(hip[1] - p_stance[1], hip[0] - p_stance[0]), abs=1e-12)
-            np.testing.assert_allclose(dut.swing_foot_position(q), p_swing - p_stance,
-                                       atol=1e-12)
+                np.arctan2(hip[1] - p_stance[1], hip[0] - p_stance[0]), abs=1e-12
+            )
+            np.testing.assert_allclose(dut.swing_foot_position(q), p_swing - p_stance, atol=1e-12)

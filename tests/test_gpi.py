@@ -8,8 +8,9 @@ from saurian_drake.control.gpi import DEFAULT_ROOTS, GpiController, GpiLaw, gpi_
 
 def test_gains_place_the_roots_of_the_dominant_polynomial():
     k = gpi_gains(DEFAULT_ROOTS)
-    np.testing.assert_allclose(np.sort(np.roots(np.r_[1.0, k]).real), np.sort(DEFAULT_ROOTS),
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        np.sort(np.roots(np.r_[1.0, k]).real), np.sort(DEFAULT_ROOTS), rtol=1e-6
+    )
 
 
 def test_closed_loop_on_a_double_integrator_has_the_chosen_roots():

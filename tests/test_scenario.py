@@ -31,12 +31,16 @@ def test_override_merges_into_the_file():
         ("plant: {model: {torso: {mass: -0.5}}}\n", "plant.model.torso.mass"),
         ("plant: {time_step_s: fast}\n", "plant.time_step_s"),
         ("initial: {joints_rad: [0, 0]}\n", "initial.joints_rad"),
-        ("terrain: !Stairs {steps: [{height_m: 0.01}, {lenght_m: 0.2}]}\n",
-         "terrain.steps[1].lenght_m"),
+        (
+            "terrain: !Stairs {steps: [{height_m: 0.01}, {lenght_m: 0.2}]}\n",
+            "terrain.steps[1].lenght_m",
+        ),
         ("terrain: !Moon {}\n", "terrain"),
         ("terrain: !Rough {seed: 1.5}\n", "terrain.seed"),
-        ("plant: {discrete_contact_approximation: magic}\n",
-         "plant.discrete_contact_approximation"),
+        (
+            "plant: {discrete_contact_approximation: magic}\n",
+            "plant.discrete_contact_approximation",
+        ),
         ("plant: {contact: {friction: 0}}\n", "plant.contact.friction"),
     ],
 )
@@ -67,8 +71,12 @@ def test_rough_terrain_is_seeded():
 def test_cli_reports_a_broken_scenario_in_one_line(tmp_path):
     path = tmp_path / "broken.yaml"
     path.write_text("initial: {clearance_m: -1}\n")
-    run = subprocess.run([sys.executable, "-m", "saurian_drake.cli", "simulate", str(path)],
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-m", "saurian_drake.cli", "simulate", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 2
     assert run.stderr.strip().count("\n") == 0
     assert "initial.clearance_m" in run.stderr and str(path) in run.stderr

@@ -9,7 +9,6 @@ from saurian_drake.scenario import Scenario, Slope, Slopes, Stairs, Step, load_s
 from saurian_drake.simulate import simulate
 from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.terrain import make_profile
-
 from tests.test_scenario import DIAGRAMS
 
 
@@ -34,8 +33,9 @@ def test_measured_state_is_in_station_order(dut):
     q = np.array([0.1, 0.5, 0.05, -0.2, 0.3, 0.4, 0.6])
     v = np.arange(7) * 0.1
     set_station_state(dut, context, q, v)
-    np.testing.assert_allclose(dut.GetOutputPort("measured_state").Eval(context),
-                               np.concatenate([q, v]))
+    np.testing.assert_allclose(
+        dut.GetOutputPort("measured_state").Eval(context), np.concatenate([q, v])
+    )
 
 
 def _accelerations(station, actuation, hip_force, q):
@@ -57,7 +57,9 @@ def test_actuation_reaches_the_named_joint(dut):
     for j in range(4):
         u = np.zeros(4)
         u[j] = 1.0
-        a = _accelerations(dut, u, np.zeros(2), q) - _accelerations(dut, np.zeros(4), np.zeros(2), q)
+        a = _accelerations(dut, u, np.zeros(2), q) - _accelerations(
+            dut, np.zeros(4), np.zeros(2), q
+        )
         # The driven joint moves most among the four joints.
         assert np.argmax(np.abs(a[3:])) == j
 
@@ -85,14 +87,16 @@ def test_hip_force_accelerates_the_centre_of_mass(dut):
 def test_mass_scaling_from_the_scenario():
     scenario = load_scenario(data="plant: {model: {torso: {mass: 1.2}, shin: {mass: 0.8}}}")
     plant = MakeSaurianStation(scenario).GetSubsystemByName("plant")
-    assert plant.CalcTotalMass(plant.CreateDefaultContext()) == pytest.approx(
-        3.0 + 2.0 + 0.64)
+    assert plant.CalcTotalMass(plant.CreateDefaultContext()) == pytest.approx(3.0 + 2.0 + 0.64)
 
 
-@pytest.mark.parametrize("terrain", [
-    Stairs(steps=[Step(0.02, 0.3), Step(-0.05, 0.3)], start_x_m=0.2),
-    Slopes(segments=[Slope(0.05, 0.5), Slope(-0.05, 0.5)], start_x_m=0.2),
-])
+@pytest.mark.parametrize(
+    "terrain",
+    [
+        Stairs(steps=[Step(0.02, 0.3), Step(-0.05, 0.3)], start_x_m=0.2),
+        Slopes(segments=[Slope(0.05, 0.5), Slope(-0.05, 0.5)], start_x_m=0.2),
+    ],
+)
 def test_terrain_geometry_matches_its_height_profile(terrain):
     """A foot held over the terrain touches it exactly where height(x) says."""
     profile = make_profile(terrain)
@@ -107,8 +111,7 @@ def test_terrain_geometry_matches_its_height_profile(terrain):
             q[4] = 0.6  # right leg lifted away
             set_station_state(station, context, q, v)
             plant = station.GetSubsystemByName("plant")
-            query = plant.get_geometry_query_input_port().Eval(
-                plant.GetMyContextFromRoot(context))
+            query = plant.get_geometry_query_input_port().Eval(plant.GetMyContextFromRoot(context))
             assert bool(query.ComputePointPairPenetration()) == touching, (x, gap)
 
 

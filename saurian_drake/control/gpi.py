@@ -74,6 +74,7 @@ class GpiController(LeafSystem):
           exchange s, step count])
         output_ports:
         - actuation (4: [h_l, h_r, k_l, k_r], N·m, held between ticks)
+        - tracked_position (4: the q_d of the last tick, rad; for logs)
 
     Internal model: its own PinnedDynamics of `internal_model` parameters,
     which may differ from the simulated plant's. At each support-leg
@@ -96,17 +97,24 @@ class GpiController(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("measured_state", 14)
         self._references_port = self.DeclareVectorInputPort("references", 12)
         self._phase_port = self.DeclareVectorInputPort("gait_phase", 3)
-        # Discrete state: [20 integrators (5 x 4, row-major), stance, u (4)].
-        self._x = self.DeclareDiscreteState(25)
+        # Discrete state: [20 integrators (5 x 4, row-major), stance, u (4),
+        # q_d (4)], u and q_d in station order.
+        self._x = self.DeclareDiscreteState(29)
+        self.DeclareVectorOutputPort("actuation", 4, self._calc_actuation, {self.xd_ticket()})
         self.DeclareVectorOutputPort(
-            "actuation", 4, self._calc_actuation, {self.xd_ticket()}
+            "tracked_position",
+            4,
+            lambda context, out: out.SetFromVector(
+                context.get_discrete_state(self._x).value()[25:]
+            ),
+            {self.xd_ticket()},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period_s, offset_sec=0.0, update=self._update
         )
 
     def _calc_actuation(self, context, output: BasicVector):
-        output.SetFromVector(context.get_discrete_state(self._x).value()[21:])
+        output.SetFromVector(context.get_discrete_state(self._x).value()[21:25])
 
     def set_initial_stance(self, context, stance: int) -> None:
         x = context.get_mutable_discrete_state(self._x)
@@ -131,7 +139,7 @@ class GpiController(LeafSystem):
         y = self._state_port.Eval(context)
         joints = y[3:7]
         references = self._references_port.Eval(context)
-        q_d, a_d = references[:4], references[8:]
+        q_d_station, q_d, a_d = references[:4], references[:4], references[8:]
         if stance == 1:  # station order -> role order (eq. 2)
             joints, q_d, a_d = relabel(joints), relabel(q_d), relabel(a_d)
         q_s = np.concatenate([joints, [y[2]]])
@@ -147,6 +155,6 @@ class GpiController(LeafSystem):
         integrators = self._law.advance(integrators, e, e_u_realised, not saturated)
         u_out = relabel(u_sat) if stance == 1 else u_sat
         discrete_state.set_value(
-            self._x, np.concatenate([integrators.ravel(), [stance], u_out])
+            self._x, np.concatenate([integrators.ravel(), [stance], u_out, q_d_station])
         )
         return EventStatus.Succeeded()

@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from saurian_drake.dynamics import pinned_model, relabel
+from saurian_drake.dynamics import pinned_model, pinned_state
 from saurian_drake.model import ModelParameters
 
 
@@ -53,6 +53,7 @@ class ImpactDetector(LeafSystem):
         - last_step (5: [t of the exchange s, η₁⁻ kg·m²/s, Θ⁻ rad, step
           length m, step duration s] of the latest exchange)
 
+
     `gait_phase` already reflects an exchange detected at the current
     sample, so every system updated at that tick sees the new stance leg.
     `terrain_height` maps x (m) to the ground height; without it, the ground
@@ -79,9 +80,8 @@ class ImpactDetector(LeafSystem):
         initial[_STANCE] = initial_stance
         self._x = self.DeclareDiscreteState(initial)
         self.DeclareVectorOutputPort("gait_phase", 3, self._calc_phase)
-        self.DeclareVectorOutputPort(
-            "last_step", 5, self._calc_last_step, {self.xd_ticket()}
-        )
+        self.DeclareVectorOutputPort("last_step", 5, self._calc_last_step, {self.xd_ticket()})
+
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period_s, offset_sec=0.0, update=self._update
         )
@@ -122,11 +122,7 @@ class ImpactDetector(LeafSystem):
 
     def zero_dynamics_state(self, y: np.ndarray, stance: int) -> np.ndarray:
         """z = [η₁, Θ] of a measured state with `stance` in support."""
-        joints, rates = y[3:7], y[10:14]
-        if stance == 1:
-            joints, rates = relabel(joints), relabel(rates)
-        q_s = np.concatenate([joints, [y[2]]])
-        v_s = np.concatenate([rates, [y[9]]])
+        q_s, v_s = pinned_state(y, stance)
         D = self._model.swing_dynamics(q_s, np.zeros(5)).D
         return np.array([D[4] @ v_s, self._model.theta(q_s)])
 

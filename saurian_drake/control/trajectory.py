@@ -22,7 +22,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from scipy.optimize import minimize_scalar
 
-from saurian_drake.dynamics import pinned_model, relabel
+from saurian_drake.dynamics import pinned_model, pinned_state, relabel
 from saurian_drake.model import ModelParameters
 
 log = logging.getLogger(__name__)
@@ -50,14 +50,18 @@ class SurfaceJet:
         self._c = np.asarray(surfaces.coefficients)
         self._x0, self._xs = surfaces.theta_center, surfaces.theta_scale
         self._y0, self._ys = surfaces.step_center, surfaces.step_scale
-        n = self._c.shape[1]
-        self._powers = np.arange(n, dtype=float)
+        self._n = n = self._c.shape[1]
+        k = np.arange(n, dtype=float)
+        self._d1, self._d2 = k[1:], (k * (k - 1))[2:]
 
     def _basis(self, u, scale):
-        k = self._powers
-        p = u ** k
-        dp = np.where(k >= 1, k * u ** np.maximum(k - 1, 0), 0.0) / scale
-        ddp = np.where(k >= 2, k * (k - 1) * u ** np.maximum(k - 2, 0), 0.0) / scale**2
+        """[u^k], d/dx [u^k] and d²/dx² [u^k] for x = x0 + scale·u."""
+        p = np.ones(self._n)
+        p[1:] = np.cumprod(np.full(self._n - 1, u))
+        dp = np.zeros(self._n)
+        dp[1:] = self._d1 * p[:-1] / scale
+        ddp = np.zeros(self._n)
+        ddp[2:] = self._d2 * p[:-2] / (scale * scale)
         return p, dp, ddp
 
     def value(self, theta, sl) -> np.ndarray:
@@ -123,7 +127,9 @@ class TrajectoryGenerator(LeafSystem):
         if 5 * self._config.tau_sl_s > t_avg / 2:
             log.warning(
                 "tau_sl = %.3f s breaks 5·tau_sl <= t_avg/2 = %.3f s (Sec. 5.3.1): "
-                "sl_r will not settle within half a step", self._config.tau_sl_s, t_avg / 2
+                "sl_r will not settle within half a step",
+                self._config.tau_sl_s,
+                t_avg / 2,
             )
         self._state_port = self.DeclareVectorInputPort("measured_state", 14)
         self._phase_port = self.DeclareVectorInputPort("gait_phase", 3)
@@ -136,9 +142,7 @@ class TrajectoryGenerator(LeafSystem):
         initial[_SL_R] = initial_step_length_m or np.mean(self._sl_bounds)
         self._x = self.DeclareDiscreteState(initial)
         self.DeclareVectorOutputPort("references", 12, self._calc_references)
-        self.DeclareVectorOutputPort(
-            "step_length_reference", 1, self._calc_sl, {self.xd_ticket()}
-        )
+        self.DeclareVectorOutputPort("step_length_reference", 1, self._calc_sl, {self.xd_ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period_s, offset_sec=0.0, update=self._update
         )
@@ -151,14 +155,9 @@ class TrajectoryGenerator(LeafSystem):
         def error(sl):
             return float(np.sum((self._jet.value(theta_plus, sl) - q_b_plus) ** 2))
 
-        return float(minimize_scalar(error, bounds=(lo, hi), method="bounded",
-                                     options={"xatol": 1e-5}).x)
-
-    def _pinned(self, y, stance):
-        joints, rates = y[3:7], y[10:14]
-        if stance == 1:
-            joints, rates = relabel(joints), relabel(rates)
-        return np.r_[joints, y[2]], np.r_[rates, y[9]]
+        return float(
+            minimize_scalar(error, bounds=(lo, hi), method="bounded", options={"xatol": 1e-5}).x
+        )
 
     def _current(self, context):
         """The state as it is after this sample's exchange, if any.
@@ -171,7 +170,7 @@ class TrajectoryGenerator(LeafSystem):
         x = context.get_discrete_state(self._x).value().copy()
         stance = int(round(self._phase_port.Eval(context)[0]))
         if stance != int(round(x[_STANCE])):
-            q_minus, v_minus = self._pinned(x[_PREVIOUS], int(round(x[_STANCE])))
+            q_minus, v_minus = pinned_state(x[_PREVIOUS], int(round(x[_STANCE])))
             q_s, v_s, _ = self._model.impact_map(q_minus, v_minus)
             x[_STANCE] = stance
             x[_T0] = context.get_time()
@@ -184,15 +183,19 @@ class TrajectoryGenerator(LeafSystem):
         x = self._current(context)
         stance = int(round(x[_STANCE]))
         y = self._state_port.Eval(context)
-        q_s, v_s = self._pinned(y, stance)
+        q_s, v_s = pinned_state(y, stance)
         theta, theta_dot = self._model.theta_rate(q_s, v_s)
         sl = x[_SL_R]
         sl_dot = (self._sl_port.Eval(context)[0] - sl) / self._config.tau_sl_s
         sl_ddot = -sl_dot / self._config.tau_sl_s
         q, dq, ddq, q_sl, q_slsl, q_thsl = self._jet(theta, sl)
         v_aux = dq * theta_dot + q_sl * sl_dot
-        a_aux = (ddq * theta_dot**2 + 2 * q_thsl * theta_dot * sl_dot
-                 + q_slsl * sl_dot**2 + q_sl * sl_ddot)
+        a_aux = (
+            ddq * theta_dot**2
+            + 2 * q_thsl * theta_dot * sl_dot
+            + q_slsl * sl_dot**2
+            + q_sl * sl_ddot
+        )
         k = self._config.k_tau_per_s
         tau = context.get_time() - x[_T0]
         b, db, ddb = blend(k * tau)

@@ -1,0 +1,176 @@
+"""Analysis of a walk: contact constraints, cost of transport (eqs. 66-67),
+and the closed-loop Poincaré map (Sec. 4, eqs. 36-38) from the z⁻ samples.
+
+The Poincaré Jacobian Φ of the contact simulation is estimated by least
+squares over steps: the affine map z⁻(k+1) = Φ z⁻(k) + c fitted to the
+recorded pre-impact states of consecutive steps (the first step, which starts
+on the rigid model's orbit, is left out).
+"""
+
+import numpy as np
+
+from saurian_drake.dynamics import pinned_model, pinned_state, relabel
+from saurian_drake.model import GRAVITY
+
+PAPER = {
+    "speed_mps": 0.42,
+    "poincare_eigenvalues_abs": [0.7753, 0.2754],
+    "cost_of_transport": 0.129,
+}
+
+
+def step_records(arrays) -> np.ndarray:
+    """One row per exchange: [t, η₁⁻, Θ⁻, step length, duration]."""
+    count = arrays["step_count"]
+    changed = np.flatnonzero(np.diff(count) > 0) + 1
+    return arrays["last_step"][changed]
+
+
+def station_states(arrays) -> np.ndarray:
+    """The logged station-order states (N, 14)."""
+    return np.column_stack(
+        [
+            arrays["hip_xz"],
+            arrays["q_T"],
+            arrays["joints"],
+            arrays["hip_rates"],
+            arrays["q_T_rate"],
+            arrays["joint_rates"],
+        ]
+    )
+
+
+def theta_series(arrays, parameters=None):
+    """Θ and Θ̇ at every sample, with the stance leg of that sample."""
+    model = pinned_model(parameters)
+    theta = np.empty(len(arrays["t"]))
+    theta_dot = np.empty_like(theta)
+    states = station_states(arrays)
+    for i, y in enumerate(states):
+        theta[i], theta_dot[i] = model.theta_rate(*pinned_state(y, int(arrays["stance"][i] > 0.5)))
+    return theta, theta_dot
+
+
+def stance_forces(arrays) -> np.ndarray:
+    """[F_h, F_v] on the stance foot at every sample (N)."""
+    stance = arrays["stance"].round().astype(int)
+    return arrays["foot_forces"][np.arange(len(stance)), stance]
+
+
+def poincare_fit(z_minus: np.ndarray):
+    """(Φ, fixed point) of the affine fit z(k+1) = Φ z(k) + c, or (None, None)."""
+    if len(z_minus) < 4:
+        return None, None
+    X = np.column_stack([z_minus[:-1], np.ones(len(z_minus) - 1)])
+    coefficients, *_ = np.linalg.lstsq(X, z_minus[1:], rcond=None)
+    phi, c = coefficients[:2].T, coefficients[2]
+    try:
+        fixed = np.linalg.solve(np.eye(2) - phi, c)
+    except np.linalg.LinAlgError:
+        fixed = None
+    return phi, fixed
+
+
+def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) -> dict:
+    t = arrays["t"]
+    gait = library.gait(scenario.gait.step_length_m)
+    records = step_records(arrays)
+    after_first = arrays["step_count"] >= 1
+    forces = stance_forces(arrays)[after_first]
+    normal = forces[:, 1]
+    ratio = np.abs(forces[:, 0]) / np.maximum(normal, 1e-9)
+    power = np.sum(arrays["torques"] * arrays["joint_rates"], axis=1)
+    hip_x = arrays["hip_xz"][:, 0]
+    mass = pinned_model(scenario.plant.model).total_mass
+    if after_first.any():
+        window = np.flatnonzero(after_first)
+        dt = np.diff(t[window[0] : window[-1] + 1])
+        work = float(np.sum(np.maximum(power[window[:-1]], 0.0) * dt))
+        span = hip_x[window[-1]] - hip_x[window[0]]
+        cot = work / (mass * GRAVITY * abs(span)) if abs(span) > 1e-6 else float("nan")
+    else:
+        cot = float("nan")
+    z_minus = records[1:, 1:3]
+    phi, fixed = poincare_fit(z_minus)
+    eig = sorted(np.abs(np.linalg.eigvals(phi)).tolist(), reverse=True) if phi is not None else []
+    rho = (
+        float(np.max(np.linalg.norm(z_minus - fixed, axis=1)))
+        if fixed is not None
+        else float("nan")
+    )
+    sim_time = float(t[-1]) if len(t) else 0.0
+    distance = float(hip_x[-1] - hip_x[0]) if len(t) else 0.0
+    return {
+        "steps": steps,
+        "fell": fall_reason is not None,
+        "fall_reason": fall_reason,
+        "sim_time_s": sim_time,
+        "distance_m": distance,
+        "mean_speed_mps": distance / sim_time if sim_time > 0 else 0.0,
+        "mean_step_length_m": float(np.mean(records[:, 3])) if len(records) else 0.0,
+        "mean_step_duration_s": float(np.mean(records[:, 4])) if len(records) else 0.0,
+        "max_abs_torque_Nm": float(np.max(np.abs(arrays["torques"]))) if len(t) else 0.0,
+        "min_normal_force_N": float(normal.min()) if len(normal) else float("nan"),
+        "max_friction_ratio": float(ratio.max()) if len(ratio) else float("nan"),
+        "cost_of_transport": cot,
+        "poincare_eigenvalues_abs": eig,
+        "poincare_jacobian": phi.tolist() if phi is not None else None,
+        "poincare_method": "least squares over steps (affine fit of z⁻(k+1) on z⁻(k))",
+        "poincare_fixed_point": fixed.tolist() if fixed is not None else None,
+        "ultimate_bound_rho": rho,
+        "wall_time_s": wall_time_s,
+        "realtime_factor": sim_time / wall_time_s if wall_time_s > 0 else 0.0,
+        "library_gait": {
+            "step_length_m": gait.step_length_m,
+            "speed_mps": gait.speed_mps,
+            "period_s": gait.period_s,
+            "poincare_eigenvalues_abs": list(gait.poincare_eigenvalues_abs),
+        },
+        "paper": PAPER,
+    }
+
+
+def touchdown_comparison(scenario, q_minus, v_minus, window_s: float = 0.02) -> dict:
+    """Contact touchdown against the rigid impact map, both unactuated.
+
+    From the pre-impact state (q_s⁻, v_s⁻, left leg in support, the swing
+    foot at the ground), the contact station runs `window_s` with zero
+    torque; the rigid model applies `impact_map` and then the pinned swing
+    dynamics for the same time. Returns the joint and torso rates of both
+    (new role order) and their largest difference.
+    """
+    from pydrake.systems.analysis import Simulator
+    from scipy.integrate import solve_ivp
+
+    from saurian_drake.station import MakeSaurianStation, set_station_state
+
+    model = pinned_model(scenario.plant.model)
+    station = MakeSaurianStation(scenario)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    q, v = model.full_state(q_minus, v_minus, stance=0)
+    set_station_state(station, context, q, v)
+    station.GetInputPort("actuation").FixValue(context, np.zeros(4))
+    station.GetInputPort("hip_force").FixValue(context, np.zeros(2))
+    simulator.AdvanceTo(window_s)
+    y = station.GetOutputPort("measured_state").Eval(context)
+    contact_rates = pinned_state(y, 1)[1]
+
+    q_plus, v_plus, _ = model.impact_map(q_minus, v_minus)
+
+    def f(t, x):
+        return np.concatenate([x[5:], model.swing_dynamics(x[:5], x[5:]).acceleration(np.zeros(4))])
+
+    x = solve_ivp(f, (0, window_s), np.concatenate([q_plus, v_plus]), rtol=1e-9, atol=1e-10).y[
+        :, -1
+    ]
+    rigid_rates = x[5:]
+    jump = np.max(np.abs(v_plus - relabel(v_minus)))
+    difference = np.max(np.abs(contact_rates - rigid_rates))
+    return {
+        "contact_rates": contact_rates.tolist(),
+        "rigid_rates": rigid_rates.tolist(),
+        "max_rate_difference_radps": float(difference),
+        "impact_rate_jump_radps": float(jump),
+        "relative_difference": float(difference / jump),
+    }

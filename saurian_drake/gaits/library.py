@@ -1,0 +1,337 @@
+"""The gait library: one Bézier gait per step length and the surfaces of Sec. 5.2.
+
+The shipped file `saurian_drake/data/gait_library.json` holds, per gait, the
+coefficients, the fixed point of the Poincaré map and its Jacobian, and the
+figures a user checks (period, speed, torques, joint rates, forces, cost of
+transport);
+and four 5x5 polynomial surfaces q_d_aux(Θ, sl) (degree 4 in Θ and in sl)
+fitted to all gaits, with fits of Θ⁺(sl) and Θ⁻(sl) so a controller can
+normalise s for any sl in the library's range. Walking never optimizes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+from pathlib import Path
+
+import numpy as np
+from numpy.polynomial import polynomial
+
+from saurian_drake.errors import SaurianError
+from saurian_drake.gaits.bezier import VirtualConstraints
+
+# 2: gaits designed with a joint-rate bound, and max_joint_rate_radps stored.
+FORMAT_VERSION = 2
+LIBRARY_PATH = Path(__file__).resolve().parent.parent / "data" / "gait_library.json"
+JOINT_ORDER = ("h_stance", "h_swing", "k_stance", "k_swing")
+SURFACE_DEGREE = 4  # 5x5 coefficients per joint
+
+
+class GaitLibraryError(SaurianError):
+    """The gait library file is missing, of another version, or malformed."""
+
+
+@dataclasses.dataclass
+class Gait:
+    """One periodic gait and its analysis."""
+
+    step_length_m: float
+    constraints: VirtualConstraints
+    # Pre-impact fixed point z⁻* = [η₁ (kg·m²/s), Θ (rad)] of the return map.
+    fixed_point: np.ndarray
+    # Jacobian Φ of the restricted return map at z⁻* (eq. 37).
+    poincare_jacobian: np.ndarray
+    # |λ(Φ)|, largest first.
+    poincare_eigenvalues_abs: np.ndarray
+    # δ = η₁⁺/η₁⁻ at impact.
+    momentum_ratio: float
+    period_s: float
+    speed_mps: float
+    max_torque_Nm: float
+    # Largest |q̇_j| of the actuated joints over the orbit, the post- and
+    # pre-impact states included (rad/s).
+    max_joint_rate_radps: float
+    min_normal_force_N: float
+    max_friction_ratio: float
+    cost_of_transport: float
+    # Lowest swing-foot height over s in [0.2, 0.8], and the highest (m).
+    min_mid_step_clearance_m: float
+    max_swing_foot_height_m: float
+    # Margin of each constraint on the dense re-check (≥ 0 is met), SI units.
+    margins: dict[str, float]
+
+    def to_json(self) -> dict:
+        vc = self.constraints
+        return {
+            "step_length_m": self.step_length_m,
+            "period_s": self.period_s,
+            "speed_mps": self.speed_mps,
+            "max_torque_Nm": self.max_torque_Nm,
+            "max_joint_rate_radps": self.max_joint_rate_radps,
+            "min_normal_force_N": self.min_normal_force_N,
+            "max_friction_ratio": self.max_friction_ratio,
+            "cost_of_transport": self.cost_of_transport,
+            "poincare_eigenvalues_abs": self.poincare_eigenvalues_abs.tolist(),
+            "poincare_jacobian": self.poincare_jacobian.tolist(),
+            "fixed_point": {
+                "eta1_kgm2ps": float(self.fixed_point[0]),
+                "theta_rad": float(self.fixed_point[1]),
+            },
+            "momentum_ratio": self.momentum_ratio,
+            "min_mid_step_clearance_m": self.min_mid_step_clearance_m,
+            "max_swing_foot_height_m": self.max_swing_foot_height_m,
+            "margins": self.margins,
+            "bezier": {
+                "joint_order": list(JOINT_ORDER),
+                "coefficients": np.asarray(vc.coefficients).tolist(),
+                "theta_plus": vc.theta_plus,
+                "theta_minus": vc.theta_minus,
+            },
+        }
+
+    @classmethod
+    def from_json(cls, d: dict) -> Gait:
+        b = d["bezier"]
+        return cls(
+            step_length_m=d["step_length_m"],
+            constraints=VirtualConstraints(
+                np.array(b["coefficients"]), b["theta_plus"], b["theta_minus"]
+            ),
+            fixed_point=np.array([d["fixed_point"]["eta1_kgm2ps"], d["fixed_point"]["theta_rad"]]),
+            poincare_jacobian=np.array(d["poincare_jacobian"]),
+            poincare_eigenvalues_abs=np.array(d["poincare_eigenvalues_abs"]),
+            momentum_ratio=d["momentum_ratio"],
+            period_s=d["period_s"],
+            speed_mps=d["speed_mps"],
+            max_torque_Nm=d["max_torque_Nm"],
+            max_joint_rate_radps=d["max_joint_rate_radps"],
+            min_normal_force_N=d["min_normal_force_N"],
+            max_friction_ratio=d["max_friction_ratio"],
+            cost_of_transport=d["cost_of_transport"],
+            min_mid_step_clearance_m=d["min_mid_step_clearance_m"],
+            max_swing_foot_height_m=d["max_swing_foot_height_m"],
+            margins=dict(d["margins"]),
+        )
+
+
+@dataclasses.dataclass
+class GaitSurfaces:
+    """q_d_aux(Θ, sl) = Σ c_ab x^a y^b, x = (Θ - Θ_c)/Θ_w, y = (sl - sl_c)/sl_w."""
+
+    # c[j, a, b] for joint j (q_s order), powers a of x and b of y.
+    coefficients: np.ndarray
+    theta_center: float
+    theta_scale: float
+    step_center: float
+    step_scale: float
+    # Power coefficients in y of Θ⁺(sl) and Θ⁻(sl).
+    theta_plus_coefficients: np.ndarray
+    theta_minus_coefficients: np.ndarray
+    # Range of step lengths fitted (m).
+    step_length_range_m: tuple[float, float]
+    # Largest |q_d_aux - h| over the library, per joint and overall (rad).
+    max_error_per_joint_rad: np.ndarray
+    max_error_rad: float
+    # Largest error of the Θ⁺(sl), Θ⁻(sl) fits at the library's gaits (rad).
+    max_theta_range_error_rad: float
+
+    def _xy(self, theta, step_length_m):
+        x = (np.asarray(theta, float) - self.theta_center) / self.theta_scale
+        y = (np.asarray(step_length_m, float) - self.step_center) / self.step_scale
+        return np.broadcast_arrays(x, y)
+
+    def evaluate(self, theta, step_length_m, order: int = 0) -> np.ndarray:
+        """∂^order q_d_aux/∂Θ^order (rad/rad^order), shape (4, *broadcast shape)."""
+        x, y = self._xy(theta, step_length_m)
+        out = np.empty((4,) + x.shape)
+        for j in range(4):
+            c = polynomial.polyder(
+                self.coefficients[j], m=order, scl=1.0 / self.theta_scale, axis=0
+            )
+            out[j] = polynomial.polyval2d(x, y, c)
+        return out
+
+    def q_d(self, theta, step_length_m) -> np.ndarray:
+        return self.evaluate(theta, step_length_m, 0)
+
+    def dq_d(self, theta, step_length_m) -> np.ndarray:
+        return self.evaluate(theta, step_length_m, 1)
+
+    def ddq_d(self, theta, step_length_m) -> np.ndarray:
+        return self.evaluate(theta, step_length_m, 2)
+
+    def theta_plus(self, step_length_m):
+        y = (np.asarray(step_length_m, float) - self.step_center) / self.step_scale
+        return polynomial.polyval(y, self.theta_plus_coefficients)
+
+    def theta_minus(self, step_length_m):
+        y = (np.asarray(step_length_m, float) - self.step_center) / self.step_scale
+        return polynomial.polyval(y, self.theta_minus_coefficients)
+
+    def phase(self, theta, step_length_m):
+        """s of eq. (40) with the fitted Θ⁺(sl), Θ⁻(sl)."""
+        tp = self.theta_plus(step_length_m)
+        return (np.asarray(theta, float) - tp) / (self.theta_minus(step_length_m) - tp)
+
+    def to_json(self) -> dict:
+        return {
+            "form": "sum_ab c[j][a][b] x^a y^b, x=(theta-theta_center)/theta_scale, "
+            "y=(sl-step_center)/step_scale",
+            "joint_order": list(JOINT_ORDER),
+            "coefficients": self.coefficients.tolist(),
+            "theta_center": self.theta_center,
+            "theta_scale": self.theta_scale,
+            "step_center": self.step_center,
+            "step_scale": self.step_scale,
+            "theta_plus_coefficients": self.theta_plus_coefficients.tolist(),
+            "theta_minus_coefficients": self.theta_minus_coefficients.tolist(),
+            "step_length_range_m": list(self.step_length_range_m),
+            "max_error_per_joint_rad": self.max_error_per_joint_rad.tolist(),
+            "max_error_rad": self.max_error_rad,
+            "max_theta_range_error_rad": self.max_theta_range_error_rad,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict) -> GaitSurfaces:
+        return cls(
+            coefficients=np.array(d["coefficients"]),
+            theta_center=d["theta_center"],
+            theta_scale=d["theta_scale"],
+            step_center=d["step_center"],
+            step_scale=d["step_scale"],
+            theta_plus_coefficients=np.array(d["theta_plus_coefficients"]),
+            theta_minus_coefficients=np.array(d["theta_minus_coefficients"]),
+            step_length_range_m=tuple(d["step_length_range_m"]),
+            max_error_per_joint_rad=np.array(d["max_error_per_joint_rad"]),
+            max_error_rad=d["max_error_rad"],
+            max_theta_range_error_rad=d["max_theta_range_error_rad"],
+        )
+
+
+def fit_surfaces(gaits: list[Gait], samples: int = 41, check_samples: int = 601) -> GaitSurfaces:
+    """Least-squares 5x5 surfaces over (Θ, sl) samples of every gait.
+
+    The stated errors are the maxima over `check_samples` evenly spaced Θ per
+    gait (601: every 0.1-0.2 mrad of Θ, a superset of 301 and 201 samples).
+    """
+    sl = np.array([g.step_length_m for g in gaits])
+    theta_plus = np.array([g.constraints.theta_plus for g in gaits])
+    theta_minus = np.array([g.constraints.theta_minus for g in gaits])
+    theta_lo, theta_hi = theta_minus.min(), theta_plus.max()
+    scales = {
+        "theta_center": 0.5 * (theta_lo + theta_hi),
+        "theta_scale": 0.5 * (theta_hi - theta_lo),
+        "step_center": 0.5 * (sl.min() + sl.max()),
+        "step_scale": max(0.5 * (sl.max() - sl.min()), 1e-3),
+    }
+
+    def samples_of(n):
+        thetas = [
+            np.linspace(g.constraints.theta_plus, g.constraints.theta_minus, n) for g in gaits
+        ]
+        values = np.hstack([g.constraints.q_b(t) for g, t in zip(gaits, thetas)])
+        x = (np.concatenate(thetas) - scales["theta_center"]) / scales["theta_scale"]
+        y = (np.repeat(sl, n) - scales["step_center"]) / scales["step_scale"]
+        return polynomial.polyvander2d(x, y, [SURFACE_DEGREE, SURFACE_DEGREE]), values
+
+    deg = min(SURFACE_DEGREE, len(gaits) - 1)
+    vander, values = samples_of(samples)
+    shape = (SURFACE_DEGREE + 1, SURFACE_DEGREE + 1)
+    # With fewer gaits than 5, drop the sl powers that the data cannot fix.
+    keep = (np.arange(vander.shape[1]) % (SURFACE_DEGREE + 1)) <= deg
+    coefficients = np.zeros((4,) + shape)
+    for j in range(4):
+        c = np.zeros(vander.shape[1])
+        c[keep] = np.linalg.lstsq(vander[:, keep], values[j], rcond=None)[0]
+        coefficients[j] = c.reshape(shape)
+    check_vander, check_values = samples_of(check_samples)
+    error = np.abs(np.einsum("nk,jk->jn", check_vander, coefficients.reshape(4, -1)) - check_values)
+    y = (sl - scales["step_center"]) / scales["step_scale"]
+    tp = polynomial.polyfit(y, theta_plus, deg)
+    tm = polynomial.polyfit(y, theta_minus, deg)
+    range_error = max(
+        np.max(np.abs(polynomial.polyval(y, tp) - theta_plus)),
+        np.max(np.abs(polynomial.polyval(y, tm) - theta_minus)),
+    )
+    per_joint = error.max(axis=1)
+    return GaitSurfaces(
+        coefficients=coefficients,
+        theta_plus_coefficients=tp,
+        theta_minus_coefficients=tm,
+        step_length_range_m=(float(sl.min()), float(sl.max())),
+        max_error_per_joint_rad=per_joint,
+        max_error_rad=float(per_joint.max()),
+        max_theta_range_error_rad=float(range_error),
+        **{k: float(v) for k, v in scales.items()},
+    )
+
+
+@dataclasses.dataclass
+class GaitLibrary:
+    """All gaits, their surfaces, and the settings that designed them."""
+
+    gaits: list[Gait]
+    surfaces: GaitSurfaces
+    # The DesignSettings used, as plain data.
+    settings: dict
+    format_version: int = FORMAT_VERSION
+
+    def gait(self, step_length_m: float) -> Gait:
+        """The gait of the nearest step length."""
+        return min(self.gaits, key=lambda g: abs(g.step_length_m - step_length_m))
+
+    def to_json(self) -> dict:
+        return {
+            "format_version": self.format_version,
+            "settings": self.settings,
+            "gaits": [g.to_json() for g in self.gaits],
+            "surfaces": self.surfaces.to_json(),
+        }
+
+    @classmethod
+    def from_json(cls, d: dict) -> GaitLibrary:
+        version = d.get("format_version")
+        if version != FORMAT_VERSION:
+            raise GaitLibraryError(
+                f"gait library format {version!r} is not the supported {FORMAT_VERSION}; "
+                "regenerate it with `saurian design-gaits`"
+            )
+        return cls(
+            gaits=[Gait.from_json(g) for g in d["gaits"]],
+            surfaces=GaitSurfaces.from_json(d["surfaces"]),
+            settings=dict(d["settings"]),
+            format_version=version,
+        )
+
+
+def save_library(library: GaitLibrary, path: Path | str = LIBRARY_PATH) -> Path:
+    """Writes the library as JSON (atomically: a temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(library.to_json(), indent=1) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
+    """Reads a library file (not cached)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise GaitLibraryError(f"no gait library at {path}") from None
+    except json.JSONDecodeError as e:
+        raise GaitLibraryError(f"{path} is not valid JSON: {e}") from None
+    try:
+        return GaitLibrary.from_json(data)
+    except (KeyError, TypeError, ValueError) as e:
+        raise GaitLibraryError(f"{path} is malformed: {e!r}") from None
+
+
+@functools.lru_cache(maxsize=4)
+def load_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
+    """The (cached) library; the shipped one by default."""
+    return read_library(path)

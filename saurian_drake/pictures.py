@@ -1,0 +1,79 @@
+"""`saurian diagram`: pictures of the real diagrams, never drawn by hand.
+
+The walking diagram of a scenario is built as `saurian walk` builds it, and
+Drake's `GetGraphvizString` is rendered to SVG with Graphviz (pydot).
+"""
+
+import logging
+from pathlib import Path
+
+import pydot
+
+from saurian_drake.errors import SaurianError
+from saurian_drake.scenario import load_scenario
+
+log = logging.getLogger(__name__)
+
+
+def walking_diagram(scenario, hardware: bool = False):
+    from saurian_drake.walk import build_walking_diagram
+
+    return build_walking_diagram(scenario, hardware=hardware).diagram
+
+
+def diagram_svg(diagram, max_depth: int = 1) -> str:
+    """The diagram as SVG text (subsystems as boxes with their ports)."""
+    (graph,) = pydot.graph_from_dot_data(diagram.GetGraphvizString(max_depth=max_depth))
+    try:
+        return graph.create_svg().decode()
+    except FileNotFoundError as e:  # no Graphviz `dot` on the PATH
+        raise SaurianError(f"rendering needs Graphviz's `dot` program: {e}") from None
+
+
+def system_and_port_names(diagram) -> set[str]:
+    """Names a picture of the diagram must show: systems and their ports."""
+    names = set()
+    for system in diagram.GetSystems():
+        names.add(system.get_name())
+        for i in range(system.num_input_ports()):
+            names.add(system.get_input_port(i).get_name())
+        for i in range(system.num_output_ports()):
+            names.add(system.get_output_port(i).get_name())
+    return names
+
+
+def _run(args) -> int:
+    scenario = load_scenario(args.scenario)
+    diagram = walking_diagram(scenario, hardware=args.hardware)
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(diagram_svg(diagram, args.depth))
+    log.info("wrote %s", output)
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "diagram",
+        help="draw the walking diagram of a scenario as SVG",
+        description=(
+            "Build the walking diagram of SCENARIO exactly as `saurian walk` "
+            "does and render Drake's Graphviz description of it to SVG."
+        ),
+    )
+    parser.add_argument("scenario", help="scenario YAML, e.g. diagrams/walk.yaml")
+    parser.add_argument(
+        "--output",
+        required=True,
+        metavar="FILE.svg",
+        help="where to write the picture, e.g. diagrams/walking.svg",
+    )
+    parser.add_argument(
+        "--hardware",
+        action="store_true",
+        help="draw the diagram on the CAN hardware branch of the station",
+    )
+    parser.add_argument(
+        "--depth", type=int, default=1, help="how many levels of subsystems to expand (default 1)"
+    )
+    parser.set_defaults(func=_run)

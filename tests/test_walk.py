@@ -1,0 +1,112 @@
+"""The whole walking diagram: the paper's nominal experiment (Sec. 6.1)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from saurian_drake.analysis import stance_forces, step_records, touchdown_comparison
+from saurian_drake.gaits.library import load_library
+from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics
+from saurian_drake.scenario import load_scenario
+from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
+from tests.test_scenario import DIAGRAMS
+
+
+@pytest.fixture(scope="module")
+def contact_walk():
+    return walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=20)
+
+
+@pytest.fixture(scope="module")
+def rigid_walk():
+    return walk(scenario=load_scenario(DIAGRAMS / "walk_rigid.yaml"), steps=8)
+
+
+def test_diagram_names_its_systems():
+    dut = build_walking_diagram(load_scenario(DEFAULT_SCENARIO)).diagram
+    for name in ("station", "gpi_controller", "trajectory_generator", "impact_detector"):
+        assert dut.HasSubsystemNamed(name)
+
+
+def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):
+    m = contact_walk.metrics
+    assert not m["fell"], m["fall_reason"]
+    assert m["steps"] == 20
+    assert m["max_abs_torque_Nm"] <= 5.0 + 1e-9
+    # Stance-foot contact after the first step: pushing, and inside the cone.
+    assert m["min_normal_force_N"] > 0.0
+    assert m["max_friction_ratio"] <= 0.6
+    assert 0 < len(m["poincare_eigenvalues_abs"]) and max(m["poincare_eigenvalues_abs"]) < 1.0
+    # Walking forward, a step a leg.
+    assert m["distance_m"] > 0.1 * 20
+    stance = contact_walk.logs["stance"]
+    assert set(np.unique(stance)) == {0.0, 1.0}
+
+
+def test_contact_walk_matches_the_library_gait(contact_walk):
+    m = contact_walk.metrics
+    gait = load_library().gait(0.15)
+    records = step_records(contact_walk.logs)[5:]  # the settled steps
+    speed = np.sum(records[:, 3]) / np.sum(records[:, 4])
+    assert speed == pytest.approx(gait.speed_mps, rel=0.10)
+    assert np.mean(records[:, 3]) == pytest.approx(gait.step_length_m, rel=0.10)
+    assert m["cost_of_transport"] > 0
+
+
+def test_tracking_errors_are_small_in_mid_step(contact_walk):
+    logs = contact_walk.logs
+    t = logs["t"]
+    exchanges = t[np.flatnonzero(np.diff(logs["step_count"]) > 0) + 1]
+    since = t - exchanges[np.searchsorted(exchanges, t, side="right") - 1].clip(min=0)
+    mid = (since > 0.1) & (logs["step_count"] >= 1)
+    error = np.abs(logs["joints"] - logs["references"])[mid]
+    assert error.max() < 0.02  # rad
+
+
+def test_rigid_model_walks_with_the_same_controller(rigid_walk):
+    m = rigid_walk.metrics
+    assert not m["fell"], m["fall_reason"]
+    assert m["steps"] == 8
+    f = stance_forces(rigid_walk.logs)[rigid_walk.logs["step_count"] >= 1]
+    assert f[:, 1].min() > 0
+    gait = load_library().gait(0.15)
+    records = step_records(rigid_walk.logs)[3:]
+    assert np.sum(records[:, 3]) / np.sum(records[:, 4]) == pytest.approx(gait.speed_mps, rel=0.10)
+
+
+def test_contact_touchdown_is_close_to_the_rigid_impact():
+    gait = load_library().gait(0.15)
+    q, v = HybridZeroDynamics(gait.constraints).lift(gait.fixed_point)
+    r = touchdown_comparison(load_scenario(DEFAULT_SCENARIO), q, v)
+    assert r["relative_difference"] < 0.05
+
+
+def test_walk_cli_writes_its_outputs_and_reports_a_fall(tmp_path):
+    # A fall: the torque limit far too low to hold the robot up.
+    path = tmp_path / "weak.yaml"
+    path.write_text("steps: 5\ncontroller: {torque_limit_Nm: 0.2}\n")
+    out = tmp_path / "out"
+    run = subprocess.run(
+        [sys.executable, "-m", "saurian_drake.cli", "walk", str(path), "--output", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 1, run.stderr
+    assert "Traceback" not in run.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["fell"] and metrics["fall_reason"]
+    for name in (
+        "log.npz",
+        "tracking_and_torques.png",
+        "reaction_forces.png",
+        "phase_portrait.png",
+    ):
+        assert (out / name).is_file()
+    log = np.load(out / "log.npz")
+    n = len(log["t"])
+    assert log["hip_xz"].shape == (n, 2) and log["foot_forces"].shape == (n, 2, 2)
+    assert log["joints"].shape == log["torques"].shape == log["references"].shape == (n, 4)
