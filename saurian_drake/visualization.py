@@ -17,7 +17,7 @@ from pydrake.geometry import (
     Rgba,
     Role,
 )
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
@@ -33,13 +33,11 @@ def make_meshcat() -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost"))
 
 
-def camera_pose(hip_x: float) -> RigidTransform:
-    """The 2D camera: in front of the walking plane (+y), walking to the right."""
-    return RigidTransform(RotationMatrix.MakeZRotation(np.pi), [hip_x, 1.0, 0.0])
-
-
 class FollowAndTrail(LeafSystem):
-    """Moves the camera with the hip and draws the feet's recent paths.
+    """Keeps the hip in view and draws the feet's recent paths.
+
+    Following shifts the whole scene (Meshcat's `/drake` tree) by -hip_x
+    rather than moving the camera, so that recordings replay it too.
 
     .. pydrake_system::
 
@@ -47,8 +45,7 @@ class FollowAndTrail(LeafSystem):
         input_ports:
         - measured_state (14: station order)
 
-    The camera offset is recorded with the animation (a recording replays
-    it); the paths show the last `trail_s` seconds.
+    The paths show the last `trail_s` seconds.
     """
 
     def __init__(self, meshcat: Meshcat, trail_s: float = 1.5):
@@ -74,7 +71,8 @@ class FollowAndTrail(LeafSystem):
 
     def _draw(self, context):
         y = self._input.Eval(context)
-        self._meshcat.SetTransform("/Cameras/default", camera_pose(y[0]), context.get_time())
+        self._meshcat.SetTransform("/drake", RigidTransform([-y[0], 0.0, 0.0]),
+                                   context.get_time())
         x = context.get_discrete_state(self._trail).value()
         count, start = int(x[1]), int(x[0])
         if count < 2:
@@ -84,8 +82,8 @@ class FollowAndTrail(LeafSystem):
         for k, (name, color) in enumerate(
             (("left", Rgba(0.85, 0.35, 0.2, 1)), ("right", Rgba(0.3, 0.7, 0.3, 1)))
         ):
-            path = np.vstack([points[:, 2 * k], np.full(count, 0.25), points[:, 2 * k + 1]])
-            self._meshcat.SetLine(f"/foot_paths/{name}", path, 2.0, color)
+            path = np.vstack([points[:, 2 * k], np.full(count, -0.25), points[:, 2 * k + 1]])
+            self._meshcat.SetLine(f"/drake/foot_paths/{name}", path, 2.0, color)
 
 
 def add_visualization(builder, plant, scene_graph, meshcat: Meshcat, measured_state):
@@ -106,7 +104,8 @@ def add_visualization(builder, plant, scene_graph, meshcat: Meshcat, measured_st
     )
     follower = builder.AddNamedSystem("follow_and_trail", FollowAndTrail(meshcat))
     builder.Connect(measured_state, follower.get_input_port())
-    meshcat.Set2dRenderMode(camera_pose(0.0), xmin=-0.5, xmax=0.5, ymin=-0.1, ymax=0.75)
+    # A side view from -y (Drake's 2D default): the robot walks to the right.
+    meshcat.Set2dRenderMode(xmin=-0.5, xmax=0.5, ymin=-0.1, ymax=0.75)
 
 
 class MeshcatControls(LeafSystem):

@@ -174,6 +174,8 @@ def build_walking_diagram(
         ports["foot_forces"] = station.GetOutputPort("contact_forces")
         ports["nonfoot_contact"] = station.GetOutputPort("nonfoot_contact")
     loggers = {k: LogVectorOutput(p, builder, period) for k, p in ports.items()}
+    for name, logger in loggers.items():
+        logger.set_name(f"log_{name}")
     diagram = builder.Build()
     diagram.set_name("saurian_walking")
     return WalkingDiagram(diagram, station, loggers, q0, v0)
@@ -366,6 +368,8 @@ def _run(args) -> int:
         record_html=Path(args.record) if args.record else None,
     )
     write_outputs(result, output)
+    if args.screenshots:
+        _screenshots(meshcat, args, output)
     m = result.metrics
     if m["fell"]:
         log.error("fell after %d steps: %s", m["steps"], m["fall_reason"])
@@ -379,6 +383,24 @@ def _run(args) -> int:
         f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
     )
     return 1 if m["fell"] else 0
+
+
+def _screenshots(meshcat, args, output: Path) -> None:
+    """Pictures of the live view (its final frame) and of the recording."""
+    from saurian_drake.browser import screenshots
+
+    shots = {}
+    if meshcat is not None:
+        shots[meshcat.web_url()] = {output / "live_view.png": 1500}
+    if args.record:
+        shots[Path(args.record).resolve().as_uri()] = {
+            output / "recording_start.png": 800,
+            output / "recording_later.png": 2500,
+        }
+    for url, paths in shots.items():
+        for error in screenshots(url, paths):
+            log.warning("%s: %s", url, error)
+        log.info("screenshots: %s", ", ".join(str(p) for p in paths))
 
 
 def register(subparsers) -> None:
@@ -424,6 +446,12 @@ def register(subparsers) -> None:
         default=0.0,
         metavar="RATE",
         help="pace the simulation at RATE x real time (default: as fast as possible)",
+    )
+    parser.add_argument(
+        "--screenshots",
+        action="store_true",
+        help="save PNG screenshots of the live view and the recording into the output "
+        "folder (needs Chromium and playwright)",
     )
     parser.add_argument(
         "--record",

@@ -1,0 +1,113 @@
+"""Meshcat in a real headless browser, the page's controls, and the diagram
+pictures."""
+
+import re
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from pydrake.systems.analysis import Simulator
+
+from saurian_drake.analysis import step_records
+from saurian_drake.browser import browser_page, screenshots
+from saurian_drake.pictures import system_and_port_names, walking_diagram
+from saurian_drake.scenario import load_scenario
+from saurian_drake.station import set_station_state
+from saurian_drake.visualization import MeshcatControls, make_meshcat
+from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+
+
+def _pixels(path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("RGB"), dtype=float)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    out = tmp_path_factory.mktemp("recording")
+    meshcat = make_meshcat()
+    result = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=4, meshcat=meshcat,
+                  record_html=out / "walk.html")
+    return out, result
+
+
+def test_recording_replays_in_a_real_browser(recording):
+    out, result = recording
+    assert result.metrics["steps"] == 4
+    page = out / "walk.html"
+    shots = {out / "early.png": 600, out / "late.png": 1800}
+    errors = screenshots(page.as_uri(), shots)
+    assert errors == []
+    early, late = (_pixels(p) for p in shots)
+    # The robot is drawn (not a blank canvas), and it moved between moments.
+    for image in (early, late):
+        assert image.std() > 20
+        assert (np.abs(image - 255).sum(axis=2) > 100).mean() > 0.02
+    assert np.abs(early - late).sum(axis=2).astype(bool).mean() > 0.005
+
+
+def test_live_view_and_the_stop_button(tmp_path):
+    """A browser on the live page clicks Stop; the walk ends cleanly.
+
+    Meshcat belongs to the thread that made it, so the walk runs here and the
+    browser in a thread of its own.
+    """
+    meshcat = make_meshcat()
+    url = meshcat.web_url()
+    seen = {}
+
+    def look_and_stop():
+        try:
+            with browser_page(url) as (page, errors):
+                page.wait_for_timeout(2500)
+                page.screenshot(path=str(tmp_path / "live.png"))
+                page.get_by_text("Open Controls").click()
+                page.get_by_text(MeshcatControls.STOP, exact=True).click()
+                page.wait_for_timeout(1000)
+                seen["errors"] = list(errors)
+        except Exception as e:  # reported below, in the test's thread
+            seen["failure"] = e
+
+    browser = threading.Thread(target=look_and_stop)
+    browser.start()
+    result = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=60, meshcat=meshcat,
+                  live_controls=True, realtime_rate=1.0)
+    browser.join(timeout=60)
+    assert "failure" not in seen, seen.get("failure")
+    assert seen["errors"] == []
+    m = result.metrics
+    assert m["stopped_by_user"] and not m["fell"] and m["steps"] < 60
+    assert _pixels(tmp_path / "live.png").std() > 20
+
+
+def test_the_slider_changes_the_walked_step_length():
+    meshcat = make_meshcat()
+    scenario = load_scenario(DEFAULT_SCENARIO, data="gait: {step_length_m: 0.13}")
+    walking = build_walking_diagram(scenario, meshcat=meshcat, live_controls=True)
+    simulator = Simulator(walking.diagram)
+    context = simulator.get_mutable_context()
+    set_station_state(walking.station, walking.station.GetMyMutableContextFromRoot(context),
+                      walking.initial_q, walking.initial_v)
+    simulator.AdvanceTo(4.0)
+    meshcat.SetSliderValue(MeshcatControls.STEP_LENGTH, 0.20)
+    simulator.AdvanceTo(9.0)
+    t, last = walking.loggers["last_step"].FindLog(context).sample_times(), None
+    phase = walking.loggers["gait_phase"].FindLog(context).data().T
+    steps = walking.loggers["last_step"].FindLog(context).data().T
+    records = step_records({"step_count": phase[:, 2], "last_step": steps})
+    before = records[(records[:, 0] > 2.0) & (records[:, 0] < 4.0), 3]
+    after = records[records[:, 0] > 6.5, 3]
+    assert len(before) >= 2 and len(after) >= 2, (t[-1], last)
+    assert after.mean() > before.mean() + 0.03
+
+
+@pytest.mark.parametrize("name", ["walking.svg"])
+def test_committed_pictures_show_the_real_diagrams(name):
+    svg = (DIAGRAMS / name).read_text()
+    shown = {re.sub(r"^name=", "", t) for t in re.findall(r">([^<>]+)</text>", svg)}
+    diagram = walking_diagram(load_scenario(DEFAULT_SCENARIO))
+    missing = {n for n in system_and_port_names(diagram) if n not in shown}
+    assert not missing, f"{name} is out of date (run saurian diagram): {sorted(missing)}"
