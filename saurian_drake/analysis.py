@@ -20,9 +20,13 @@ PAPER = {
 
 
 def step_records(arrays) -> np.ndarray:
-    """One row per exchange: [t, η₁⁻, Θ⁻, step length, duration]."""
-    count = arrays["step_count"]
-    changed = np.flatnonzero(np.diff(count) > 0) + 1
+    """One row per exchange: [t, η₁⁻, Θ⁻, step length, duration].
+
+    A row is taken where the record's own time changes (the step count of a
+    sample can change one tick before the record is latched).
+    """
+    times = arrays["last_step"][:, 0]
+    changed = np.flatnonzero(np.diff(times) != 0) + 1
     return arrays["last_step"][changed]
 
 

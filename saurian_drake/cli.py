@@ -19,6 +19,7 @@ _COMMAND_MODULES = (
     "saurian_drake.walk",
     "saurian_drake.simulate",
     "saurian_drake.gaits.commands",
+    "saurian_drake.hardware.commands",
     "saurian_drake.pictures",
     "saurian_drake.bench",
 )

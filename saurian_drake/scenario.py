@@ -22,6 +22,7 @@ from saurian_drake.control.impact import ImpactDetectorConfig
 from saurian_drake.control.trajectory import TrajectoryConfig
 from saurian_drake.disturbances import Disturbances
 from saurian_drake.errors import ScenarioError
+from saurian_drake.hardware.config import CanHardware
 from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM, ModelParameters
 
 
@@ -191,6 +192,8 @@ class Scenario:
     fall: FallLimits = dataclasses.field(default_factory=FallLimits)
     # Support-leg exchanges a walk takes (`saurian walk --steps` overrides).
     steps: int = 20
+    # The robot over CAN (the station's hardware branch, `saurian hardware`).
+    hardware: CanHardware = dataclasses.field(default_factory=CanHardware)
 
 
 # ---- loading and checking ---------------------------------------------------

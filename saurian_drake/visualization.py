@@ -124,6 +124,7 @@ class MeshcatControls(LeafSystem):
     STEP_LENGTH = "target step length (m)"
     PUSH = "push the hip forward"
     STOP = "stop"
+    STOPPED = "stopped from the Meshcat page"
 
     def __init__(
         self,
@@ -150,7 +151,7 @@ class MeshcatControls(LeafSystem):
 
     def _poll(self, context, discrete_state):
         if self._meshcat.GetButtonClicks(self.STOP) > 0:
-            return EventStatus.ReachedTermination(self, "stopped from the Meshcat page")
+            return EventStatus.ReachedTermination(self, self.STOPPED)
         x = context.get_discrete_state(self._x).value().copy()
         x[0] = self._meshcat.GetSliderValue(self.STEP_LENGTH)
         clicks = self._meshcat.GetButtonClicks(self.PUSH)

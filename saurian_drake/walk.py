@@ -14,7 +14,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig,
+    Simulator,
+    SimulatorConfig,
+    SimulatorStatus,
+)
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
 
@@ -290,8 +295,15 @@ def walk(
     }
     fall_reason = monitor.fall_reason
     completed = monitor.completed
-    stopped = "stopped from the Meshcat page" in status.message()
-    if fall_reason is None and completed < steps and not stopped:
+    # A system other than the monitor ended the run (the page's Stop button,
+    # a hardware safe stop): not a fall, but its reason is kept.
+    ended_by_system = (
+        status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
+        and fall_reason is None
+        and completed < steps
+    )
+    stop_reason = status.message() if ended_by_system else None
+    if fall_reason is None and completed < steps and not ended_by_system:
         fall_reason = f"stopped walking: {completed} of {steps} steps in {max_time:.1f} s"
     arrays = _arrays(logs)
     metrics = walk_metrics(
@@ -302,7 +314,8 @@ def walk(
         wall_time_s=wall,
         steps=completed,
     )
-    metrics["stopped_by_user"] = stopped
+    metrics["stop_reason"] = stop_reason
+    metrics["stopped_by_user"] = bool(stop_reason) and MeshcatControls.STOPPED in stop_reason
     return WalkResult(logs=arrays, metrics=metrics)
 
 

@@ -28,6 +28,8 @@ class _Surfaces:
         self.coefficients = rng.normal(size=(4, 5, 5)) * 0.1
         self.theta_center, self.theta_scale = 1.57, 0.3
         self.step_center, self.step_scale = 0.165, 0.035
+        self.theta_plus_coefficients = np.array([1.78, 0.02])
+        self.theta_minus_coefficients = np.array([1.36, -0.02])
 
     def value(self, theta, sl):
         from numpy.polynomial import polynomial

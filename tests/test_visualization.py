@@ -104,10 +104,14 @@ def test_the_slider_changes_the_walked_step_length():
     assert after.mean() > before.mean() + 0.03
 
 
-@pytest.mark.parametrize("name", ["walking.svg"])
-def test_committed_pictures_show_the_real_diagrams(name):
+@pytest.mark.parametrize(
+    "name, scenario, hardware",
+    [("walking.svg", DEFAULT_SCENARIO, False),
+     ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml", True)],
+)
+def test_committed_pictures_show_the_real_diagrams(name, scenario, hardware):
     svg = (DIAGRAMS / name).read_text()
     shown = {re.sub(r"^name=", "", t) for t in re.findall(r">([^<>]+)</text>", svg)}
-    diagram = walking_diagram(load_scenario(DEFAULT_SCENARIO))
+    diagram = walking_diagram(load_scenario(scenario), hardware=hardware)
     missing = {n for n in system_and_port_names(diagram) if n not in shown}
     assert not missing, f"{name} is out of date (run saurian diagram): {sorted(missing)}"

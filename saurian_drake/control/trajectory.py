@@ -1,8 +1,9 @@
 """The adaptive trajectory generator of Sec. 5.3 (eqs. 40, 55-65).
 
 References come from the gait surfaces q_d_aux(Θ, sl_r) of the library,
-evaluated at the measured Θ and at a step length sl_r that follows the target
-sl_d through the first-order transition (56). At each support-leg exchange:
+evaluated at the measured Θ (held within the gaits' range [Θ⁻, Θ⁺]) and at a
+step length sl_r that follows the target sl_d through the first-order
+transition (56). At each support-leg exchange:
 
 - the reset law (55) picks the step length whose surface best fits the
   post-impact joints, sl_r(0) = argmin Σ (q_d_aux(Θ⁺, sl) - q_b⁺)², over the
@@ -20,6 +21,7 @@ import logging
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from numpy.polynomial import polynomial
 from scipy.optimize import minimize_scalar
 
 from saurian_drake.dynamics import pinned_model, pinned_state, relabel
@@ -50,6 +52,8 @@ class SurfaceJet:
         self._c = np.asarray(surfaces.coefficients)
         self._x0, self._xs = surfaces.theta_center, surfaces.theta_scale
         self._y0, self._ys = surfaces.step_center, surfaces.step_scale
+        self._theta_plus = np.asarray(surfaces.theta_plus_coefficients)
+        self._theta_minus = np.asarray(surfaces.theta_minus_coefficients)
         self._n = n = self._c.shape[1]
         k = np.arange(n, dtype=float)
         self._d1, self._d2 = k[1:], (k * (k - 1))[2:]
@@ -63,6 +67,12 @@ class SurfaceJet:
         ddp = np.zeros(self._n)
         ddp[2:] = self._d2 * p[:-2] / (scale * scale)
         return p, dp, ddp
+
+    def theta_range(self, sl) -> tuple[float, float]:
+        """(Θ⁻, Θ⁺) of the gaits at step length sl (rad)."""
+        y = (sl - self._y0) / self._ys
+        return (float(polynomial.polyval(y, self._theta_minus)),
+                float(polynomial.polyval(y, self._theta_plus)))
 
     def value(self, theta, sl) -> np.ndarray:
         px, _, _ = self._basis((theta - self._x0) / self._xs, self._xs)
@@ -153,7 +163,8 @@ class TrajectoryGenerator(LeafSystem):
         lo, hi = self._sl_bounds
 
         def error(sl):
-            return float(np.sum((self._jet.value(theta_plus, sl) - q_b_plus) ** 2))
+            theta = np.clip(theta_plus, *self._jet.theta_range(sl))
+            return float(np.sum((self._jet.value(theta, sl) - q_b_plus) ** 2))
 
         return float(
             minimize_scalar(error, bounds=(lo, hi), method="bounded", options={"xatol": 1e-5}).x
@@ -186,6 +197,12 @@ class TrajectoryGenerator(LeafSystem):
         q_s, v_s = pinned_state(y, stance)
         theta, theta_dot = self._model.theta_rate(q_s, v_s)
         sl = x[_SL_R]
+        # Outside the gaits' range of Θ (an early or late touchdown) the
+        # references hold the posture at the end of the range rather than
+        # extrapolate the surfaces.
+        lo, hi = self._jet.theta_range(sl)
+        if not lo <= theta <= hi:
+            theta, theta_dot = min(max(theta, lo), hi), 0.0
         sl_dot = (self._sl_port.Eval(context)[0] - sl) / self._config.tau_sl_s
         sl_ddot = -sl_dot / self._config.tau_sl_s
         q, dq, ddq, q_sl, q_slsl, q_thsl = self._jet(theta, sl)

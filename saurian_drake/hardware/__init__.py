@@ -1,0 +1,12 @@
+"""The robot over CAN: the hardware branch of the station, in layers.
+
+- `config`: the scenario's `hardware:` section (buses, drives, boom node,
+  watchdog, capture, emulator faults);
+- `protocol`: pure encode/decode of the MIT-mode and boom frames;
+- `transport`: the python-can buses, send-all-then-collect, the safe stop;
+- `interface`: the CanHardwareInterface LeafSystem;
+- `station`: `MakeCanHardwareStation` and `hardware_session`;
+- `emulator`: the drives and boom node on the far end, over the Drake plant;
+- `budget`: the bus load of a configuration;
+- `commands`: `saurian hardware` and `saurian emulate`.
+"""

@@ -1,0 +1,233 @@
+"""`saurian hardware` (walk the robot over CAN) and `saurian emulate`."""
+
+import contextlib
+import dataclasses
+import logging
+import sys
+import time
+from pathlib import Path
+
+from saurian_drake.hardware.budget import bus_loads, overloaded
+from saurian_drake.hardware.config import JOINTS, bus_of, check_hardware, drive_of
+from saurian_drake.hardware.transport import CanFault
+
+log = logging.getLogger(__name__)
+
+
+def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
+    """What a run would do: rate, buses, drives, loads, watchdog, capture."""
+    config = scenario.hardware
+    rate = 1.0 / scenario.controller.period_s
+    lines = [
+        f"plan for {scenario_name}: {rate:g} Hz control rate "
+        f"({scenario.controller.period_s * 1e3:g} ms), host id {config.host_id}, "
+        + (
+            "as fast as the replies come"
+            if config.realtime_rate == 0
+            else f"real-time rate {config.realtime_rate:g}"
+        ),
+    ]
+    for load in bus_loads(config, rate):
+        members = [
+            f"{j} (id {drive_of(config, j).drive_id})"
+            for j in JOINTS
+            if bus_of(config, j) == load.bus
+        ]
+        if load.boom:
+            members.append(
+                f"boom node (id 0x{config.boom.frame_id:03X}, {1.0 / config.boom.period_s:g} Hz)"
+            )
+        flag = "  ABOVE THE CEILING" if load.worst_case > config.max_bus_load else ""
+        lines.append(
+            f"  bus {load.bus} {load.name} at {load.bitrate / 1e3:g} kbit/s: "
+            f"{', '.join(members)}; load {100 * load.nominal:.1f} % nominal, "
+            f"{100 * load.worst_case:.1f} % worst case "
+            f"(ceiling {100 * config.max_bus_load:g} %){flag}"
+        )
+    for j in JOINTS:
+        d = drive_of(config, j)
+        lines.append(
+            f"  {j}: direction {d.direction:+d}, gear {d.gear_ratio:g}, offset "
+            f"{d.zero_offset_rad:g} rad, limits {d.limits_rad} rad, |torque| <= "
+            f"{d.max_torque_Nm:g} N·m"
+        )
+    w = config.watchdog
+    lines.append(
+        f"  watchdog: replies within {w.reply_deadline_s * 1e3:g} ms of sending, a "
+        f"drive silent > {w.reply_timeout_s * 1e3:g} ms or a boom frame older than "
+        f"{w.boom_timeout_s * 1e3:g} ms stops the run"
+    )
+    capture = output / config.capture_file if output and config.capture_file else None
+    lines.append(f"  capture: {capture or 'none'}")
+    return lines
+
+
+def _run_hardware(args) -> int:
+    from saurian_drake.hardware.emulator import CanRobotEmulator
+    from saurian_drake.hardware.station import hardware_session
+    from saurian_drake.scenario import load_scenario
+    from saurian_drake.walk import walk, write_outputs
+
+    scenario = load_scenario(args.scenario)
+    config = scenario.hardware
+    check_hardware(config)
+    output = Path(args.output)
+    loads = bus_loads(config, 1.0 / scenario.controller.period_s)
+    for load in overloaded(config, loads):
+        log.warning(
+            "bus %d (%s) is loaded %.0f %% in the worst case, above %.0f %%",
+            load.bus,
+            load.name,
+            100 * load.worst_case,
+            100 * config.max_bus_load,
+        )
+    plan = plan_lines(args.scenario, scenario, output)
+    if args.dry_run:
+        print("\n".join(plan + ["(dry run: nothing sent)"]))
+        return 0
+    for line in plan:
+        log.info("%s", line)
+    with contextlib.ExitStack() as stack:
+        if args.emulate:
+            stack.enter_context(CanRobotEmulator(scenario))
+        session = stack.enter_context(hardware_session(output))
+        try:
+            result = walk(
+                scenario=scenario,
+                steps=args.steps,
+                hardware=True,
+                realtime_rate=config.realtime_rate,
+            )
+        except (RuntimeError, CanFault) as e:  # the start failed
+            print(f"saurian hardware: safe stop: {session.fault or e}", file=sys.stderr)
+            return 1
+    fault = session.fault
+    capture = next((t.capture_path for t in session.transports if t.capture_path), None)
+    result.metrics["hardware"] = {
+        "safe_stop_reason": fault,
+        "capture": str(capture) if capture else None,
+        "emulated": bool(args.emulate),
+        "bus_load": [dataclasses.asdict(load) for load in loads],
+    }
+    write_outputs(result, output)
+    m = result.metrics
+    print(
+        f"{m['steps']} steps over CAN{' (emulated)' if args.emulate else ''}, "
+        f"{m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s ({m['mean_speed_mps']:.3f} m/s, "
+        f"step {m['mean_step_length_m']:.3f} m), {m['realtime_factor']:.1f}x real time; "
+        + (f"safe stop: {fault}" if fault else "stopped cleanly")
+        + f". Results in {output}/"
+        + (f", bus capture {capture}" if capture else "")
+    )
+    if fault:
+        print(f"saurian hardware: safe stop: {fault}", file=sys.stderr)
+    return 1 if fault or m["fell"] else 0
+
+
+def _run_emulate(args) -> int:
+    from saurian_drake.hardware.emulator import CanRobotEmulator
+    from saurian_drake.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    config = scenario.hardware
+    check_hardware(config)
+    if any(bus.interface == "virtual" for bus in config.buses):
+        log.warning(
+            "python-can's virtual interface reaches this process only: "
+            "use `saurian hardware --emulate` for it, or socketcan (vcan) "
+            "between two processes"
+        )
+    capture = Path(args.output) / config.capture_file if config.capture_file else None
+    with CanRobotEmulator(scenario, capture_path=capture) as emulator:
+        log.info(
+            "emulating the robot%s; Ctrl-C ends",
+            f" for {args.duration:g} s" if args.duration else "",
+        )
+        end = time.monotonic() + args.duration if args.duration else float("inf")
+        try:
+            while time.monotonic() < end:
+                time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
+        except KeyboardInterrupt:
+            pass
+    print(
+        f"emulated {emulator.steps} plant steps ({emulator.time_s:.3f} s), "
+        f"{emulator.frames_in} frames in, {emulator.frames_out} out"
+        + (f"; bus capture {capture}" if capture else "")
+    )
+    return 0
+
+
+def register(subparsers) -> None:
+    hardware = subparsers.add_parser(
+        "hardware",
+        help="walk the robot over CAN (or its emulator): the hardware branch",
+        description=(
+            "Run the unchanged walking controller on the CAN hardware branch of "
+            "the station: every drive enters motor mode, each tick sends all "
+            "torque commands and collects the replies and the boom frame, and "
+            "any fault (a silent drive, a stale boom frame, a joint beyond its "
+            "limits, a bad reply, a non-finite command, a bus error) ends in the "
+            "safe stop: zero torque and exit motor mode to every drive, as at "
+            "every other end. Writes metrics.json, log.npz and plots like "
+            "`saurian walk`, plus the bus capture, into the output folder; exits "
+            "with 1 after a safe stop or a fall. Without --emulate nothing but "
+            "this interface is put on the bus."
+        ),
+    )
+    hardware.add_argument(
+        "scenario",
+        help="scenario YAML with a `hardware:` section (e.g. diagrams/hil_virtual_can.yaml)",
+    )
+    hardware.add_argument(
+        "--output",
+        default="results/hardware",
+        metavar="DIR",
+        help="folder for the results (default: results/hardware)",
+    )
+    hardware.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        metavar="N",
+        help="support-leg exchanges to take (default: the scenario's)",
+    )
+    hardware.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the plan (buses, drives, rate, bus load) and send nothing",
+    )
+    hardware.add_argument(
+        "--emulate",
+        action="store_true",
+        help="also run the emulated drives and boom node in this "
+        "process, on the scenario's buses (with the virtual "
+        "interface: the whole robot over CAN without hardware)",
+    )
+    hardware.set_defaults(func=_run_hardware)
+
+    emulate = subparsers.add_parser(
+        "emulate",
+        help="be the robot on the CAN bus: emulated drives and boom node",
+        description=(
+            "Answer on the scenario's buses as the four MIT-mode drives and the "
+            "boom sensor node do, backed by the Drake contact plant in lockstep "
+            "(one control period per command set), with the scenario's "
+            "`hardware.emulator.faults`. For another process's host use a bus "
+            "both can reach (socketcan vcan0); never on a bus with real drives."
+        ),
+    )
+    emulate.add_argument("scenario", help="scenario YAML with a `hardware:` section")
+    emulate.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="wall-clock seconds to run (default: until Ctrl-C)",
+    )
+    emulate.add_argument(
+        "--output",
+        default="results/emulate",
+        metavar="DIR",
+        help="folder for the bus capture (default: results/emulate)",
+    )
+    emulate.set_defaults(func=_run_emulate)

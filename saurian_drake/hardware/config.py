@@ -1,0 +1,330 @@
+"""The scenario's description of the robot over CAN (`Scenario.hardware`).
+
+Plain dataclasses with a default for every field, loaded with
+`yaml_load_typed` as part of the scenario. Joint and motor sides are related
+per drive by
+
+    joint angle  = direction * motor position / gear_ratio + zero_offset_rad
+    joint rate   = direction * motor velocity / gear_ratio
+    joint torque = direction * gear_ratio * motor torque
+
+so a drive with the defaults (direction +1, gear ratio 1, offset 0) reports
+the joint itself. This module imports nothing from the scenario, station or
+walk modules (the scenario imports it).
+"""
+
+import dataclasses
+import typing
+
+from saurian_drake.errors import ScenarioError
+
+# The station's actuation order; drives are named by these.
+JOINTS = ("h_l", "h_r", "k_l", "k_r")
+
+_DEFAULT_IDS = {"h_l": 1, "h_r": 2, "k_l": 3, "k_r": 4}
+# The URDF's joint limits (rad): hips ±1.8, knees [-0.1, 2.4].
+_DEFAULT_LIMITS = {"h": [-1.8, 1.8], "k": [-0.1, 2.4]}
+
+
+@dataclasses.dataclass
+class DriveRanges:
+    """The value ranges of a drive's MIT-mode frames (motor side, per firmware)."""
+
+    # Position range [lo, hi] of the 16-bit field (rad).
+    position_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [-12.5, 12.5])
+    # Velocity range [lo, hi] of the 12-bit field (rad/s).
+    velocity_rad_per_s: typing.List[float] = dataclasses.field(
+        default_factory=lambda: [-25.64, 25.64]
+    )
+    # Stiffness range [lo, hi] of the 12-bit field (N·m/rad).
+    kp_Nm_per_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 500.0])
+    # Damping range [lo, hi] of the 12-bit field (N·m·s/rad).
+    kd_Nms_per_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 5.0])
+    # Torque range [lo, hi] of the 12-bit fields, command and reply (N·m).
+    torque_Nm: typing.List[float] = dataclasses.field(default_factory=lambda: [-18.0, 18.0])
+
+
+@dataclasses.dataclass
+class Drive:
+    """One joint's motor drive."""
+
+    # The joint it moves: h_l, h_r, k_l or k_r.
+    joint: str = "h_l"
+    # Its CAN id (standard 11-bit; commands go to it, its replies to the host).
+    drive_id: int = 1
+    # The value ranges its firmware scales frames with.
+    ranges: DriveRanges = dataclasses.field(default_factory=DriveRanges)
+    # +1 or -1: the sign between motor and joint rotation.
+    direction: int = 1
+    # Motor turns per joint turn.
+    gear_ratio: float = 1.0
+    # Joint angle at motor position zero (rad).
+    zero_offset_rad: float = 0.0
+    # Joint angles [lo, hi] beyond which the run stops (rad).
+    limits_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [-1.8, 1.8])
+    # Largest joint torque ever sent (N·m); commands are clamped to it.
+    max_torque_Nm: float = 5.0
+
+
+def _default_drives() -> typing.List[Drive]:
+    return [
+        Drive(joint=j, drive_id=_DEFAULT_IDS[j], limits_rad=list(_DEFAULT_LIMITS[j[0]]))
+        for j in JOINTS
+    ]
+
+
+@dataclasses.dataclass
+class CanBus:
+    """One CAN bus, as python-can opens it, and the drives on it."""
+
+    # python-can interface: socketcan, pcan, slcan, virtual, ...
+    interface: str = "socketcan"
+    # Its channel: can0, PCAN_USBBUS1, /dev/ttyACM0, any name for virtual.
+    channel: str = "can0"
+    # Bit rate (bit/s); socketcan takes it from `ip link` instead.
+    bitrate: int = 1_000_000
+    # The joints whose drives are on this bus.
+    drives: typing.List[str] = dataclasses.field(default_factory=lambda: list(JOINTS))
+
+
+@dataclasses.dataclass
+class BoomNode:
+    """The boom's sensor node: hip travel, hip height and torso pitch."""
+
+    # Index (in `buses`) of the bus it broadcasts on.
+    bus: int = 0
+    # Its standard CAN id.
+    frame_id: int = 0x0B0
+    # How often it broadcasts (s); for the bus budget and the emulator.
+    period_s: float = 1.0e-3
+    # Cutoff of the low-pass filter on its difference quotients, the rates (Hz).
+    rate_cutoff_Hz: float = 60.0
+
+
+@dataclasses.dataclass
+class Watchdog:
+    """What ends a run in the safe stop, and how long the host waits."""
+
+    # Replies are collected for at most this long after a tick's commands
+    # are sent (s, wall clock); a late reply counts as missed.
+    reply_deadline_s: float = 0.8e-3
+    # A drive that has not answered for longer than this stops the run (s).
+    reply_timeout_s: float = 5.0e-3
+    # A boom frame older than this stops the run (s).
+    boom_timeout_s: float = 10.0e-3
+    # The start waits this long for every drive and the boom node (s, wall).
+    startup_timeout_s: float = 0.5
+    # Largest change of a joint angle between replies beyond what the
+    # velocity range allows; more is an implausible (corrupt) reply (rad).
+    position_jump_rad: float = 0.05
+
+
+@dataclasses.dataclass
+class DropReplies:
+    """The drive (every drive if joint is empty) loses a share of its replies."""
+
+    joint: str = ""
+    # Share of the replies lost (0 to 1).
+    share: float = 0.5
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class DelayReplies:
+    """The drive (every drive if joint is empty) answers late."""
+
+    joint: str = ""
+    # Wall-clock delay of every reply (s).
+    delay_s: float = 0.1
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class StopDrive:
+    """The drive goes silent and limp."""
+
+    joint: str = "k_l"
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class CorruptBytes:
+    """Random data bytes (position, velocity, torque) in the drive's replies."""
+
+    joint: str = "k_l"
+    # Share of the replies corrupted (0 to 1).
+    share: float = 1.0
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class WrongId:
+    """The drive answers with another id in byte 0."""
+
+    joint: str = "k_l"
+    # The id it answers with.
+    answer_id: int = 9
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class PositionOutOfRange:
+    """The drive's reported position drifts away until beyond the joint's limits."""
+
+    joint: str = "k_l"
+    # Drift of the reported joint angle (rad/s), slow enough to look plausible.
+    drift_rad_per_s: float = 5.0
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class StopBoom:
+    """The boom node goes silent."""
+
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class ErrorFrame:
+    """An error frame on the bus (a controller error, as socketcan reports it)."""
+
+    # Index of the bus.
+    bus: int = 0
+    # Emulated time it is sent (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class BusOff:
+    """A bus-off error frame, then nothing the emulator sends gets through."""
+
+    # Index of the bus.
+    bus: int = 0
+    # Emulated time it happens (s).
+    start_s: float = 0.0
+
+
+Fault = typing.Union[
+    DropReplies,
+    DelayReplies,
+    StopDrive,
+    CorruptBytes,
+    WrongId,
+    PositionOutOfRange,
+    StopBoom,
+    ErrorFrame,
+    BusOff,
+]
+
+
+@dataclasses.dataclass
+class Emulation:
+    """The wire-level emulator (`saurian emulate`, `saurian hardware --emulate`)."""
+
+    # Faults it injects, e.g. `[!StopDrive {joint: k_l, start_s: 0.5}]`.
+    faults: typing.List[Fault] = dataclasses.field(default_factory=list)
+    # Seed of the random choices of the faults.
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class CanHardware:
+    """The robot over CAN: buses, drives, boom node, watchdog and capture."""
+
+    # The buses, with the drives split between them.
+    buses: typing.List[CanBus] = dataclasses.field(default_factory=lambda: [CanBus()])
+    # One drive per joint.
+    drives: typing.List[Drive] = dataclasses.field(default_factory=_default_drives)
+    boom: BoomNode = dataclasses.field(default_factory=BoomNode)
+    # The host's CAN id (the drives' replies carry it).
+    host_id: int = 0
+    watchdog: Watchdog = dataclasses.field(default_factory=Watchdog)
+    # Pacing of the run against the wall clock: 1 on a robot, 0 as fast as
+    # the replies come (against the lockstep emulator).
+    realtime_rate: float = 1.0
+    # File name of the bus capture in the run's folder: .log (candump) or
+    # .blf (Vector); empty writes none.
+    capture_file: str = "can.log"
+    # Bus load above which the plan warns (share of the bit rate).
+    max_bus_load: float = 0.7
+    emulator: Emulation = dataclasses.field(default_factory=Emulation)
+
+
+def _range_ok(values) -> bool:
+    return len(values) == 2 and values[0] < values[1]
+
+
+def check_hardware(config: CanHardware) -> None:
+    """Raises ScenarioError naming the first inconsistent `hardware` field."""
+
+    def bad(field, why):
+        raise ScenarioError(f"field 'hardware.{field}': {why}")
+
+    if not config.buses:
+        bad("buses", "needs at least one bus")
+    drives = {}
+    for i, drive in enumerate(config.drives):
+        where = f"drives[{i}]"
+        if drive.joint not in JOINTS:
+            bad(f"{where}.joint", f"{drive.joint!r} is not one of {', '.join(JOINTS)}")
+        if drive.joint in drives:
+            bad(f"{where}.joint", f"{drive.joint} has two drives")
+        drives[drive.joint] = drive
+        if not 0 < drive.drive_id <= 0x7FF or drive.drive_id in (
+            config.host_id,
+            config.boom.frame_id,
+        ):
+            bad(f"{where}.drive_id", f"{drive.drive_id} is not a free 11-bit id")
+        if drive.direction not in (-1, 1):
+            bad(f"{where}.direction", f"must be +1 or -1, got {drive.direction}")
+        if drive.gear_ratio <= 0:
+            bad(f"{where}.gear_ratio", f"must be positive, got {drive.gear_ratio}")
+        if drive.max_torque_Nm <= 0:
+            bad(f"{where}.max_torque_Nm", f"must be positive, got {drive.max_torque_Nm}")
+        if not _range_ok(drive.limits_rad):
+            bad(f"{where}.limits_rad", f"needs [lo, hi] with lo < hi, got {drive.limits_rad}")
+        for f in dataclasses.fields(DriveRanges):
+            if not _range_ok(getattr(drive.ranges, f.name)):
+                bad(f"{where}.ranges.{f.name}", "needs [lo, hi] with lo < hi")
+    ids = [d.drive_id for d in config.drives]
+    if len(set(ids)) != len(ids):
+        bad("drives", f"drive ids must differ, got {ids}")
+    if sorted(drives) != sorted(JOINTS):
+        bad("drives", f"needs one drive for each of {', '.join(JOINTS)}")
+    placed = [j for bus in config.buses for j in bus.drives]
+    if sorted(placed) != sorted(JOINTS):
+        bad("buses", f"every joint's drive must be on exactly one bus, got {placed}")
+    if not 0 <= config.boom.bus < len(config.buses):
+        bad("boom.bus", f"no bus {config.boom.bus} (there are {len(config.buses)})")
+    if config.boom.rate_cutoff_Hz <= 0:
+        bad("boom.rate_cutoff_Hz", "must be positive")
+    for f in dataclasses.fields(Watchdog):
+        if getattr(config.watchdog, f.name) <= 0:
+            bad(f"watchdog.{f.name}", "must be positive")
+    if config.realtime_rate < 0:
+        bad("realtime_rate", "must not be negative")
+    if config.capture_file and not config.capture_file.endswith((".log", ".blf")):
+        bad("capture_file", f"{config.capture_file!r}: use a .log or .blf name")
+    for i, fault in enumerate(config.emulator.faults):
+        joint = getattr(fault, "joint", "")
+        if joint and joint not in JOINTS:
+            bad(f"emulator.faults[{i}].joint", f"{joint!r} is not one of {', '.join(JOINTS)}")
+        if not 0 <= getattr(fault, "bus", 0) < len(config.buses):
+            bad(f"emulator.faults[{i}].bus", f"no bus {fault.bus}")
+
+
+def drive_of(config: CanHardware, joint: str) -> Drive:
+    """The drive of a joint."""
+    return next(d for d in config.drives if d.joint == joint)
+
+
+def bus_of(config: CanHardware, joint: str) -> int:
+    """Index of the bus a joint's drive is on."""
+    return next(i for i, bus in enumerate(config.buses) if joint in bus.drives)

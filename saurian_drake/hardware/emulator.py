@@ -1,0 +1,354 @@
+"""A wire-level emulator of the robot: four drives and the boom node on CAN.
+
+`CanRobotEmulator(scenario)` sits on the far end of the scenario's buses and
+answers as the protocol says, backed by the simulated station (the Drake
+contact plant). It runs in lockstep: once a command has come for every drive,
+the plant advances one control period with the commanded torques, then the
+boom node broadcasts the new pose and each drive answers with its new
+position, velocity and torque. So a run is deterministic and as fast as the
+CPU allows, and the host-emulator loop has the delay of the simulated
+station (the measurement a command is computed from is one period old when
+it is applied). The special frames are answered at once with the current
+state; while the plant waits for commands the boom node repeats its frame
+every 20 ms of wall time.
+
+A drive applies t = kp (p - p_m) + kd (v - v_m) + t_ff (motor side, clamped
+to its torque range) in motor mode, nothing otherwise. The faults of
+`scenario.hardware.emulator.faults` start at their emulated time; after a
+bus-off, nothing the emulator sends on that bus gets through (what the host
+sends still arrives, as after the host's bus-off recovery).
+"""
+
+import heapq
+import logging
+import threading
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from saurian_drake.hardware.config import (
+    JOINTS,
+    BusOff,
+    CorruptBytes,
+    DelayReplies,
+    DropReplies,
+    ErrorFrame,
+    PositionOutOfRange,
+    StopBoom,
+    StopDrive,
+    WrongId,
+    bus_of,
+    check_hardware,
+    drive_of,
+)
+from saurian_drake.hardware.protocol import (
+    CAN_ERR_BUSOFF,
+    CAN_ERR_CRTL,
+    COMMAND_LENGTH,
+    BoomPose,
+    JointScale,
+    MitCommand,
+    MitReply,
+    decode_command,
+    encode_boom,
+    encode_reply,
+    special_frame,
+)
+from saurian_drake.hardware.transport import BusCapture, sent_copy
+
+log = logging.getLogger(__name__)
+
+# Boom frames repeat this often (s, wall clock) while the plant waits.
+_IDLE_BROADCAST_S = 0.02
+
+
+class _EmulatedDrive:
+    """One drive's firmware state."""
+
+    def __init__(self, joint: str, config):
+        self.joint = joint
+        self.index = JOINTS.index(joint)
+        self.scale = JointScale(drive_of(config, joint))
+        self.drive_id = self.scale.drive.drive_id
+        self.bus = bus_of(config, joint)
+        self.motor_mode = False
+        self.zero_rad = 0.0  # motor position taken as zero by "set zero"
+        self.command = MitCommand()
+        self.torque_Nm = 0.0  # motor side, applied over the last step
+
+    def motor_torque(self, p: float, v: float) -> float:
+        if not self.motor_mode:
+            return 0.0
+        c = self.command
+        t = (
+            c.kp_Nm_per_rad * (c.position_rad - p)
+            + c.kd_Nms_per_rad * (c.velocity_rad_per_s - v)
+            + c.torque_Nm
+        )
+        lo, hi = self.scale.drive.ranges.torque_Nm
+        return min(max(t, lo), hi)
+
+
+class _BusListener(can.Listener):
+    def __init__(self, emulator: "CanRobotEmulator", index: int):
+        self._emulator = emulator
+        self._index = index
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self._emulator._on_frame(self._index, msg)
+
+    def on_error(self, exc: Exception) -> None:
+        log.error("emulator, bus %d: %s", self._index, exc)
+
+
+class CanRobotEmulator:
+    """The robot's far end of the CAN buses (a context manager; see module)."""
+
+    def __init__(self, scenario, *, initial_state=None, capture_path: Path | None = None):
+        # Imported here: the simulated station and the gaits are the
+        # emulator's, not the hardware branch's, dependencies.
+        from saurian_drake.gaits.library import load_library
+        from saurian_drake.station import MakeSaurianStation, set_station_state
+        from saurian_drake.walk import initial_walking_state
+
+        self._config = config = scenario.hardware
+        check_hardware(config)
+        self._period = scenario.controller.period_s
+        self._station = MakeSaurianStation(scenario)
+        self._simulator = Simulator(self._station)
+        self._context = self._simulator.get_mutable_context()
+        q, v = (
+            initial_state
+            if initial_state is not None
+            else initial_walking_state(scenario, load_library())
+        )
+        set_station_state(self._station, self._context, np.asarray(q), np.asarray(v))
+        self._station.GetInputPort("hip_force").FixValue(
+            self._context, np.asarray(scenario.disturbances.hip_force_N)
+        )
+        self._actuation = self._station.GetInputPort("actuation")
+        self._actuation.FixValue(self._context, np.zeros(4))
+        self._state = self._station.GetOutputPort("measured_state")
+        self._simulator.Initialize()
+        self._drives = {j: _EmulatedDrive(j, config) for j in JOINTS}
+        self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
+        self._faults = list(config.emulator.faults)
+        self._rng = np.random.default_rng(config.emulator.seed)
+        self._capture_path = capture_path
+        self._lock = threading.RLock()
+        self._pending: set[str] = set()
+        self._delayed: list = []  # heap of (due, sequence, bus, frame)
+        self._sequence = 0
+        self._bus_off: set[int] = set()
+        self._errors_sent: set[int] = set()  # ids of ErrorFrame/BusOff faults done
+        self._last_broadcast = 0.0
+        self._buses: list[can.BusABC] = []
+        self._notifiers: list[can.Notifier] = []
+        self._capture: BusCapture | None = None
+        self._stopping = threading.Event()
+        self._thread: threading.Thread | None = None
+        # For tests and summaries: the last frame each drive received, the
+        # plant steps taken, frames received and sent.
+        self.last_received: dict[str, bytes] = {}
+        self.steps = 0
+        self.frames_in = 0
+        self.frames_out = 0
+
+    # ---- lifecycle ------------------------------------------------------
+
+    def __enter__(self) -> "CanRobotEmulator":
+        for bus in self._config.buses:
+            self._buses.append(
+                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
+            )
+        if self._capture_path is not None:
+            self._capture = BusCapture(self._capture_path)
+        self._notifiers = [
+            can.Notifier(bus, [_BusListener(self, i)], timeout=0.05)
+            for i, bus in enumerate(self._buses)
+        ]
+        self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
+        self._thread.start()
+        log.info(
+            "emulating drives %s and the boom node on %s",
+            ", ".join(JOINTS),
+            ", ".join(f"{b.interface}:{b.channel}" for b in self._config.buses),
+        )
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stopping.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        for notifier in self._notifiers:
+            notifier.stop(timeout=0.2)
+        for bus in self._buses:
+            bus.shutdown()
+        if self._capture is not None:
+            self._capture.stop()
+        self._notifiers, self._buses = [], []
+
+    @property
+    def time_s(self) -> float:
+        """Emulated time (s)."""
+        return self._context.get_time()
+
+    # ---- the wire -------------------------------------------------------
+
+    def _send(self, bus: int, msg: can.Message) -> None:
+        if bus in self._bus_off:
+            return
+        self._buses[bus].send(msg)
+        self.frames_out += 1
+        if self._capture is not None:
+            self._capture.write(sent_copy(msg, self._config.buses[bus].channel))
+
+    def _on_frame(self, bus: int, msg: can.Message) -> None:
+        with self._lock:
+            self.frames_in += 1
+            if self._capture is not None:
+                self._capture.write(msg)
+            drive = self._by_address.get((bus, msg.arbitration_id))
+            if drive is None or msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+                return
+            data = bytes(msg.data)
+            self.last_received[drive.joint] = data
+            special = special_frame(data)
+            if special is not None:
+                self._special(drive, special)
+                self._answer([drive])
+            elif len(data) == COMMAND_LENGTH:
+                drive.command = decode_command(data, drive.scale.drive.ranges)
+                self._pending.add(drive.joint)
+                if len(self._pending) == len(self._drives):
+                    self._pending.clear()
+                    self._step()
+                    self._bus_errors()
+                    self._broadcast()
+                    self._answer(self._drives.values())
+
+    def _special(self, drive: _EmulatedDrive, what: str) -> None:
+        if what == "enter":
+            drive.motor_mode = True
+        elif what == "exit":
+            drive.motor_mode = False
+            drive.command = MitCommand()
+        else:  # "zero"
+            p, _ = self._motor_state(drive)
+            drive.zero_rad += p
+
+    def _motor_state(self, drive: _EmulatedDrive):
+        x = self._state.Eval(self._context)
+        p = drive.scale.motor_position(x[3 + drive.index]) - drive.zero_rad
+        return p, drive.scale.motor_velocity(x[10 + drive.index])
+
+    def _step(self) -> None:
+        """One control period of the plant under the drives' torques."""
+        torques = np.zeros(4)
+        for drive in self._drives.values():
+            p, v = self._motor_state(drive)
+            drive.torque_Nm = 0.0 if self._active(StopDrive, drive) else drive.motor_torque(p, v)
+            torques[drive.index] = drive.scale.joint_torque(drive.torque_Nm)
+        self._actuation.FixValue(self._context, torques)
+        self._simulator.AdvanceTo(self._context.get_time() + self._period)
+        self.steps += 1
+
+    def _bus_errors(self) -> None:
+        """The error frames of the ErrorFrame and BusOff faults that are due."""
+        for i, fault in enumerate(self._faults):
+            if (
+                isinstance(fault, (ErrorFrame, BusOff))
+                and i not in self._errors_sent
+                and self.time_s >= fault.start_s
+            ):
+                self._errors_sent.add(i)
+                busoff = isinstance(fault, BusOff)
+                self._send(
+                    fault.bus,
+                    can.Message(
+                        is_error_frame=True,
+                        arbitration_id=CAN_ERR_BUSOFF if busoff else CAN_ERR_CRTL,
+                        data=bytes(8),
+                    ),
+                )
+                if busoff:
+                    self._bus_off.add(fault.bus)
+
+    def _broadcast(self) -> None:
+        self._last_broadcast = time.monotonic()
+        if any(isinstance(f, StopBoom) and self.time_s >= f.start_s for f in self._faults):
+            return
+        x = self._state.Eval(self._context)
+        data = encode_boom(BoomPose(x[0], x[1], x[2]))
+        self._send(
+            self._config.boom.bus,
+            can.Message(arbitration_id=self._config.boom.frame_id, data=data, is_extended_id=False),
+        )
+
+    def _active(self, kind, drive: _EmulatedDrive):
+        """The first started fault of this kind on the drive, or None."""
+        for fault in self._faults:
+            if (
+                isinstance(fault, kind)
+                and fault.joint in ("", drive.joint)
+                and self.time_s >= fault.start_s
+            ):
+                return fault
+        return None
+
+    def _answer(self, drives) -> None:
+        """Each drive's reply with its current state, faults applied."""
+        for drive in drives:
+            if self._active(StopDrive, drive):
+                continue
+            drop = self._active(DropReplies, drive)
+            if drop and self._rng.random() < drop.share:
+                continue
+            p, v = self._motor_state(drive)
+            drift = self._active(PositionOutOfRange, drive)
+            if drift:
+                p += drive.scale.motor_position(
+                    drift.drift_rad_per_s * (self.time_s - drift.start_s)
+                ) - drive.scale.motor_position(0.0)
+            data = bytearray(
+                encode_reply(
+                    MitReply(drive.drive_id, p, v, drive.torque_Nm), drive.scale.drive.ranges
+                )
+            )
+            corrupt = self._active(CorruptBytes, drive)
+            if corrupt and self._rng.random() < corrupt.share:
+                data[1:] = self._rng.integers(0, 256, len(data) - 1, dtype=np.uint8).tobytes()
+            wrong = self._active(WrongId, drive)
+            if wrong:
+                data[0] = wrong.answer_id & 0xFF
+            msg = can.Message(
+                arbitration_id=self._config.host_id, data=bytes(data), is_extended_id=False
+            )
+            delay = self._active(DelayReplies, drive)
+            if delay:
+                self._sequence += 1
+                heapq.heappush(
+                    self._delayed,
+                    (time.monotonic() + delay.delay_s, self._sequence, drive.bus, msg),
+                )
+            else:
+                self._send(drive.bus, msg)
+
+    def _run(self) -> None:
+        """Sends delayed replies when due and repeats the boom frame when idle."""
+        while not self._stopping.is_set():
+            with self._lock:
+                now = time.monotonic()
+                while self._delayed and self._delayed[0][0] <= now:
+                    _, _, bus, msg = heapq.heappop(self._delayed)
+                    self._send(bus, msg)
+                if now - self._last_broadcast >= _IDLE_BROADCAST_S:
+                    self._broadcast()
+                # Wake at least every 5 ms: a reply may be delayed meanwhile.
+                wake = min(self._last_broadcast + _IDLE_BROADCAST_S, now + 0.005)
+                if self._delayed:
+                    wake = min(wake, self._delayed[0][0])
+            self._stopping.wait(timeout=max(wake - time.monotonic(), 1e-4))

@@ -1,0 +1,90 @@
+"""The hardware branch of the Saurian station, and the scope of a run on it.
+
+`MakeCanHardwareStation(scenario)` is what `MakeSaurianStation(scenario,
+hardware=True)` returns: a Diagram around the CanHardwareInterface with the
+ports of the simulated station that controllers use.
+
+.. pydrake_system::
+
+    name: SaurianCanStation
+    input_ports:
+    - actuation      (4: [h_l, h_r, k_l, k_r], N·m)
+    output_ports:
+    - measured_state (14: [hip_x, hip_z, q_T, h_l, h_r, k_l, k_r] in m and
+                      rad, then their rates)
+
+Run it inside `hardware_session()`: the stations built there open their buses
+at once, write their bus capture into the session's folder, and are
+safe-stopped (zero torque, exit motor mode) and closed when the session
+ends, however it ends (normal end, fault, exception, Ctrl-C).
+"""
+
+import contextlib
+import contextvars
+import logging
+from pathlib import Path
+
+from pydrake.geometry import Meshcat
+from pydrake.systems.framework import DiagramBuilder
+
+from saurian_drake.hardware.config import check_hardware
+from saurian_drake.hardware.interface import CanHardwareInterface
+from saurian_drake.hardware.transport import CanTransport
+
+log = logging.getLogger(__name__)
+
+_SESSION = contextvars.ContextVar("saurian_hardware_session", default=None)
+
+
+class HardwareSession:
+    """The transports of the CAN stations built during one run."""
+
+    def __init__(self, stack: contextlib.ExitStack, capture_dir: Path | None):
+        self._stack = stack
+        self.capture_dir = capture_dir
+        self.transports: list[CanTransport] = []
+
+    def adopt(self, transport: CanTransport) -> None:
+        """Opens the transport now; the session's end closes it."""
+        self._stack.enter_context(transport)
+        self.transports.append(transport)
+
+    @property
+    def fault(self) -> str | None:
+        """The reason of the first safe stop caused by a fault, if any."""
+        return next((t.fault for t in self.transports if t.fault), None)
+
+
+@contextlib.contextmanager
+def hardware_session(capture_dir: Path | None = None):
+    """The scope of a run on hardware (see the module docstring); yields it."""
+    with contextlib.ExitStack() as stack:
+        session = HardwareSession(stack, capture_dir)
+        token = _SESSION.set(session)
+        try:
+            yield session
+        finally:
+            _SESSION.reset(token)
+
+
+def MakeCanHardwareStation(scenario, meshcat: Meshcat | None = None):
+    """The station over CAN for `scenario.hardware` (meshcat is not used)."""
+    config = scenario.hardware
+    check_hardware(config)
+    session = _SESSION.get()
+    capture = None
+    if session is not None and session.capture_dir is not None and config.capture_file:
+        capture = Path(session.capture_dir) / config.capture_file
+    transport = CanTransport(config, capture_path=capture)
+    if session is not None:
+        session.adopt(transport)
+    builder = DiagramBuilder()
+    interface = builder.AddNamedSystem(
+        "can_hardware_interface",
+        CanHardwareInterface(config, transport, period_s=scenario.controller.period_s),
+    )
+    builder.ExportInput(interface.GetInputPort("actuation"), "actuation")
+    builder.ExportOutput(interface.GetOutputPort("measured_state"), "measured_state")
+    station = builder.Build()
+    station.set_name("saurian_can_station")
+    return station

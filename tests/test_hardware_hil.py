@@ -1,0 +1,192 @@
+"""Hardware in the loop on python-can's virtual bus, against the emulator.
+
+The unchanged walking diagram on the CAN hardware branch walks like the
+direct simulation; every injected fault ends in the safe stop with its
+reason, in bounded time, each drive's last frame being "exit motor mode".
+"""
+
+import re
+import time
+import uuid
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from saurian_drake.cli import main
+from saurian_drake.hardware.config import (
+    JOINTS,
+    BusOff,
+    CorruptBytes,
+    DelayReplies,
+    DropReplies,
+    ErrorFrame,
+    PositionOutOfRange,
+    StopBoom,
+    StopDrive,
+    WrongId,
+    drive_of,
+)
+from saurian_drake.hardware.emulator import CanRobotEmulator
+from saurian_drake.hardware.protocol import EXIT_MOTOR_MODE
+from saurian_drake.hardware.station import hardware_session
+from saurian_drake.scenario import load_scenario
+from saurian_drake.walk import walk
+from tests.test_hardware_protocol import DBC
+from tests.test_scenario import DIAGRAMS
+
+HIL = DIAGRAMS / "hil_virtual_can.yaml"
+STEPS = 10
+
+
+def hil_scenario(*faults):
+    """The HIL scenario on buses of unique names, with the emulator's faults."""
+    scenario = load_scenario(HIL)
+    tag = uuid.uuid4().hex[:8]
+    for bus in scenario.hardware.buses:
+        bus.channel = f"{bus.channel}-{tag}"
+    scenario.hardware.emulator.faults = list(faults)
+    return scenario
+
+
+def step_lengths(result) -> np.ndarray:
+    """The step length of every exchange, read where the latched record changes."""
+    records = result.logs["last_step"]
+    changed = np.flatnonzero(np.diff(records[:, 0]) != 0) + 1
+    return records[changed, 3]
+
+
+def run_hil(scenario, capture_dir, steps=STEPS):
+    with CanRobotEmulator(scenario) as emulator:
+        with hardware_session(capture_dir) as session:
+            result = walk(
+                scenario=scenario,
+                steps=steps,
+                hardware=True,
+                realtime_rate=scenario.hardware.realtime_rate,
+            )
+    return result, session, emulator
+
+
+def sent_by_host(capture):
+    """The frames the host sent, per drive id, from a bus capture."""
+    frames = {}
+    for msg in can.LogReader(str(capture)):
+        if not msg.is_rx and not msg.is_error_frame:
+            frames.setdefault(msg.arbitration_id, []).append(bytes(msg.data))
+    return frames
+
+
+def assert_safe_stop_was_last(scenario, emulator, capture):
+    sent = sent_by_host(capture)
+    for joint in JOINTS:
+        assert emulator.last_received[joint] == EXIT_MOTOR_MODE, joint
+        assert sent[drive_of(scenario.hardware, joint).drive_id][-1] == EXIT_MOTOR_MODE, joint
+
+
+@pytest.fixture(scope="module")
+def direct():
+    return walk(scenario=load_scenario(HIL), steps=STEPS)
+
+
+def test_hil_walks_like_the_direct_simulation(direct, tmp_path, capsys):
+    scenario = hil_scenario()
+    start = time.monotonic()
+    hil, session, emulator = run_hil(scenario, tmp_path)
+    wall = time.monotonic() - start
+    assert session.fault is None
+    assert not hil.metrics["fell"], hil.metrics["fall_reason"]
+    assert hil.metrics["steps"] >= STEPS
+    speed = hil.metrics["mean_speed_mps"], direct.metrics["mean_speed_mps"]
+    step = step_lengths(hil).mean(), step_lengths(direct).mean()
+    with capsys.disabled():
+        print(
+            f"\nHIL over virtual CAN: {hil.metrics['steps']} steps, speed {speed[0]:.4f} "
+            f"vs {speed[1]:.4f} m/s direct, step {step[0]:.4f} vs {step[1]:.4f} m, "
+            f"{wall:.1f} s wall"
+        )
+    assert speed[0] == pytest.approx(speed[1], rel=0.10)
+    assert step[0] == pytest.approx(step[1], rel=0.10)
+    assert wall < 120
+
+    # The capture: every frame decodes with the DBC; one command per drive per tick.
+    capture = tmp_path / scenario.hardware.capture_file
+    assert_safe_stop_was_last(scenario, emulator, capture)
+    dbc = cantools.database.load_file(str(DBC))
+    records = list(can.LogReader(str(capture)))
+    for msg in records:
+        if not (msg.arbitration_id in (1, 2, 3, 4) and msg.data[:7] == b"\xff" * 7):
+            dbc.decode_message(msg.arbitration_id, msg.data)
+    ticks = len(hil.logs["t"])
+    commands = sent_by_host(capture)[drive_of(scenario.hardware, "k_r").drive_id]
+    assert ticks <= len(commands) <= ticks + 4
+
+
+# (fault, reason, longest emulated time from the fault's start to the stop, s)
+FAULTS = [
+    (
+        StopDrive(joint="k_l", start_s=0.3),
+        r"drive k_l \(id 3, bus 0\): no reply for 6\.0 ms",
+        0.007,
+    ),
+    (DropReplies(share=0.6, start_s=0.3), r"drive .*: no reply for 6\.0 ms", 0.2),
+    (
+        DelayReplies(joint="h_r", delay_s=0.5, start_s=0.3),
+        r"drive h_r \(id 2, bus 1\): no reply for 6\.0 ms",
+        0.007,
+    ),
+    (CorruptBytes(joint="k_l", start_s=0.3), r"drive k_l .*: implausible reply", 0.003),
+    (
+        WrongId(joint="k_r", answer_id=9, start_s=0.3),
+        r"reply from unknown drive id 9 on bus 1",
+        0.002,
+    ),
+    (
+        PositionOutOfRange(joint="k_l", drift_rad_per_s=20.0, start_s=0.3),
+        r"drive k_l .*: position 2\.4\d* rad beyond its limits \[-0\.1, 2\.4\] rad",
+        0.2,
+    ),
+    (StopBoom(start_s=0.3), r"boom node: no frame for 11\.0 ms", 0.013),
+    (ErrorFrame(bus=1, start_s=0.3), r"bus 1 \(virtual:saurian_right-\w+\): error frame", 0.002),
+    (BusOff(bus=0, start_s=0.3), r"bus 0 \(virtual:saurian_left-\w+\): bus-off", 0.002),
+]
+
+
+@pytest.mark.parametrize(
+    "fault, reason, within_s", FAULTS, ids=[type(f[0]).__name__ for f in FAULTS]
+)
+def test_every_fault_ends_in_the_safe_stop(fault, reason, within_s, tmp_path):
+    scenario = hil_scenario(fault)
+    start = time.monotonic()
+    result, session, emulator = run_hil(scenario, tmp_path)
+    assert time.monotonic() - start < 30
+    assert session.fault is not None and re.search(reason, session.fault), session.fault
+    # The emulator's clock leads the host's by the period it has just stepped.
+    period = scenario.controller.period_s
+    assert fault.start_s - period - 1e-9 <= result.logs["t"][-1] <= fault.start_s + within_s
+    assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
+
+
+def test_a_drive_missing_at_the_start_fails_it_with_its_name(tmp_path):
+    scenario = hil_scenario(StopDrive(joint="h_r", start_s=0.0))
+    scenario.hardware.watchdog.startup_timeout_s = 0.2
+    with pytest.raises(RuntimeError, match=r"drive h_r \(id 2, bus 1 virtual:saurian_right-"):
+        run_hil(scenario, tmp_path)
+    assert sent_by_host(tmp_path / scenario.hardware.capture_file)[2][-1] == EXIT_MOTOR_MODE
+
+
+def test_the_command_line_runs_over_virtual_can(tmp_path, capsys):
+    assert main(["hardware", str(HIL), "--dry-run"]) == 0
+    plan = capsys.readouterr().out
+    assert "bus 0 virtual:saurian_left at 1000 kbit/s: h_l (id 1), k_l (id 3), boom node" in plan
+    assert "load 52.3 % nominal, 63.5 % worst case" in plan
+    assert "bus 1 virtual:saurian_right" in plan and "41.2 % nominal" in plan
+    assert "nothing sent" in plan
+
+    output = tmp_path / "run"
+    assert main(["hardware", str(HIL), "--emulate", "--steps", "2", "--output", str(output)]) == 0
+    summary = capsys.readouterr().out
+    assert "2 steps over CAN (emulated)" in summary and "stopped cleanly" in summary
+    for name in ("metrics.json", "log.npz", "can.log"):
+        assert (output / name).is_file()

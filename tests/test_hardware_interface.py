@@ -1,0 +1,310 @@
+"""The transport and the CanHardwareInterface on python-can's virtual bus.
+
+The far end is a scripted robot (fixed readings, no plant), so each layer is
+tested alone; the emulator and the walking diagram are test_hardware_hil's.
+"""
+
+import threading
+import time
+import uuid
+
+import can
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from saurian_drake.hardware.config import JOINTS, CanBus, CanHardware, bus_of, drive_of
+from saurian_drake.hardware.protocol import (
+    ENTER_MOTOR_MODE,
+    EXIT_MOTOR_MODE,
+    BoomPose,
+    JointScale,
+    MitReply,
+    decode_command,
+    encode_boom,
+    encode_reply,
+    special_frame,
+)
+from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
+from saurian_drake.hardware.transport import CanFault, CanTransport
+from saurian_drake.scenario import Scenario
+from saurian_drake.station import MakeSaurianStation
+
+JOINT_ANGLES = {"h_l": -0.3, "h_r": -0.1, "k_l": 0.4, "k_r": 0.6}
+JOINT_RATES = {"h_l": 1.0, "h_r": -2.0, "k_l": 0.5, "k_r": 3.0}
+POSE = BoomPose(0.25, 0.42, 0.18)
+
+
+def virtual_config(**changes) -> CanHardware:
+    """Two virtual buses of unique names; k_r mounted reversed through a gear."""
+    tag = uuid.uuid4().hex[:8]
+    config = CanHardware(
+        buses=[
+            CanBus(interface="virtual", channel=f"left-{tag}", drives=["h_l", "k_l"]),
+            CanBus(interface="virtual", channel=f"right-{tag}", drives=["h_r", "k_r"]),
+        ],
+        realtime_rate=0.0,
+    )
+    k_r = drive_of(config, "k_r")
+    k_r.direction, k_r.gear_ratio, k_r.zero_offset_rad = -1, 2.0, 0.1
+    config.watchdog.reply_deadline_s = 0.02
+    config.watchdog.startup_timeout_s = 0.2
+    for name, value in changes.items():
+        setattr(config, name, value)
+    return config
+
+
+def scenario_with(config: CanHardware) -> Scenario:
+    scenario = Scenario()
+    scenario.hardware = config
+    return scenario
+
+
+class ScriptedRobot(can.Listener):
+    """Drives with fixed joint readings, and a boom node.
+
+    Like the emulator, once every drive has a frame it answers them all, the
+    boom node's frame first (on a bus with drives, so the host has it once
+    their replies are in).
+    """
+
+    def __init__(self, config: CanHardware, *, silent=()):
+        self._config = config
+        self._silent = set(silent)
+        self._scales = {j: JointScale(drive_of(config, j)) for j in JOINTS}
+        self._waiting = set(JOINTS)
+        self._lock = threading.Lock()
+        self.received = {j: [] for j in JOINTS}
+        self.buses = [can.Bus(interface="virtual", channel=b.channel) for b in config.buses]
+        self._notifiers = [can.Notifier(bus, [self], timeout=0.05) for bus in self.buses]
+
+    def on_message_received(self, msg):
+        ids = {drive_of(self._config, j).drive_id: j for j in JOINTS}
+        if msg.arbitration_id not in ids:
+            return
+        with self._lock:
+            joint = ids[msg.arbitration_id]
+            self.received[joint].append(bytes(msg.data))
+            self._waiting.discard(joint)
+            if self._waiting:
+                return
+            self._waiting = set(JOINTS)
+            self.buses[self._config.boom.bus].send(
+                can.Message(arbitration_id=0x0B0, is_extended_id=False, data=encode_boom(POSE))
+            )
+            for joint in JOINTS:
+                if joint not in self._silent:
+                    self._answer(joint)
+
+    def _answer(self, joint):
+        scale = self._scales[joint]
+        reply = MitReply(
+            scale.drive.drive_id,
+            scale.motor_position(JOINT_ANGLES[joint]),
+            scale.motor_velocity(JOINT_RATES[joint]),
+            0.0,
+        )
+        data = encode_reply(reply, scale.drive.ranges)
+        self.buses[bus_of(self._config, joint)].send(
+            can.Message(arbitration_id=0, is_extended_id=False, data=data)
+        )
+
+    def commands(self, joint):
+        """The torque commands a drive received (special frames left out)."""
+        ranges = self._scales[joint].drive.ranges
+        return [decode_command(d, ranges) for d in self.received[joint] if not special_frame(d)]
+
+    def close(self):
+        for notifier in self._notifiers:
+            notifier.stop(timeout=0.2)
+        for bus in self.buses:
+            bus.shutdown()
+
+
+@pytest.fixture
+def config():
+    return virtual_config()
+
+
+@pytest.fixture
+def robot(config):
+    robot = ScriptedRobot(config)
+    yield robot
+    robot.close()
+
+
+def _last_frames_are_the_safe_stop(robot, config):
+    for joint in JOINTS:
+        frames = robot.received[joint]
+        assert frames[-1] == EXIT_MOTOR_MODE, joint
+        assert frames[-2] == JointScale(drive_of(config, joint)).torque_command(0.0), joint
+
+
+def test_both_branches_have_the_contract_ports(config):
+    scenario = scenario_with(config)
+    simulated = MakeSaurianStation(scenario)
+    dut = MakeSaurianStation(scenario, hardware=True)  # built, nothing opened
+    assert simulated.HasSubsystemNamed("plant")
+    assert dut.HasSubsystemNamed("can_hardware_interface")
+    assert dut.num_input_ports() == 1 and dut.num_output_ports() == 1
+    assert dut.GetInputPort("actuation").size() == 4
+    assert dut.GetOutputPort("measured_state").size() == 14
+
+
+def test_transport_starts_then_sends_all_and_collects(config, robot):
+    with CanTransport(config) as dut:
+        start = dut.start()
+        assert sorted(msg.data[0] for _, msg in start.replies) == [1, 2, 3, 4]
+        assert start.boom is not None
+        commands = {j: JointScale(drive_of(config, j)).torque_command(0.5) for j in JOINTS}
+        for _ in range(3):
+            received = dut.exchange(commands)
+            assert sorted((bus, msg.data[0]) for bus, msg in received.replies) == [
+                (0, 1),
+                (0, 3),
+                (1, 2),
+                (1, 4),
+            ]
+            assert received.boom.data == encode_boom(POSE) and not received.errors
+    for joint in JOINTS:
+        assert robot.received[joint][0] == ENTER_MOTOR_MODE
+        assert len(robot.commands(joint)) == 3 + 1  # and the safe stop's zero torque
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_leaving_the_transport_by_an_exception_is_a_safe_stop(config, robot):
+    with pytest.raises(ValueError, match="lost"):
+        with CanTransport(config) as dut:
+            dut.start()
+            raise ValueError("lost")
+    assert dut.fault == "ValueError: lost" and not dut.is_open
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_the_safe_stop_is_idempotent(config, robot):
+    with CanTransport(config) as dut:
+        dut.start()
+        dut.safe_stop("first")
+        sent = {j: len(robot.received[j]) for j in JOINTS}
+        dut.safe_stop("second")
+        with pytest.raises(CanFault, match="stopped"):
+            dut.exchange({})
+    time.sleep(0.05)
+    assert {j: len(robot.received[j]) for j in JOINTS} == sent
+    assert dut.fault == "first"
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_a_silent_drive_fails_the_start_with_its_name(config):
+    robot = ScriptedRobot(config, silent={"k_r"})
+    try:
+        start = time.monotonic()
+        with CanTransport(config) as dut:
+            with pytest.raises(CanFault, match=r"drive k_r \(id 4, bus 1 virtual:right-"):
+                dut.start()
+        assert time.monotonic() - start < 1.0
+    finally:
+        robot.close()
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def _run(config, actuation, duration_s=0.02, capture_dir=None):
+    """The hardware station under constant torques; (status message, measured)."""
+    with hardware_session(capture_dir) as session:
+        station = MakeCanHardwareStation(scenario_with(config))
+        simulator = Simulator(station)
+        context = simulator.get_mutable_context()
+        station.GetInputPort("actuation").FixValue(context, np.asarray(actuation, float))
+        simulator.Initialize()
+        status = simulator.AdvanceTo(duration_s)
+        measured = station.GetOutputPort("measured_state").Eval(context).copy()
+    return status.message(), measured, session
+
+
+def test_interface_measures_in_station_order_and_clamps(config, robot):
+    message, measured, session = _run(config, [1.0, -2.0, 9.0, 3.0])
+    assert message == "" and session.fault is None
+    np.testing.assert_allclose(
+        measured[:3], [POSE.hip_travel_m, POSE.hip_height_m, POSE.torso_pitch_rad], atol=1e-4
+    )
+    np.testing.assert_allclose(measured[3:7], [JOINT_ANGLES[j] for j in JOINTS], atol=1e-3)
+    np.testing.assert_allclose(measured[7:10], 0.0, atol=1e-9)  # the boom stands still
+    np.testing.assert_allclose(measured[10:], [JOINT_RATES[j] for j in JOINTS], atol=0.02)
+    # Motor torques: k_l clamped to 5 N·m; k_r reversed through its 2:1 gear.
+    sent = {j: robot.commands(j)[0] for j in JOINTS}
+    assert sent["h_l"].torque_Nm == pytest.approx(1.0, abs=0.005)
+    assert sent["k_l"].torque_Nm == pytest.approx(5.0, abs=0.005)
+    assert sent["k_r"].torque_Nm == pytest.approx(-1.5, abs=0.005)
+    assert all(c.kp_Nm_per_rad == 0 and c.kd_Nms_per_rad == 0 for c in sent.values())
+    assert len(robot.commands("h_l")) == 20 + 1  # ticks at 0, 1, ..., 19 ms, then the stop
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_a_non_finite_command_is_never_sent(config, robot, tmp_path):
+    message, _, session = _run(config, [0.0, np.nan, 0.0, np.inf], capture_dir=tmp_path)
+    assert "non-finite torque command (h_r = nan, k_r = inf), not sent" in message
+    assert session.fault.startswith("non-finite")
+    for joint in JOINTS:  # enter motor mode, then the safe stop only
+        assert [special_frame(d) for d in robot.received[joint]] == ["enter", None, "exit"]
+    _last_frames_are_the_safe_stop(robot, config)
+    records = list(can.LogReader(str(tmp_path / config.capture_file)))
+    assert sum(not r.is_rx for r in records) == 3 * 4
+
+
+def test_a_failed_send_ends_in_the_safe_stop(config, robot, monkeypatch):
+    real = can.interfaces.virtual.VirtualBus.send
+    calls = {"n": 0}
+
+    def flaky(self, msg, timeout=None):
+        if self not in robot.buses:  # the host's sends only
+            calls["n"] += 1
+            if calls["n"] in (30, 31):  # a send and its retry, during the ticks
+                raise can.CanOperationError("transmit buffer full")
+        return real(self, msg, timeout)
+
+    monkeypatch.setattr(can.interfaces.virtual.VirtualBus, "send", flaky)
+    message, _, session = _run(config, np.zeros(4))
+    assert "send failed: transmit buffer full" in message
+    assert "send failed" in session.fault
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_a_reader_error_ends_in_the_safe_stop(config, robot, monkeypatch):
+    real = can.interfaces.virtual.VirtualBus._recv_internal
+    calls = {"n": 0}
+
+    def broken(self, timeout):
+        if "right" in str(self.channel_id) and self.queue.qsize():
+            calls["n"] += 1
+            if calls["n"] == 20:
+                raise can.CanOperationError("receive overrun")
+        return real(self, timeout)
+
+    monkeypatch.setattr(can.interfaces.virtual.VirtualBus, "_recv_internal", broken)
+    message, _, _ = _run(config, np.zeros(4), duration_s=0.5)
+    assert "bus 1 (virtual:right-" in message and "receive overrun" in message
+    _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_tick_over_the_virtual_bus(config, robot, capsys):
+    """Benchmark: one tick (send 4, collect 4 and the boom) with instant replies."""
+    with hardware_session() as session:
+        station = MakeCanHardwareStation(scenario_with(config))
+        simulator = Simulator(station)
+        context = simulator.get_mutable_context()
+        station.GetInputPort("actuation").FixValue(context, np.zeros(4))
+        simulator.Initialize()
+        ticks = []
+        for k in range(1, 1501):
+            start = time.perf_counter()
+            simulator.AdvanceTo(k * 1e-3)
+            ticks.append(time.perf_counter() - start)
+    assert session.fault is None
+    us = np.asarray(ticks[100:]) * 1e6
+    median, p99 = np.median(us), np.percentile(us, 99)
+    with capsys.disabled():
+        print(
+            f"\ntick over the virtual bus (scripted drives): median {median:.0f} µs, "
+            f"p99 {p99:.0f} µs"
+        )
+    assert median < 5000
