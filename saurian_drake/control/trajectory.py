@@ -20,8 +20,8 @@ import dataclasses
 import logging
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from numpy.polynomial import polynomial
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from scipy.optimize import minimize_scalar
 
 from saurian_drake.dynamics import pinned_model, pinned_state, relabel
