@@ -178,3 +178,27 @@ def touchdown_comparison(scenario, q_minus, v_minus, window_s: float = 0.02) -> 
         "impact_rate_jump_radps": float(jump),
         "relative_difference": float(difference / jump),
     }
+
+
+def stick_points(q_station, parameters=None) -> np.ndarray:
+    """[x, z] of torso top, hip, knees and feet: rows top, hip, knee_l, foot_l,
+    knee_r, foot_r (m), for stick diagrams."""
+    model = pinned_model(parameters)
+    plant, context = model.plant, model.context
+    plant.SetPositions(context, model.map.plant_q(q_station))
+    world = plant.world_frame()
+
+    def point(frame, offset=(0.0, 0.0, 0.0)):
+        p = plant.CalcPointsPositions(context, plant.GetFrameByName(frame), np.array(offset), world)
+        return p[[0, 2], 0]
+
+    return np.array(
+        [
+            point("torso", (0, 0, 0.291)),
+            point("torso"),
+            point("left_shin"),
+            point("left_foot"),
+            point("right_shin"),
+            point("right_foot"),
+        ]
+    )

@@ -19,6 +19,8 @@ _COMMAND_MODULES = (
     "saurian_drake.walk",
     "saurian_drake.simulate",
     "saurian_drake.gaits.commands",
+    "saurian_drake.campaign",
+    "saurian_drake.report",
     "saurian_drake.hardware.commands",
     "saurian_drake.pictures",
     "saurian_drake.bench",

@@ -6,7 +6,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from saurian_drake.analysis import stance_forces, theta_series  # noqa: E402
+from saurian_drake.analysis import stance_forces, stick_points, theta_series  # noqa: E402
 
 JOINT_LABELS = ("left hip $h_l$", "right hip $h_r$", "left knee $k_l$", "right knee $k_r$")
 
@@ -87,3 +87,119 @@ def walk_plots(result, output_dir) -> None:
     tracking_figure(arrays, output_dir / "tracking_and_torques.png")
     forces_figure(arrays, output_dir / "reaction_forces.png")
     phase_portrait_figure(arrays, output_dir / "phase_portrait.png")
+
+
+def envelope_figure(results, path):
+    """The robustness envelope: per searched field, the range that passes."""
+    limits = results["limits"]
+    fig, ax = plt.subplots(figsize=(8, 0.6 * len(limits) + 1.8))
+    for i, limit in enumerate(limits):
+        for value, ok in limit["tried"]:
+            ax.plot(value, i, "o", color="tab:green" if ok else "tab:red", ms=5)
+        ax.plot([0, limit["largest_passing"]], [i, i], color="tab:green", lw=4, alpha=0.5)
+    ax.set_yticks(range(len(limits)), [lim["label"] for lim in limits])
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_xlabel("disturbance (the field's unit, SI)")
+    ax.set_title("Robustness envelope: green passes, red fails (bar: largest passing)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def stick_figure(run, path, title, terrain_height=None):
+    """Fig. 8: the robot every 0.25 s over the walk (torso, legs, ground)."""
+    fig, ax = plt.subplots(figsize=(11, 3.2))
+    times, states = run["t"], run["states"]
+    for k in range(0, len(times), 25):
+        p = stick_points(states[k, :7])
+        ax.plot(p[:2, 0], p[:2, 1], color="tab:blue", lw=1.2)
+        ax.plot(p[[1, 2, 3], 0], p[[1, 2, 3], 1], color="tab:red", lw=0.9)
+        ax.plot(p[[1, 4, 5], 0], p[[1, 4, 5], 1], color="tab:green", lw=0.9)
+    if terrain_height is not None:
+        x = np.linspace(states[0, 0] - 0.3, states[-1, 0] + 0.3, 600)
+        ax.fill_between(x, terrain_height(x), -0.05, color="0.75", step="post")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def step_speed_figure(runs: dict, labels: dict, path):
+    """Fig. 9: the average hip speed of each step against time."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for key, label in labels.items():
+        r = runs[key]["records"]
+        if len(r):
+            ax.plot(r[:, 0], r[:, 3] / np.maximum(r[:, 4], 1e-9), "o-", ms=3, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("mean hip speed over the step (m/s)")
+    ax.set_title("Average forward speed under persistent and impulsive disturbances")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def phase_figure(runs: dict, labels: dict, path, title):
+    """Figs. 10-11: Θ against Θ̇ for one or more runs."""
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    for key, label in labels.items():
+        run = runs[key]
+        ax.plot(np.degrees(run["theta"]), np.degrees(run["theta_dot"]), lw=0.7, label=label)
+    ax.set_xlabel("Θ, virtual-leg angle (deg)")
+    ax.set_ylabel("Θ̇ (deg/s)")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report_figures(runs: dict, output) -> list[tuple[str, str]]:
+    """The report's figures; returns (file name, caption) pairs."""
+    from saurian_drake.scenario import load_scenario
+    from saurian_drake.terrain import make_profile
+
+    figures = []
+    for key, name, caption in (
+        ("slopes.yaml", "fig8a_slopes.png", "Fig. 8a: walking up +3°, flat and down -3°"),
+        ("stairs.yaml", "fig8b_stairs.png", "Fig. 8b: steps of ±10 mm"),
+    ):
+        profile = make_profile(load_scenario(_diagram(key)).terrain)
+        stick_figure(runs[key], output / name, caption, profile.height)
+        figures.append((name, caption))
+    step_speed_figure(
+        runs,
+        {
+            "walk.yaml": "nominal",
+            "push_forward.yaml": "+0.4 N on the hip",
+            "push_backward.yaml": "-0.4 N on the hip",
+            "torque_impulse.yaml": "±2 N·m impulses after 10 steps",
+        },
+        output / "fig9_speed.png",
+    )
+    figures.append(("fig9_speed.png", "Fig. 9: average hip speed under disturbances"))
+    phase_figure(
+        runs,
+        {"torque_impulse.yaml": "torque impulses", "walk.yaml": "nominal"},
+        output / "fig10_phase.png",
+        "Fig. 10: back to the limit cycle after impulses",
+    )
+    figures.append(("fig10_phase.png", "Fig. 10: phase portrait after the impulses"))
+    phase_figure(
+        runs,
+        {"mass_80.yaml": "masses 80 %", "walk.yaml": "100 %", "mass_120.yaml": "masses 120 %"},
+        output / "fig11_masses.png",
+        "Fig. 11: Θ-Θ̇ with mismatched masses",
+    )
+    figures.append(("fig11_masses.png", "Fig. 11: Θ-Θ̇ for masses of 80, 100 and 120 %"))
+    return figures
+
+
+def _diagram(name):
+    from pathlib import Path
+
+    return Path(__file__).resolve().parent.parent / "diagrams" / name

@@ -267,7 +267,7 @@ _LENGTHS = {
 }
 
 
-def _check(schema, raw, path: str) -> None:
+def check_schema(schema, raw, path: str) -> None:
     """Raises ScenarioError(message) naming the first bad field under path."""
     where = f"field '{path}'" if path else "the top level"
     origin = typing.get_origin(schema)
@@ -277,7 +277,7 @@ def _check(schema, raw, path: str) -> None:
         if raw is None and type(None) in args:
             return
         if len(options) == 1:
-            return _check(options[0], raw, path)
+            return check_schema(options[0], raw, path)
         names = [o.__name__ for o in options]
         tag = raw.get("__tag__") if isinstance(raw, dict) else None
         if tag is None:
@@ -286,12 +286,12 @@ def _check(schema, raw, path: str) -> None:
             raise ScenarioError(
                 f"{where}: unknown tag !{tag}; expected one of !{', !'.join(names)}"
             )
-        return _check(options[names.index(tag)], raw, path)
+        return check_schema(options[names.index(tag)], raw, path)
     if origin in (list, typing.List):
         if not isinstance(raw, list):
             raise ScenarioError(f"{where}: expected a list, got {raw!r}")
         for i, item in enumerate(raw):
-            _check(args[0], item, f"{path}[{i}]")
+            check_schema(args[0], item, f"{path}[{i}]")
         name = path.rsplit(".", 1)[-1]
         if name in _LENGTHS and len(raw) not in _LENGTHS[name]:
             raise ScenarioError(
@@ -313,7 +313,7 @@ def _check(schema, raw, path: str) -> None:
                 raise ScenarioError(
                     f"field '{sub}': unknown; known fields: {', '.join(sorted(known))}"
                 )
-            _check(hints[key], value, sub)
+            check_schema(hints[key], value, sub)
         return
     name = path.rsplit(".", 1)[-1].split("[")[0]
     if schema is str:
@@ -359,7 +359,7 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
         except yaml.YAMLError as e:
             raise ScenarioError(f"{name}: not valid YAML: {e}".replace("\n", " "))
         try:
-            _check(schema, raw if raw is not None else {}, "")
+            check_schema(schema, raw if raw is not None else {}, "")
         except ScenarioError as e:
             raise ScenarioError(f"{name}: {e}") from None
     result = schema()

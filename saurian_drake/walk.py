@@ -282,7 +282,13 @@ def walk(
         meshcat.StartRecording()
     simulator.Initialize()
     start = time.perf_counter()
-    status = simulator.AdvanceTo(max_time)
+    try:
+        status = simulator.AdvanceTo(max_time)
+        solver_failure = None
+    except RuntimeError as e:  # the contact solver gave up: a violent fall
+        if "failed to converge" not in str(e):
+            raise
+        status, solver_failure = None, str(e).split(".")[0]
     wall = time.perf_counter() - start
     if record_html is not None:
         meshcat.StopRecording()
@@ -293,12 +299,13 @@ def walk(
         k: (v.FindLog(context).sample_times(), v.FindLog(context).data().T)
         for k, v in walking.loggers.items()
     }
-    fall_reason = monitor.fall_reason
+    fall_reason = monitor.fall_reason or solver_failure
     completed = monitor.completed
     # A system other than the monitor ended the run (the page's Stop button,
     # a hardware safe stop): not a fall, but its reason is kept.
     ended_by_system = (
-        status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
+        status is not None
+        and status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
         and fall_reason is None
         and completed < steps
     )

@@ -423,15 +423,12 @@ def test_infeasible_request_names_its_constraints_and_writes_nothing(tmp_path, a
     assert not output.exists()
 
 
-def test_single_gait_design_at_low_friction():
-    """μ = 0.05 alone is not infeasible for this model: the optimizer keeps
-    the centre of mass's horizontal acceleration (F_h = m ẍ_G) within it."""
+def test_low_friction_alone_is_infeasible():
+    """μ = 0.05 has no gait that keeps the momentum floor over mid-stance
+    (DesignSettings.min_theta_rate): the request is refused."""
     settings = DesignSettings(friction_coefficient=0.05, max_iterations=100)
-    x, problem = design_gait(0.15, settings)
-    dut = analyse_gait(problem, x)
-    assert dut.max_friction_ratio <= 0.05
-    assert dut.max_torque_Nm <= settings.torque_limit_Nm
-    assert np.all(dut.poincare_eigenvalues_abs < 1)
+    with pytest.raises(InfeasibleGaitError, match="no gait with step length 0.150 m"):
+        design_gait(0.15, settings)
 
 
 def test_regeneration_reproduces_the_shipped_library(tmp_path):

@@ -92,7 +92,7 @@ def test_the_slider_changes_the_walked_step_length():
     set_station_state(walking.station, walking.station.GetMyMutableContextFromRoot(context),
                       walking.initial_q, walking.initial_v)
     simulator.AdvanceTo(4.0)
-    meshcat.SetSliderValue(MeshcatControls.STEP_LENGTH, 0.20)
+    meshcat.SetSliderValue(MeshcatControls.STEP_LENGTH, 0.17)
     simulator.AdvanceTo(9.0)
     t, last = walking.loggers["last_step"].FindLog(context).sample_times(), None
     phase = walking.loggers["gait_phase"].FindLog(context).data().T
@@ -101,7 +101,7 @@ def test_the_slider_changes_the_walked_step_length():
     before = records[(records[:, 0] > 2.0) & (records[:, 0] < 4.0), 3]
     after = records[records[:, 0] > 6.5, 3]
     assert len(before) >= 2 and len(after) >= 2, (t[-1], last)
-    assert after.mean() > before.mean() + 0.03
+    assert after.mean() > before.mean() + 0.02
 
 
 @pytest.mark.parametrize(

@@ -113,8 +113,12 @@ class DesignSettings:
     knee_bounds_rad: tuple[float, float] = (0.05, 2.3)
     # Smallest admissible Poincaré margin 1 - δ².
     stability_margin: float = 0.05
-    # Smallest |Θ̇| anywhere on the step (rad/s).
-    min_theta_rate: float = 0.1
+    # Smallest |Θ̇| anywhere on the step (rad/s). 0.8 keeps enough momentum
+    # over mid-stance for the walking robot to survive a persistent backward
+    # push of 0.4 N (Sec. 6.3): at 0.1 the gaits (0.25-0.33 m/s) stall under
+    # it and fall backward; at 0.8 they walk at 0.31-0.37 m/s. It costs
+    # surface fit (0.027 rad against 0.0011 at 0.6) and 10-15 % more effort.
+    min_theta_rate: float = 0.8
     # Vertical foot speeds at lift-off and touchdown (m/s).
     min_foot_speed_mps: float = 0.1
     # Fastest the swing foot may come down at touchdown (m/s). 0.3 binds over

@@ -1,0 +1,204 @@
+"""`saurian report`: every experiment of Sec. 6 against the paper, one page.
+
+Runs the nominal walk and each scenario of `diagrams/` named in
+EXPERIMENTS (in worker processes), then writes `report.md` and
+`report.html` with a table (experiment, the paper's figure, ours, pass or
+fail) and the figures like the paper's Figs. 8-11, plus the cost of
+transport against Table 2.
+"""
+
+import dataclasses
+import html
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from saurian_drake.campaign import Engine, passed
+
+log = logging.getLogger(__name__)
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+
+# Table 2 of the paper: specific mechanical cost of transport.
+TABLE_2 = {"RABBIT": 0.380, "MABEL": 0.290, "Saurian (paper)": 0.129, "Cornell biped": 0.055}
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    name: str
+    scenario: str
+    paper: str  # the paper's figure, as it states it
+
+
+EXPERIMENTS = (
+    Experiment("nominal walking", "walk.yaml", "Sec. 6.1: 0.42 m/s, |λ| 0.7753, 0.2754"),
+    Experiment("slopes ±3°", "slopes.yaml", "Fig. 8a: walks up, flat and down ±3°"),
+    Experiment("stairs ±10 mm", "stairs.yaml", "Fig. 8b: height changes within ±10 mm"),
+    Experiment("push +0.4 N", "push_forward.yaml", "Fig. 9: 0.53 m/s"),
+    Experiment("push -0.4 N", "push_backward.yaml", "Fig. 9: 0.20 m/s"),
+    Experiment(
+        "torque impulses ±2 N·m", "torque_impulse.yaml", "Figs. 9-10: recovers the nominal speed"
+    ),
+    Experiment("masses 80 %", "mass_80.yaml", "Fig. 11: walks"),
+    Experiment("masses 120 %", "mass_120.yaml", "Fig. 11: walks"),
+    Experiment("all at once", "everything.yaml", "—"),
+)
+
+
+def run_experiment(scenario_path: str) -> dict:
+    """Walks one scenario; returns its metrics, pass and thinned logs."""
+    logging.disable(logging.WARNING)
+    from saurian_drake.analysis import station_states, step_records, theta_series
+    from saurian_drake.scenario import load_scenario
+    from saurian_drake.walk import walk
+
+    scenario = load_scenario(scenario_path)
+    result = walk(scenario=scenario)
+    logs = result.logs
+    every = slice(None, None, 10)  # 10 ms
+    theta, theta_dot = theta_series(logs)
+    records = step_records(logs)
+    ok = (
+        passed(result.metrics, scenario.controller.torque_limit_Nm, scenario.plant.contact.friction)
+        and result.metrics["steps"] == scenario.steps
+    )
+    return {
+        "metrics": result.metrics,
+        "passed": bool(ok),
+        "t": logs["t"][every],
+        "states": station_states(logs)[every],
+        "theta": theta[every],
+        "theta_dot": theta_dot[every],
+        "records": records,
+    }
+
+
+def _recovered(run: dict, before_step: int = 10) -> tuple[float, float]:
+    """Mean step speed before the impulses and over the last four steps."""
+    r = run["records"]
+    speed = r[:, 3] / np.maximum(r[:, 4], 1e-9)
+    return float(np.mean(speed[2:before_step])), float(np.mean(speed[-4:]))
+
+
+def _ours(exp: Experiment, run: dict) -> str:
+    m = run["metrics"]
+    text = f"{m['steps']} steps, {m['mean_speed_mps']:.2f} m/s"
+    if exp.scenario == "walk.yaml":
+        lam = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"])
+        text += f", |λ| {lam}, C_T {m['cost_of_transport']:.3f}"
+    if exp.scenario == "torque_impulse.yaml" and len(run["records"]) > 12:
+        before, after = _recovered(run)
+        text += f"; step speed {before:.3f} → {after:.3f} m/s after"
+    if m["fell"]:
+        text += f"; fell: {m['fall_reason']}"
+    return text
+
+
+def write_report(runs: dict, output: Path, wall_s: float) -> Path:
+    from saurian_drake.plots import report_figures
+
+    output.mkdir(parents=True, exist_ok=True)
+    figures = report_figures(runs, output)
+    nominal = runs["walk.yaml"]["metrics"]
+    rows = [
+        (
+            e.name,
+            e.paper,
+            _ours(e, runs[e.scenario]),
+            "pass" if runs[e.scenario]["passed"] else "FAIL",
+        )
+        for e in EXPERIMENTS
+    ]
+    lines = [
+        "# Saurian in Drake: the experiments of Sec. 6 against the paper",
+        "",
+        "Pass: every requested step without a fall, |u| ≤ 5 N·m, stance normal force > 0 "
+        "and |F_h/F_v| ≤ 0.6 after the first step.",
+        "",
+        "| experiment | the paper | ours | result |",
+        "| --- | --- | --- | --- |",
+        *["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows],
+        "",
+        "## Cost of transport (Table 2)",
+        "",
+        "| testbed | C_T |",
+        "| --- | --- |",
+        *[f"| {k} | {v:.3f} |" for k, v in TABLE_2.items()],
+        f"| Saurian in Drake (this run) | {nominal['cost_of_transport']:.3f} |",
+        "",
+        "## Figures",
+        "",
+        *[f"![{caption}]({name})\n\n{caption}\n" for name, caption in figures],
+        "",
+        f"Generated by `saurian report` in {wall_s:.0f} s.",
+    ]
+    markdown = "\n".join(lines) + "\n"
+    (output / "report.md").write_text(markdown)
+    table = "".join(
+        f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td><td>{html.escape(c)}</td>"
+        f"<td class='{d.lower()}'>{d}</td></tr>"
+        for a, b, c, d in rows
+    )
+    cot = "".join(f"<tr><td>{html.escape(k)}</td><td>{v:.3f}</td></tr>" for k, v in TABLE_2.items())
+    images = "".join(
+        f"<figure><img src='{n}' alt='{html.escape(c)}'><figcaption>"
+        f"{html.escape(c)}</figcaption></figure>"
+        for n, c in figures
+    )
+    (output / "report.html").write_text(
+        "<!doctype html><html><head><meta charset='utf-8'><title>Saurian in Drake: report"
+        "</title><style>body{font-family:sans-serif;max-width:1000px;margin:auto}"
+        "td,th{border:1px solid #ccc;padding:4px}table{border-collapse:collapse}"
+        ".pass{color:green}.fail{color:#b00}img{max-width:100%}</style></head><body>"
+        "<h1>Saurian in Drake: the experiments of Sec. 6 against the paper</h1>"
+        "<p>Pass: every requested step without a fall, |u| ≤ 5 N·m, stance normal force "
+        "&gt; 0 and |F_h/F_v| ≤ 0.6 after the first step.</p>"
+        f"<table><tr><th>experiment</th><th>the paper</th><th>ours</th><th>result</th></tr>"
+        f"{table}</table><h2>Cost of transport (Table 2)</h2><table>{cot}<tr><td>Saurian in "
+        f"Drake (this run)</td><td>{nominal['cost_of_transport']:.3f}</td></tr></table>"
+        f"<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
+        f"{wall_s:.0f} s.</p></body></html>\n"
+    )
+    return output / "report.html"
+
+
+def _run(args) -> int:
+    start = time.perf_counter()
+    engine = Engine(workers=args.workers, in_process=args.workers == 1)
+    try:
+        paths = [str(DIAGRAMS / e.scenario) for e in EXPERIMENTS]
+        results = engine.map(run_experiment, paths, "experiments")
+    finally:
+        engine.close()
+    runs = {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
+    page = write_report(runs, Path(args.output), time.perf_counter() - start)
+    failed = [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]
+    print(
+        f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass"
+        + (f" (failing: {', '.join(failed)})" if failed else "")
+        + f"; report in {page}"
+    )
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="run every experiment of Sec. 6 and write one page against the paper",
+        description=__doc__.split("\n\n", 1)[1],
+    )
+    parser.add_argument(
+        "--output",
+        default="results/report",
+        metavar="DIR",
+        help="folder for report.md, report.html and the figures",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes (default: one per core; 1 runs in this process)",
+    )
+    parser.set_defaults(func=_run)
