@@ -11,7 +11,7 @@ gait:
   initial_step_length_m: 0.15
   trajectory:
     tau_sl_s: 0.05
-    k_tau_per_s: 12.0
+    k_tau_per_s: 5.0
   detector:
     # No foot sensors on the hardware branch: the exchange is found from
     # kinematics. A tight tolerance finds it at touchdown, as the direct

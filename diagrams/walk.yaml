@@ -9,7 +9,7 @@ gait:
   initial_step_length_m: 0.15
   trajectory:
     tau_sl_s: 0.05
-    k_tau_per_s: 12.0
+    k_tau_per_s: 5.0
 controller:
   roots: [-40, -50, -60, -65, -70, -75]
   period_s: 0.001

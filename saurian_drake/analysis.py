@@ -55,10 +55,25 @@ def theta_series(arrays, parameters=None):
     return theta, theta_dot
 
 
-def stance_forces(arrays) -> np.ndarray:
-    """[F_h, F_v] on the stance foot at every sample (N)."""
+def stance_forces(arrays, terrain=None) -> np.ndarray:
+    """[F_h, F_v] on the stance foot at every sample (N).
+
+    With a terrain profile, tangential and normal to the ground under the
+    stance foot (the friction cone is the ground's), else horizontal and
+    vertical.
+    """
     stance = arrays["stance"].round().astype(int)
-    return arrays["foot_forces"][np.arange(len(stance)), stance]
+    forces = arrays["foot_forces"][np.arange(len(stance)), stance]
+    level = terrain is None or np.all(terrain.segments[:, 1] == terrain.segments[:, 3])
+    if level:
+        return forces
+    model = pinned_model()
+    states = station_states(arrays)
+    slope = np.array([terrain.slope(model.feet(y[:7], y[7:])[0][k, 0])
+                      for y, k in zip(states, stance)])
+    c, s = np.cos(slope), np.sin(slope)
+    return np.column_stack([c * forces[:, 0] + s * forces[:, 1],
+                            -s * forces[:, 0] + c * forces[:, 1]])
 
 
 def poincare_fit(z_minus: np.ndarray):
@@ -80,7 +95,9 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
     gait = library.gait(scenario.gait.step_length_m)
     records = step_records(arrays)
     after_first = arrays["step_count"] >= 1
-    forces = stance_forces(arrays)[after_first]
+    from saurian_drake.terrain import make_profile
+
+    forces = stance_forces(arrays, make_profile(scenario.terrain))[after_first]
     normal = forces[:, 1]
     ratio = np.abs(forces[:, 0]) / np.maximum(normal, 1e-9)
     power = np.sum(arrays["torques"] * arrays["joint_rates"], axis=1)

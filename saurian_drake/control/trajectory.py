@@ -37,7 +37,11 @@ class TrajectoryConfig:
     # Time constant of the step-length transition (56) (s).
     tau_sl_s: float = 0.05
     # Rate of the blend from the passive trend (65); it lasts 1/k_tau (s).
-    k_tau_per_s: float = 12.0
+    # 5 (0.2 s, under half a step): B_z's second derivative at the exchange
+    # is -6 k_tau² times the gap between the trend and the surfaces, a
+    # feed-forward step that saturated the torques and lifted the new stance
+    # foot at 12 after uneven touchdowns.
+    k_tau_per_s: float = 5.0
 
 
 class SurfaceJet:
@@ -173,16 +177,18 @@ class TrajectoryGenerator(LeafSystem):
     def _current(self, context):
         """The state as it is after this sample's exchange, if any.
 
-        The post-impact state is predicted from the previous sample (just
-        before the impact) through the internal model's impact map, as in
-        eq. (62): the measured rates during a compliant touchdown are not yet
-        the post-impact ones.
+        The passive trend starts at the joints measured at the exchange
+        (positions do not jump at an impact) with the rates predicted from the
+        previous sample (just before the impact) through the internal model's
+        impact map, as in eq. (62): during a compliant touchdown the measured
+        rates are not yet the post-impact ones.
         """
         x = context.get_discrete_state(self._x).value().copy()
         stance = int(round(self._phase_port.Eval(context)[0]))
         if stance != int(round(x[_STANCE])):
             q_minus, v_minus = pinned_state(x[_PREVIOUS], int(round(x[_STANCE])))
-            q_s, v_s, _ = self._model.impact_map(q_minus, v_minus)
+            _, v_s, _ = self._model.impact_map(q_minus, v_minus)
+            q_s, _ = pinned_state(self._state_port.Eval(context), stance)
             x[_STANCE] = stance
             x[_T0] = context.get_time()
             x[_Q_PLUS], x[_V_PLUS] = q_s[:4], v_s[:4]
