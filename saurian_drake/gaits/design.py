@@ -582,7 +582,10 @@ def design_gait(
         ev = problem.evaluate(x_feasible)
         raise _infeasible(
             step_length_m,
-            [problem.describe(name, ev) for name in failing],
+            [
+                f"{problem.describe(name, ev)} [elastic slack {slack[name]:.2g}, scaled]"
+                for name in failing
+            ],
             note="least violation found",
         )
     x, result = problem.solve(x_feasible)
