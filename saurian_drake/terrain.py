@@ -8,6 +8,7 @@ segment, so the contact geometry and `height(x)` describe the same ground.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 
@@ -32,8 +33,16 @@ class TerrainProfile:
 
     segments: np.ndarray
 
+    def __post_init__(self):
+        object.__setattr__(self, "_starts", self.segments[:, 0].tolist())
+        object.__setattr__(self, "_rows", self.segments.tolist())
+
     def height(self, x) -> np.ndarray | float:
         """Ground height at x (m); at a stair edge, the height after it."""
+        if isinstance(x, float):  # the per-step path: no array overhead
+            i = min(max(bisect.bisect_right(self._starts, x) - 1, 0), len(self._starts) - 1)
+            x0, z0, x1, z1 = self._rows[i]
+            return z0 + (z1 - z0) * (x - x0) / (x1 - x0)
         x = np.asarray(x, float)
         s = self.segments
         i = np.clip(np.searchsorted(s[:, 0], x, side="right") - 1, 0, len(s) - 1)

@@ -79,7 +79,7 @@ class ImpactDetector(LeafSystem):
         initial = np.zeros(22)
         initial[_STANCE] = initial_stance
         self._x = self.DeclareDiscreteState(initial)
-        self.DeclareVectorOutputPort("gait_phase", 3, self._calc_phase)
+        self._phase_out = self.DeclareVectorOutputPort("gait_phase", 3, self._calc_phase)
         self.DeclareVectorOutputPort("last_step", 5, self._calc_last_step, {self.xd_ticket()})
 
         self.DeclarePeriodicDiscreteUpdateEvent(
@@ -128,8 +128,9 @@ class ImpactDetector(LeafSystem):
 
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._x).value().copy()
-        landed, step = self._landed(context, x)
-        if landed:
+        # The (cached) output already decided this sample's exchange.
+        if self._phase_out.Eval(context)[2] > x[_COUNT]:
+            _, step = self._landed(context, x)
             t = context.get_time()
             z_minus = self.zero_dynamics_state(x[_PREVIOUS], int(round(x[_STANCE])))
             x[_LAST_STEP] = [t, z_minus[0], z_minus[1], step, t - x[_T_LAST]]
