@@ -69,11 +69,13 @@ def stance_forces(arrays, terrain=None) -> np.ndarray:
         return forces
     model = pinned_model()
     states = station_states(arrays)
-    slope = np.array([terrain.slope(model.feet(y[:7], y[7:])[0][k, 0])
-                      for y, k in zip(states, stance)])
+    slope = np.array(
+        [terrain.slope(model.feet(y[:7], y[7:])[0][k, 0]) for y, k in zip(states, stance)]
+    )
     c, s = np.cos(slope), np.sin(slope)
-    return np.column_stack([c * forces[:, 0] + s * forces[:, 1],
-                            -s * forces[:, 0] + c * forces[:, 1]])
+    return np.column_stack(
+        [c * forces[:, 0] + s * forces[:, 1], -s * forces[:, 0] + c * forces[:, 1]]
+    )
 
 
 def poincare_fit(z_minus: np.ndarray):
@@ -131,6 +133,16 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         "mean_step_length_m": float(np.mean(records[:, 3])) if len(records) else 0.0,
         "mean_step_duration_s": float(np.mean(records[:, 4])) if len(records) else 0.0,
         "max_abs_torque_Nm": float(np.max(np.abs(arrays["torques"]))) if len(t) else 0.0,
+        # Share of ticks with a joint at the torque limit (the controller clamps).
+        "torque_saturated_fraction": float(
+            np.mean(
+                np.any(
+                    np.abs(arrays["torques"]) >= scenario.controller.torque_limit_Nm - 1e-9, axis=1
+                )
+            )
+        )
+        if len(t)
+        else 0.0,
         "min_normal_force_N": float(normal.min()) if len(normal) else float("nan"),
         "max_friction_ratio": float(ratio.max()) if len(ratio) else float("nan"),
         "cost_of_transport": cot,

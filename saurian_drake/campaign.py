@@ -2,8 +2,8 @@
 
 A campaign spec names a base scenario and the scenario fields to sweep or to
 bisect. Every run is a walk judged by the same criterion (`passed`: no fall
-over the steps, |u| within the limit, stance normal force > 0 and friction
-ratio <= μ after the first step). A bisection starts from a value that
+over the steps, stance normal force > 0 and friction ratio <= μ after the
+first step). A bisection starts from a value that
 passes and searches toward `limit`, halving the bracket until it is narrower
 than `tolerance`; it reports the largest value that passed.
 
@@ -104,10 +104,14 @@ class Job:
     steps: int
 
 
-def passed(metrics: dict, torque_limit_Nm: float, friction: float) -> bool:
+def passed(metrics: dict, friction: float) -> bool:
+    """No fall, and the contact constraints after the first step.
+
+    (The torques are clamped at the limit by the controller, so |u| <= 5 N·m
+    always holds; how often they saturate is reported instead.)
+    """
     return (
         not metrics["fell"]
-        and metrics["max_abs_torque_Nm"] <= torque_limit_Nm + 1e-9
         and metrics["min_normal_force_N"] > 0
         and metrics["max_friction_ratio"] <= friction
     )
@@ -127,7 +131,7 @@ def run_job(job: Job) -> dict:
     records = step_records(result.logs)
     return {
         "overrides": dict(job.overrides),
-        "passed": passed(m, scenario.controller.torque_limit_Nm, scenario.plant.contact.friction),
+        "passed": passed(m, scenario.plant.contact.friction),
         "steps": m["steps"],
         "fell": m["fell"],
         "fall_reason": m["fall_reason"],

@@ -61,7 +61,7 @@ def run_experiment(scenario_path: str) -> dict:
     theta, theta_dot = theta_series(logs)
     records = step_records(logs)
     ok = (
-        passed(result.metrics, scenario.controller.torque_limit_Nm, scenario.plant.contact.friction)
+        passed(result.metrics, scenario.plant.contact.friction)
         and result.metrics["steps"] == scenario.steps
     )
     return {
@@ -84,7 +84,10 @@ def _recovered(run: dict, before_step: int = 10) -> tuple[float, float]:
 
 def _ours(exp: Experiment, run: dict) -> str:
     m = run["metrics"]
-    text = f"{m['steps']} steps, {m['mean_speed_mps']:.2f} m/s"
+    text = (
+        f"{m['steps']} steps, {m['mean_speed_mps']:.2f} m/s, saturated "
+        f"{100 * m['torque_saturated_fraction']:.1f} %"
+    )
     if exp.scenario == "walk.yaml":
         lam = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"])
         text += f", |λ| {lam}, C_T {m['cost_of_transport']:.3f}"
@@ -114,8 +117,9 @@ def write_report(runs: dict, output: Path, wall_s: float) -> Path:
     lines = [
         "# Saurian in Drake: the experiments of Sec. 6 against the paper",
         "",
-        "Pass: every requested step without a fall, |u| ≤ 5 N·m, stance normal force > 0 "
-        "and |F_h/F_v| ≤ 0.6 after the first step.",
+        "Pass: every requested step without a fall, stance normal force > 0 and "
+        "|F_h/F_v| ≤ 0.6 after the first step. The torques are clamped at ±5 N·m; "
+        "'saturated' is the share of ticks with a joint at the limit.",
         "",
         "| experiment | the paper | ours | result |",
         "| --- | --- | --- | --- |",
@@ -153,8 +157,9 @@ def write_report(runs: dict, output: Path, wall_s: float) -> Path:
         "td,th{border:1px solid #ccc;padding:4px}table{border-collapse:collapse}"
         ".pass{color:green}.fail{color:#b00}img{max-width:100%}</style></head><body>"
         "<h1>Saurian in Drake: the experiments of Sec. 6 against the paper</h1>"
-        "<p>Pass: every requested step without a fall, |u| ≤ 5 N·m, stance normal force "
-        "&gt; 0 and |F_h/F_v| ≤ 0.6 after the first step.</p>"
+        "<p>Pass: every requested step without a fall, stance normal force &gt; 0 and "
+        "|F_h/F_v| ≤ 0.6 after the first step. The torques are clamped at ±5 N·m; "
+        "'saturated' is the share of ticks with a joint at the limit.</p>"
         f"<table><tr><th>experiment</th><th>the paper</th><th>ours</th><th>result</th></tr>"
         f"{table}</table><h2>Cost of transport (Table 2)</h2><table>{cot}<tr><td>Saurian in "
         f"Drake (this run)</td><td>{nominal['cost_of_transport']:.3f}</td></tr></table>"

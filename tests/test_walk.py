@@ -35,7 +35,8 @@ def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):
     m = contact_walk.metrics
     assert not m["fell"], m["fall_reason"]
     assert m["steps"] == 20
-    assert m["max_abs_torque_Nm"] <= 5.0 + 1e-9
+    # The controller clamps at 5 N·m; on flat ground it never needs to.
+    assert m["max_abs_torque_Nm"] < 5.0 and m["torque_saturated_fraction"] == 0.0
     # Stance-foot contact after the first step: pushing, and inside the cone.
     assert m["min_normal_force_N"] > 0.0
     assert m["max_friction_ratio"] <= 0.6
