@@ -22,7 +22,6 @@ BOOM_JOINTS = ("hip_x", "hip_z", "torso_pitch")
 ACTUATED_JOINTS = ("left_hip", "right_hip", "left_knee", "right_knee")
 STATION_JOINTS = BOOM_JOINTS + ACTUATED_JOINTS
 FOOT_BODIES = ("left_foot", "right_foot")
-LEFT, RIGHT = 0, 1
 
 GRAVITY = 9.81  # m/s²
 TORQUE_LIMIT_NM = 5.0  # eq. (52)

@@ -231,3 +231,23 @@ def test_theta_and_swing_foot_agree_with_a_separate_plant(dut):
                 np.arctan2(hip[1] - p_stance[1], hip[0] - p_stance[0]), abs=1e-12
             )
             np.testing.assert_allclose(dut.swing_foot_position(q), p_swing - p_stance, atol=1e-12)
+
+
+def test_module_api_uses_the_parameter_variant():
+    from saurian_drake import dynamics
+
+    q, v = STATES[1]
+    heavy = ModelParameters(torso=LinkScale(1.2, 1.2))
+    np.testing.assert_allclose(
+        dynamics.swing_dynamics(q, v).D, pinned_model().swing_dynamics(q, v).D
+    )
+    assert not np.allclose(dynamics.swing_dynamics(q, v, heavy).D, dynamics.swing_dynamics(q, v).D)
+    q_plus, v_plus, impulse = dynamics.impact_map(q, v, heavy)
+    assert q_plus.shape == v_plus.shape == (5,) and impulse.shape == (2,)
+    assert dynamics.theta(q) == pytest.approx(pinned_model().theta(q))
+    np.testing.assert_allclose(
+        dynamics.swing_foot_position(q), pinned_model().swing_foot_position(q)
+    )
+    assert dynamics.stance_foot_force(q, v, np.zeros(4), heavy)[1] != pytest.approx(
+        dynamics.stance_foot_force(q, v, np.zeros(4))[1]
+    )

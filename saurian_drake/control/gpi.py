@@ -116,12 +116,6 @@ class GpiController(LeafSystem):
     def _calc_actuation(self, context, output: BasicVector):
         output.SetFromVector(context.get_discrete_state(self._x).value()[21:25])
 
-    def set_initial_stance(self, context, stance: int) -> None:
-        x = context.get_mutable_discrete_state(self._x)
-        value = x.value().copy()
-        value[20] = stance
-        x.set_value(value)
-
     def feedback_linearization(self, q_s: np.ndarray):
         """(κ₁, w) with u = κ₁ v + w for q̈_b = v (eqs. 16, 18-20, B₁ = I)."""
         d = self._model.swing_dynamics(q_s, np.zeros(5))
