@@ -1,7 +1,6 @@
 # Sec. 6.2, Fig. 8a: uphill +3°, flat, downhill -3° in one walk, with the
 # gaits designed for level ground.
-# Pass: no fall over the 24 steps, |u| <= 5 N·m, stance F_v > 0 and
-# |F_h/F_v| <= 0.6 after the first step.
+# Pass: no fall over the 24 steps and the contact constraints.
 steps: 24
 terrain: !Slopes
   start_x_m: 0.4

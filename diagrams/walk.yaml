@@ -1,7 +1,6 @@
 # Nominal walking on level ground (Sec. 6.1): the compound controller with
 # the paper's GPI roots, target step length 0.15 m, 20 support-leg exchanges.
-# Pass: no fall, |u| <= 5 N·m, stance normal force > 0 and |F_h/F_v| <= 0.6
-# after the first step, |λ(Φ)| < 1.
+# Pass: no fall, the contact constraints, |λ(Φ)| < 1.
 steps: 20
 terrain: !Flat {}
 gait:

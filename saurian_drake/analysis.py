@@ -1,6 +1,12 @@
 """Analysis of a walk: contact constraints, cost of transport (eqs. 66-67),
 and the closed-loop Poincaré map (Sec. 4, eqs. 36-38) from the z⁻ samples.
 
+Contact constraints are judged as in the paper's hybrid model: the stance
+force in single support (F_v > 0, |F_h/F_v| <= μ) and, at each touchdown,
+the impact's impulse (|∫F_h| / ∫F_v <= μ). The compliant touchdown takes the
+first `TOUCHDOWN_WINDOW_S` after each exchange (the rigid model's
+instantaneous impact); the force there is reported too, not judged.
+
 The Poincaré Jacobian Φ of the contact simulation is estimated by least
 squares over steps: the affine map z⁻(k+1) = Φ z⁻(k) + c fitted to the
 recorded pre-impact states of consecutive steps (the first step, which starts
@@ -11,6 +17,11 @@ import numpy as np
 
 from saurian_drake.dynamics import pinned_model, pinned_state, relabel
 from saurian_drake.model import GRAVITY
+
+# Duration of the compliant touchdown (s): at 10⁶ N/m the new stance foot's
+# force settles within 10-15 ms (tests/test_walk.py compares the rates 20 ms
+# after touchdown with the rigid impact map).
+TOUCHDOWN_WINDOW_S = 0.02
 
 PAPER = {
     "speed_mps": 0.42,
@@ -28,6 +39,31 @@ def step_records(arrays) -> np.ndarray:
     times = arrays["last_step"][:, 0]
     changed = np.flatnonzero(np.diff(times) != 0) + 1
     return arrays["last_step"][changed]
+
+
+def touchdown_mask(arrays) -> np.ndarray:
+    """True at the samples within TOUCHDOWN_WINDOW_S after an exchange."""
+    t = arrays["t"]
+    exchanges = step_records(arrays)[:, 0]
+    if not len(exchanges):
+        return np.zeros(len(t), bool)
+    latest = np.searchsorted(exchanges, t, side="right") - 1
+    since = t - exchanges[np.maximum(latest, 0)]
+    return (latest >= 0) & (since < TOUCHDOWN_WINDOW_S)
+
+
+def touchdown_impulses(arrays, forces) -> np.ndarray:
+    """[∫F_h, ∫F_v] on the new stance foot over each touchdown window (N·s).
+
+    `forces` are the stance forces of every sample (see `stance_forces`).
+    """
+    t = arrays["t"]
+    dt = np.diff(t, append=t[-1]) if len(t) else t
+    rows = []
+    for t0 in step_records(arrays)[:, 0]:
+        window = (t >= t0) & (t < t0 + TOUCHDOWN_WINDOW_S)
+        rows.append((forces[window] * dt[window, None]).sum(axis=0))
+    return np.array(rows).reshape(-1, 2)
 
 
 def station_states(arrays) -> np.ndarray:
@@ -99,9 +135,14 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
     after_first = arrays["step_count"] >= 1
     from saurian_drake.terrain import make_profile
 
-    forces = stance_forces(arrays, make_profile(scenario.terrain))[after_first]
-    normal = forces[:, 1]
-    ratio = np.abs(forces[:, 0]) / np.maximum(normal, 1e-9)
+    forces = stance_forces(arrays, make_profile(scenario.terrain))
+    touchdown = touchdown_mask(arrays) & after_first
+    single = after_first & ~touchdown
+    normal = forces[single, 1]
+    ratio = np.abs(forces[single, 0]) / np.maximum(normal, 1e-9)
+    td_normal = forces[touchdown, 1]
+    td_ratio = np.abs(forces[touchdown, 0]) / np.maximum(td_normal, 1e-9)
+    impulses = touchdown_impulses(arrays, forces)
     power = np.sum(arrays["torques"] * arrays["joint_rates"], axis=1)
     hip_x = arrays["hip_xz"][:, 0]
     mass = pinned_model(scenario.plant.model).total_mass
@@ -143,8 +184,17 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         )
         if len(t)
         else 0.0,
+        # Single support after the first step (touchdown windows left out).
         "min_normal_force_N": float(normal.min()) if len(normal) else float("nan"),
         "max_friction_ratio": float(ratio.max()) if len(ratio) else float("nan"),
+        # Touchdowns: the impulse is judged, the force only reported.
+        "max_impulse_ratio": float(
+            np.max(np.abs(impulses[:, 0]) / np.maximum(impulses[:, 1], 1e-12))
+        )
+        if len(impulses)
+        else float("nan"),
+        "touchdown_min_normal_force_N": float(td_normal.min()) if len(td_normal) else float("nan"),
+        "touchdown_max_friction_ratio": float(td_ratio.max()) if len(td_ratio) else float("nan"),
         "cost_of_transport": cot,
         "poincare_eigenvalues_abs": eig,
         "poincare_jacobian": phi.tolist() if phi is not None else None,

@@ -2,8 +2,9 @@
 
 A campaign spec names a base scenario and the scenario fields to sweep or to
 bisect. Every run is a walk judged by the same criterion (`passed`: no fall
-over the steps, stance normal force > 0 and friction ratio <= μ after the
-first step). A bisection starts from a value that
+over the steps and, after the first step, the stance normal force > 0 and
+friction ratio <= 0.95 μ in single support, and every touchdown's impulse
+ratio <= 0.95 μ). A bisection starts from a value that
 passes and searches toward `limit`, halving the bracket until it is narrower
 than `tolerance`; it reports the largest value that passed.
 
@@ -37,6 +38,10 @@ class Sweep:
 
     fields: typing.List[str] = dataclasses.field(default_factory=list)
     values: typing.List[float] = dataclasses.field(default_factory=list)
+    # Other fields held at these values in these runs.
+    holding: typing.Dict[str, float] = dataclasses.field(default_factory=dict)
+    # A name for the report, e.g. "edge position, 10 mm up (m)".
+    label: str = ""
 
 
 @dataclasses.dataclass
@@ -52,6 +57,8 @@ class Bisection:
     tolerance: float = 0.001
     # A name for the report, e.g. "step up (m)".
     label: str = ""
+    # Other fields held at these values in these runs.
+    holding: typing.Dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
@@ -104,16 +111,33 @@ class Job:
     steps: int
 
 
+# The friction ratio must stay this far inside the cone: with Coulomb
+# friction a foot that slides sits exactly on the cone (|F_h/F_v| = μ), so
+# "<= μ" would pass a sliding stance foot.
+FRICTION_MARGIN = 0.95
+
+
+PASS_CRITERION = (
+    "Pass: every requested step without a fall and, after the first step, the "
+    "stance foot loaded (F_v > 0) and sticking (|F_h/F_v| ≤ 0.95 μ = 0.57) in single "
+    "support, and each touchdown's impulse inside the same cone. The torques are "
+    "clamped at ±5 N·m; 'saturated' is the share of ticks with a joint at the limit."
+)
+
+
 def passed(metrics: dict, friction: float) -> bool:
     """No fall, and the contact constraints after the first step.
 
-    (The torques are clamped at the limit by the controller, so |u| <= 5 N·m
+    In single support the stance foot stays loaded (F_v > 0) and sticks,
+    |F_h/F_v| <= 0.95 μ; each touchdown's impulse is inside the same cone
+    (see `analysis`). (The torques are clamped at the limit by the controller, so |u| <= 5 N·m
     always holds; how often they saturate is reported instead.)
     """
     return (
         not metrics["fell"]
         and metrics["min_normal_force_N"] > 0
-        and metrics["max_friction_ratio"] <= friction
+        and metrics["max_friction_ratio"] <= FRICTION_MARGIN * friction
+        and metrics["max_impulse_ratio"] <= FRICTION_MARGIN * friction
     )
 
 
@@ -139,6 +163,7 @@ def run_job(job: Job) -> dict:
         "max_abs_torque_Nm": m["max_abs_torque_Nm"],
         "min_normal_force_N": m["min_normal_force_N"],
         "max_friction_ratio": m["max_friction_ratio"],
+        "max_impulse_ratio": m["max_impulse_ratio"],
         "z_minus": records[:, 1:3].tolist(),
     }
 
@@ -215,6 +240,8 @@ def bisect_all(bisections: list[Bisection], evaluate) -> list[dict]:
         {
             "label": b.label or ",".join(b.fields),
             "fields": list(b.fields),
+            "holding": dict(b.holding),
+            "start": b.start,
             "largest_passing": s["lo"],
             "first_failing": None if s["open_top"] else s["hi"],
             "beyond_search": s["open_top"],
@@ -233,7 +260,7 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
     for item in [*spec.sweeps, *spec.bisections]:
         if not item.fields:
             raise ScenarioError(f"{spec_path}: a sweep or bisection names no fields")
-        for field in item.fields:
+        for field in [*item.fields, *item.holding]:
             try:
                 set_field(probe, field, 0.0)  # the path exists
             except ScenarioError as e:
@@ -243,14 +270,34 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
         return Job(scenario_path, tuple(overrides), spec.steps)
 
     (nominal,) = engine.map(run_job, [job(())], "nominal")
-    sweep_jobs = [job((f, v) for f in s.fields) for s in spec.sweeps for v in s.values]
+    sweep_jobs = [
+        job([*s.holding.items(), *((f, v) for f in s.fields)])
+        for s in spec.sweeps
+        for v in s.values
+    ]
     sweeps = engine.map(run_job, sweep_jobs, "sweeps") if sweep_jobs else []
+    sweep_summary, k = [], 0
+    for s in spec.sweeps:
+        runs_of = sweeps[k : k + len(s.values)]
+        k += len(s.values)
+        sweep_summary.append(
+            {
+                "label": s.label or ",".join(s.fields),
+                "fields": list(s.fields),
+                "holding": dict(s.holding),
+                "values": list(s.values),
+                "passed": [r["passed"] for r in runs_of],
+                "pass_fraction": float(np.mean([r["passed"] for r in runs_of])) if runs_of else None,
+            }
+        )
 
     runs = []
 
     def evaluate(pairs):
         results = engine.map(
-            run_job, [job((f, v) for f in b.fields) for b, v in pairs], "bisection"
+            run_job,
+            [job([*b.holding.items(), *((f, v) for f in b.fields)]) for b, v in pairs],
+            "bisection",
         )
         runs.extend(results)
         return [r["passed"] for r in results]
@@ -270,6 +317,7 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
         "steps": spec.steps,
         "nominal": nominal,
         "sweeps": sweeps,
+        "sweep_summary": sweep_summary,
         "bisection_runs": runs,
         "limits": limits,
         "nominal_fixed_point": fixed.tolist(),
@@ -299,6 +347,7 @@ def write_campaign(results: dict, output: Path) -> None:
                 "max_abs_torque_Nm",
                 "min_normal_force_N",
                 "max_friction_ratio",
+                "max_impulse_ratio",
             ]
         )
         for kind, r in rows:
@@ -313,6 +362,7 @@ def write_campaign(results: dict, output: Path) -> None:
                     r["max_abs_torque_Nm"],
                     r["min_normal_force_N"],
                     r["max_friction_ratio"],
+                    r["max_impulse_ratio"],
                 ]
             )
     from saurian_drake.plots import envelope_figure
@@ -335,6 +385,11 @@ def _run(args) -> int:
             else f"fails at {limit['first_failing']:g}"
         )
         print(f"{limit['label']}: passes up to {limit['largest_passing']:g} ({bound})")
+    for sweep in results["sweep_summary"]:
+        marks = " ".join(
+            f"{v:g}:{'pass' if ok else 'FAIL'}" for v, ok in zip(sweep["values"], sweep["passed"])
+        )
+        print(f"{sweep['label']}: {sweep['pass_fraction']:.0%} pass ({marks})")
     rho = results["ultimate_bound_rho"]
     print(f"ultimate bound ρ = {rho:.4f}" if rho is not None else "ultimate bound ρ: no run passed")
     print(f"results in {output}/")

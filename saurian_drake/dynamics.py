@@ -244,6 +244,10 @@ class PinnedDynamics:
         v_s_plus = relabel(self._S.T @ v_plus)
         return relabel(q_s), v_s_plus, impulse
 
+    def angular_momentum(self, q_s, v_s) -> float:
+        """η₁ = ∂K/∂q̇_T, the angular momentum about the stance foot (kg·m²/s)."""
+        return float(self.swing_dynamics(q_s, np.zeros(5)).D[4] @ np.asarray(v_s, float))
+
     def kinetic_energy(self, q_s, v_s) -> float:
         d = self.swing_dynamics(q_s, v_s)
         v_s = np.asarray(v_s, float)

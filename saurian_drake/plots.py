@@ -90,17 +90,23 @@ def walk_plots(result, output_dir) -> None:
 
 
 def envelope_figure(results, path):
-    """The robustness envelope: per searched field, the range that passes."""
-    limits = results["limits"]
-    fig, ax = plt.subplots(figsize=(8, 0.6 * len(limits) + 1.8))
+    """The robustness envelope: per searched field, the range that passes;
+    below it, one row of pass/fail marks per sweep."""
+    limits, sweeps = results["limits"], results.get("sweep_summary", [])
+    rows = len(limits) + len(sweeps)
+    fig, ax = plt.subplots(figsize=(8, 0.6 * rows + 1.8))
     for i, limit in enumerate(limits):
         for value, ok in limit["tried"]:
             ax.plot(value, i, "o", color="tab:green" if ok else "tab:red", ms=5)
-        ax.plot([0, limit["largest_passing"]], [i, i], color="tab:green", lw=4, alpha=0.5)
-    ax.set_yticks(range(len(limits)), [lim["label"] for lim in limits])
+        ax.plot([limit["start"], limit["largest_passing"]], [i, i], color="tab:green", lw=4, alpha=0.5)
+    for j, sweep in enumerate(sweeps, start=len(limits)):
+        for value, ok in zip(sweep["values"], sweep["passed"]):
+            ax.plot(value, j, "s", color="tab:green" if ok else "tab:red", ms=5)
+    labels = [lim["label"] for lim in limits] + [s["label"] for s in sweeps]
+    ax.set_yticks(range(rows), labels)
     ax.axvline(0, color="k", lw=0.6)
     ax.set_xlabel("disturbance (the field's unit, SI)")
-    ax.set_title("Robustness envelope: green passes, red fails (bar: largest passing)")
+    ax.set_title("Robustness envelope: green passes, red fails (bar: from nominal to largest passing)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

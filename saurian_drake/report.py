@@ -9,13 +9,15 @@ transport against Table 2.
 
 import dataclasses
 import html
+import json
 import logging
 import time
 from pathlib import Path
 
 import numpy as np
 
-from saurian_drake.campaign import Engine, passed
+from saurian_drake.campaign import PASS_CRITERION, Engine, passed
+from saurian_drake.errors import ScenarioError
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +45,11 @@ EXPERIMENTS = (
     ),
     Experiment("masses 80 %", "mass_80.yaml", "Fig. 11: walks"),
     Experiment("masses 120 %", "mass_120.yaml", "Fig. 11: walks"),
-    Experiment("all at once", "everything.yaml", "—"),
+    Experiment(
+        "all at once: slopes, stairs, push +0.4 N, impulses, masses 120 %",
+        "everything.yaml",
+        "— (not in the paper)",
+    ),
 )
 
 
@@ -86,7 +92,8 @@ def _ours(exp: Experiment, run: dict) -> str:
     m = run["metrics"]
     text = (
         f"{m['steps']} steps, {m['mean_speed_mps']:.2f} m/s, saturated "
-        f"{100 * m['torque_saturated_fraction']:.1f} %"
+        f"{100 * m['torque_saturated_fraction']:.1f} %, min F_v {m['min_normal_force_N']:.1f} N, "
+        f"|F_h/F_v| ≤ {m['max_friction_ratio']:.2f}, impulse ≤ {m['max_impulse_ratio']:.2f}"
     )
     if exp.scenario == "walk.yaml":
         lam = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"])
@@ -99,7 +106,41 @@ def _ours(exp: Experiment, run: dict) -> str:
     return text
 
 
-def write_report(runs: dict, output: Path, wall_s: float) -> Path:
+PAPER_LIMITS = "height changes within ±10 mm, slopes ±3°, pushes ±0.4 N, masses ±20 %"
+
+
+def limits_lines(campaigns: list) -> list:
+    """Markdown for the limits found by campaigns (their results.json)."""
+    if not campaigns:
+        return []
+    lines = [
+        "## Limits (`saurian campaign`)",
+        "",
+        f"The paper's: {PAPER_LIMITS}. Ours, searched by bisection:",
+        "",
+        "| disturbance | passes up to | fails at |",
+        "| --- | --- | --- |",
+    ]
+    sweeps = []
+    for results in campaigns:
+        for lim in results["limits"]:
+            fails = "beyond the search" if lim["beyond_search"] else f"{lim['first_failing']:g}"
+            lines.append(f"| {lim['label']} | {lim['largest_passing']:g} | {fails} |")
+        sweeps += results.get("sweep_summary", [])
+    if sweeps:
+        lines += ["", "| sweep | passing | values (pass / FAIL) |", "| --- | --- | --- |"]
+        for sw in sweeps:
+            marks = ", ".join(
+                f"{v:g} {'pass' if ok else 'FAIL'}" for v, ok in zip(sw["values"], sw["passed"])
+            )
+            lines.append(f"| {sw['label']} | {sw['pass_fraction']:.0%} | {marks} |")
+    rho = [r["ultimate_bound_rho"] for r in campaigns if r.get("ultimate_bound_rho") is not None]
+    if rho:
+        lines += ["", f"Ultimate bound ρ (Sec. 4) over the passing runs: {max(rho):.3f}."]
+    return lines + [""]
+
+
+def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) -> Path:
     from saurian_drake.plots import report_figures
 
     output.mkdir(parents=True, exist_ok=True)
@@ -117,9 +158,7 @@ def write_report(runs: dict, output: Path, wall_s: float) -> Path:
     lines = [
         "# Saurian in Drake: the experiments of Sec. 6 against the paper",
         "",
-        "Pass: every requested step without a fall, stance normal force > 0 and "
-        "|F_h/F_v| ≤ 0.6 after the first step. The torques are clamped at ±5 N·m; "
-        "'saturated' is the share of ticks with a joint at the limit.",
+        PASS_CRITERION,
         "",
         "| experiment | the paper | ours | result |",
         "| --- | --- | --- | --- |",
@@ -132,6 +171,7 @@ def write_report(runs: dict, output: Path, wall_s: float) -> Path:
         *[f"| {k} | {v:.3f} |" for k, v in TABLE_2.items()],
         f"| Saurian in Drake (this run) | {nominal['cost_of_transport']:.3f} |",
         "",
+        *limits_lines(list(campaigns)),
         "## Figures",
         "",
         *[f"![{caption}]({name})\n\n{caption}\n" for name, caption in figures],
@@ -151,26 +191,54 @@ def write_report(runs: dict, output: Path, wall_s: float) -> Path:
         f"{html.escape(c)}</figcaption></figure>"
         for n, c in figures
     )
+    limits_html = _markdown_tables_to_html(limits_lines(list(campaigns)))
     (output / "report.html").write_text(
         "<!doctype html><html><head><meta charset='utf-8'><title>Saurian in Drake: report"
         "</title><style>body{font-family:sans-serif;max-width:1000px;margin:auto}"
         "td,th{border:1px solid #ccc;padding:4px}table{border-collapse:collapse}"
         ".pass{color:green}.fail{color:#b00}img{max-width:100%}</style></head><body>"
         "<h1>Saurian in Drake: the experiments of Sec. 6 against the paper</h1>"
-        "<p>Pass: every requested step without a fall, stance normal force &gt; 0 and "
-        "|F_h/F_v| ≤ 0.6 after the first step. The torques are clamped at ±5 N·m; "
-        "'saturated' is the share of ticks with a joint at the limit.</p>"
+        f"<p>{html.escape(PASS_CRITERION)}</p>"
         f"<table><tr><th>experiment</th><th>the paper</th><th>ours</th><th>result</th></tr>"
         f"{table}</table><h2>Cost of transport (Table 2)</h2><table>{cot}<tr><td>Saurian in "
         f"Drake (this run)</td><td>{nominal['cost_of_transport']:.3f}</td></tr></table>"
-        f"<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
+        f"{limits_html}<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
         f"{wall_s:.0f} s.</p></body></html>\n"
     )
     return output / "report.html"
 
 
+def _markdown_tables_to_html(lines: list) -> str:
+    """The few Markdown forms of `limits_lines` as HTML (headings, tables, text)."""
+    out, table = [], []
+    for line in [*lines, ""]:
+        if line.startswith("|"):
+            if not set(line) <= set("|- "):
+                table.append([html.escape(c.strip().strip("`")) for c in line.strip("|").split("|")])
+            continue
+        if table:
+            head, *body = table
+            out.append(
+                "<table><tr>" + "".join(f"<th>{c}</th>" for c in head) + "</tr>"
+                + "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in body)
+                + "</table>"
+            )
+            table = []
+        if line.startswith("## "):
+            out.append(f"<h2>{html.escape(line[3:].replace('`', ''))}</h2>")
+        elif line:
+            out.append(f"<p>{html.escape(line)}</p>")
+    return "".join(out)
+
+
 def _run(args) -> int:
     start = time.perf_counter()
+    campaigns = []
+    for folder in args.campaign or []:
+        path = Path(folder) / "results.json"
+        if not path.is_file():
+            raise ScenarioError(f"--campaign {folder}: no results.json there (run saurian campaign)")
+        campaigns.append(json.loads(path.read_text()))
     engine = Engine(workers=args.workers, in_process=args.workers == 1)
     try:
         paths = [str(DIAGRAMS / e.scenario) for e in EXPERIMENTS]
@@ -178,7 +246,7 @@ def _run(args) -> int:
     finally:
         engine.close()
     runs = {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
-    page = write_report(runs, Path(args.output), time.perf_counter() - start)
+    page = write_report(runs, Path(args.output), time.perf_counter() - start, campaigns)
     failed = [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]
     print(
         f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass"
@@ -199,6 +267,12 @@ def register(subparsers) -> None:
         default="results/report",
         metavar="DIR",
         help="folder for report.md, report.html and the figures",
+    )
+    parser.add_argument(
+        "--campaign",
+        action="append",
+        metavar="DIR",
+        help="a `saurian campaign` output folder whose limits the report lists (repeatable)",
     )
     parser.add_argument(
         "--workers",

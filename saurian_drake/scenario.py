@@ -65,11 +65,17 @@ class Slope:
     angle_rad: float = 0.0
     # Horizontal length of this slope (m).
     length_m: float = 0.5
+    # Height change at the start of this slope, a stair edge (m); + is up.
+    height_m: float = 0.0
 
 
 @dataclasses.dataclass
 class Slopes:
-    """Level ground until start_x_m, then the slopes in order, then level."""
+    """Level ground until start_x_m, then the slopes in order, then level.
+
+    A slope may start with a height change (`height_m`), so one walk can have
+    both slopes and stairs.
+    """
 
     segments: typing.List[Slope] = dataclasses.field(default_factory=list)
     # Where the first slope starts (m).
@@ -243,6 +249,7 @@ _POSITIVE = {
     "duration_s",
 }
 _NON_NEGATIVE = {
+    "extend_rad",
     "dissipation_s_per_m",
     "clearance_m",
     "amplitude_m",

@@ -66,21 +66,19 @@ def make_profile(terrain: Terrain) -> TerrainProfile:
     """The height profile of a scenario's terrain."""
     if isinstance(terrain, Flat):
         return TerrainProfile(np.array([[-_BEHIND_M, 0.0, _AHEAD_M, 0.0]]))
-    if isinstance(terrain, Slopes):
-        xs, zs = [-_BEHIND_M, terrain.start_x_m], [0.0, 0.0]
-        for slope in terrain.segments:
-            xs.append(xs[-1] + slope.length_m)
-            zs.append(zs[-1] + slope.length_m * math.tan(slope.angle_rad))
-        xs.append(xs[-1] + _AHEAD_M)
-        zs.append(zs[-1])
-        return TerrainProfile(_from_vertices(np.array(xs), np.array(zs)))
-    if isinstance(terrain, Stairs):
+    if isinstance(terrain, (Slopes, Stairs)):
         rows = [[-_BEHIND_M, 0.0, terrain.start_x_m, 0.0]]
         x, z = terrain.start_x_m, 0.0
-        for step in terrain.steps:
-            z += step.height_m
-            rows.append([x, z, x + step.length_m, z])
-            x += step.length_m
+        pieces = (
+            [(s.height_m, s.length_m, s.angle_rad) for s in terrain.segments]
+            if isinstance(terrain, Slopes)
+            else [(s.height_m, s.length_m, 0.0) for s in terrain.steps]
+        )
+        for height, length, angle in pieces:
+            z += height
+            rise = length * math.tan(angle)
+            rows.append([x, z, x + length, z + rise])
+            x, z = x + length, z + rise
         rows.append([x, z, x + _AHEAD_M, z])
         return TerrainProfile(np.array(rows))
     if isinstance(terrain, Rough):

@@ -112,3 +112,73 @@ def test_detector_by_kinematics_without_foot_forces():
     q, v = pinned_model().full_state(q_s, v_s)
     dut.GetInputPort("measured_state").FixValue(context, np.r_[q, v])
     assert dut.GetOutputPort("gait_phase").Eval(context)[0] == 1.0
+
+
+def _pitch_for(joints, theta):
+    """The torso pitch that puts the posture `joints` at Θ = theta."""
+    from scipy.optimize import brentq
+
+    model = pinned_model()
+    return brentq(lambda p: model.theta(np.r_[joints, p]) - theta, -1.2, 1.2)
+
+
+def _generator_at(dut, theta, theta_rate=-1.0, t=1.0):
+    """The generator's context with the left leg in support at Θ = theta.
+
+    The joints are those of an arbitrary posture; the torso pitch turns the
+    whole robot about the stance foot until Θ is as asked. t is past the
+    blend, so the references are the surfaces' (or their continuation).
+    """
+    model = pinned_model()
+    joints = np.array([-0.4, 0.1, 0.2, 0.3])
+    q_s = np.r_[joints, _pitch_for(joints, theta)]
+    _, rate = model.theta_rate(q_s, np.r_[0, 0, 0, 0, 1.0])
+    v_s = np.r_[0, 0, 0, 0, theta_rate / rate]
+    context = dut.CreateDefaultContext()
+    context.SetTime(t)
+    q, v = model.full_state(q_s, v_s)
+    dut.GetInputPort("measured_state").FixValue(context, np.r_[q, v])
+    dut.GetInputPort("gait_phase").FixValue(context, [0.0, 0.0, 0.0])
+    dut.GetInputPort("step_length").FixValue(context, [0.15])
+    return context, model.theta_rate(q_s, v_s)
+
+
+def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
+    from saurian_drake.control.trajectory import TrajectoryConfig, TrajectoryGenerator
+    from saurian_drake.gaits.library import load_library
+
+    library = load_library()
+    jet = SurfaceJet(library.surfaces)
+    config = TrajectoryConfig(extend_rad=0.1)
+    dut = TrajectoryGenerator(library, config=config, initial_step_length_m=0.15)
+    lo, hi = jet.theta_range(0.15)
+    port = dut.GetOutputPort("references")
+    # Inside the range: the surfaces, with q̇_d = ∂q/∂Θ Θ̇.
+    context, (theta, rate) = _generator_at(dut, 0.5 * (lo + hi))
+    q, dq, *_ = jet(theta, 0.15)
+    ref = port.Eval(context)
+    np.testing.assert_allclose(ref[:4], q, atol=1e-9)
+    np.testing.assert_allclose(ref[4:8], dq * rate, atol=1e-9)
+    # 0.05 rad past Θ⁻ (no touchdown yet): on along the tangent at Θ⁻, so the
+    # swing foot keeps going down and forward instead of hanging.
+    context, (theta, rate) = _generator_at(dut, lo - 0.05)
+    q, dq, *_ = jet(lo, 0.15)
+    ref = port.Eval(context)
+    np.testing.assert_allclose(ref[:4], q + dq * (theta - lo), atol=1e-9)
+    np.testing.assert_allclose(ref[4:8], dq * rate, atol=1e-9)
+    np.testing.assert_allclose(ref[8:], 0.0, atol=1e-9)
+    at_end, past = (
+        pinned_model().swing_foot_position(np.r_[joints, _pitch_for(joints, th)])
+        for joints, th in ((q, lo), (ref[:4], theta))
+    )
+    assert past[1] < at_end[1] - 1e-3 and past[0] > at_end[0]  # lower, further ahead
+    # Beyond extend_rad: the posture at the end of the extension, held still.
+    context, _ = _generator_at(dut, lo - 0.15)
+    ref = port.Eval(context)
+    np.testing.assert_allclose(ref[:4], q - dq * 0.1, atol=1e-9)
+    np.testing.assert_allclose(ref[4:], 0.0, atol=1e-9)
+    # Before Θ⁺: the posture at Θ⁺, held still.
+    context, _ = _generator_at(dut, hi + 0.05)
+    ref = port.Eval(context)
+    np.testing.assert_allclose(ref[:4], jet.value(hi, 0.15), atol=1e-9)
+    np.testing.assert_allclose(ref[4:], 0.0, atol=1e-9)

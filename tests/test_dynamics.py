@@ -163,15 +163,23 @@ def _downward_swing_state(dut):
     return q, v
 
 
-def test_impact_conserves_momentum_about_the_new_contact(dut):
-    q, v = _downward_swing_state(dut)
+def _set_pinned_state(dut, q, v, foot: str) -> np.ndarray:
+    """Sets dut's plant to the pinned state (left foot in support); returns
+    the world position of `foot`."""
     plant, context = dut.plant, dut.context
     qf, vf = dut.full_state(q, v)
     plant.SetPositions(context, dut.map.plant_q(qf))
     plant.SetVelocities(context, dut.map.plant_v(vf))
-    p_contact = plant.CalcPointsPositions(
-        context, plant.GetFrameByName("right_foot"), np.zeros(3), plant.world_frame()
+    return plant.CalcPointsPositions(
+        context, plant.GetFrameByName(foot), np.zeros(3), plant.world_frame()
     )[:, 0]
+
+
+def test_impact_conserves_momentum_about_the_new_contact(dut):
+    q, v = _downward_swing_state(dut)
+    plant, context = dut.plant, dut.context
+    qf, _ = dut.full_state(q, v)
+    p_contact = _set_pinned_state(dut, q, v, "right_foot")
     h_minus = plant.CalcSpatialMomentumInWorldAboutPoint(context, p_contact)
     L_minus, P_minus = h_minus.rotational(), h_minus.translational()
     ke_minus = plant.CalcKineticEnergy(context)
@@ -201,6 +209,17 @@ def test_impact_conserves_momentum_about_the_new_contact(dut):
     )
     np.testing.assert_allclose(J @ plant.GetVelocities(context), 0, atol=1e-12)
     assert plant.CalcKineticEnergy(context) < ke_minus
+
+
+def test_eta1_is_the_angular_momentum_about_the_stance_foot(dut):
+    """η₁ of z = [η₁, Θ] (eq. 36) is the robot's angular momentum about the
+    stance foot, as the plant computes it from every body's momentum."""
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, v = rng.normal(size=5) * 0.3, rng.normal(size=5)
+        foot = _set_pinned_state(dut, q, v, "left_foot")
+        L = dut.plant.CalcSpatialMomentumInWorldAboutPoint(dut.context, foot).rotational()
+        assert dut.angular_momentum(q, v) == pytest.approx(L[1], abs=1e-12)
 
 
 def test_theta_and_swing_foot_agree_with_a_separate_plant(dut):

@@ -95,6 +95,8 @@ def test_mass_scaling_from_the_scenario():
     [
         Stairs(steps=[Step(0.02, 0.3), Step(-0.05, 0.3)], start_x_m=0.2),
         Slopes(segments=[Slope(0.05, 0.5), Slope(-0.05, 0.5)], start_x_m=0.2),
+        # A slope, then a 15 mm step up onto a level stretch (both at once).
+        Slopes(segments=[Slope(0.05, 0.5), Slope(0.0, 0.5, height_m=0.015)], start_x_m=0.2),
     ],
 )
 def test_terrain_geometry_matches_its_height_profile(terrain):
@@ -134,3 +136,18 @@ def test_drop_with_zero_torque_collapses():
     tape = simulate(scenario=scenario)
     assert tape.nonfoot_contact[-1] > 0
     assert tape.state[-1, 1] < 0.2
+
+
+def test_slopes_with_a_stair_edge_make_one_profile():
+    profile = make_profile(
+        Slopes(
+            segments=[Slope(0.05236, 0.6), Slope(0.0, 0.45, height_m=-0.01)],
+            start_x_m=0.5,
+        )
+    )
+    top = 0.6 * np.tan(0.05236)
+    assert profile.height(0.5) == pytest.approx(0.0)
+    assert profile.height(1.1 - 1e-9) == pytest.approx(top)
+    assert profile.height(1.1) == pytest.approx(top - 0.01)  # the edge: the height after it
+    assert profile.height(1.3) == pytest.approx(top - 0.01)
+    assert profile.slope(0.8) == pytest.approx(0.05236) and profile.slope(1.3) == 0.0

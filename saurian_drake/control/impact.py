@@ -123,8 +123,7 @@ class ImpactDetector(LeafSystem):
     def zero_dynamics_state(self, y: np.ndarray, stance: int) -> np.ndarray:
         """z = [η₁, Θ] of a measured state with `stance` in support."""
         q_s, v_s = pinned_state(y, stance)
-        D = self._model.swing_dynamics(q_s, np.zeros(5)).D
-        return np.array([D[4] @ v_s, self._model.theta(q_s)])
+        return np.array([self._model.angular_momentum(q_s, v_s), self._model.theta(q_s)])
 
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._x).value().copy()

@@ -1,8 +1,7 @@
 """The adaptive trajectory generator of Sec. 5.3 (eqs. 40, 55-65).
 
 References come from the gait surfaces q_d_aux(Θ, sl_r) of the library,
-evaluated at the measured Θ (held within the gaits' range [Θ⁻, Θ⁺]) and at a
-step length sl_r that follows the target sl_d through the first-order
+evaluated at the measured Θ and at a step length sl_r that follows the target sl_d through the first-order
 transition (56). At each support-leg exchange:
 
 - the reset law (55) picks the step length whose surface best fits the
@@ -11,6 +10,11 @@ transition (56). At each support-leg exchange:
 - the passive trend ϑ = q̇_b⁺ τ + q_b⁺ (61-62) is blended into q_d_aux with
   the cubic Bézier B_z(k_τ τ) (63-65), so each step starts with zero tracking
   error and zero error rate.
+
+Outside the gaits' range [Θ⁻, Θ⁺] the references hold the posture at Θ⁺
+(before it) and, past Θ⁻ with no touchdown yet, go on along the surfaces'
+tangent for `extend_rad` before holding, so that the swing foot keeps
+reaching for ground that is lower than designed.
 
 The feed-forward q̈_d uses the measured Θ̇ and the sl_r dynamics; the term
 in Θ̈ is left to the GPI's disturbance rejection (it is part of γ).
@@ -42,6 +46,12 @@ class TrajectoryConfig:
     # feed-forward step that saturated the torques and lifted the new stance
     # foot at 12 after uneven touchdowns.
     k_tau_per_s: float = 5.0
+    # Past Θ⁻ with no touchdown yet (a step down, a downhill), the swing leg
+    # goes on along the surfaces' tangent at Θ⁻ for this much more Θ, and
+    # only then holds its posture (rad). Holding at Θ⁻ left the foot hanging
+    # above lower ground while the robot fell forward over the stance leg,
+    # gaining speed it could not shed.
+    extend_rad: float = 0.1
 
 
 class SurfaceJet:
@@ -203,15 +213,23 @@ class TrajectoryGenerator(LeafSystem):
         q_s, v_s = pinned_state(y, stance)
         theta, theta_dot = self._model.theta_rate(q_s, v_s)
         sl = x[_SL_R]
-        # Outside the gaits' range of Θ (an early or late touchdown) the
-        # references hold the posture at the end of the range rather than
-        # extrapolate the surfaces.
+        # Outside the gaits' range of Θ the surfaces are not extrapolated:
+        # before Θ⁺ the references hold the posture at Θ⁺; past Θ⁻ they go
+        # on along the tangent at Θ⁻ for `extend_rad`, then hold.
         lo, hi = self._jet.theta_range(sl)
-        if not lo <= theta <= hi:
-            theta, theta_dot = min(max(theta, lo), hi), 0.0
+        past = 0.0
+        if theta > hi:
+            theta, theta_dot = hi, 0.0
+        elif theta < lo:
+            past = max(theta - lo, -self._config.extend_rad)
+            if past == -self._config.extend_rad:
+                theta_dot = 0.0
+            theta = lo
         sl_dot = (self._sl_port.Eval(context)[0] - sl) / self._config.tau_sl_s
         sl_ddot = -sl_dot / self._config.tau_sl_s
         q, dq, ddq, q_sl, q_slsl, q_thsl = self._jet(theta, sl)
+        if past:  # along the tangent: no curvature
+            q, ddq = q + dq * past, np.zeros(4)
         v_aux = dq * theta_dot + q_sl * sl_dot
         a_aux = (
             ddq * theta_dot**2

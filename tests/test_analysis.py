@@ -1,0 +1,101 @@
+"""The contact criteria of a walk: single support, touchdowns, the verdict."""
+
+import numpy as np
+import pytest
+
+from saurian_drake.analysis import (
+    TOUCHDOWN_WINDOW_S,
+    stance_forces,
+    touchdown_impulses,
+    touchdown_mask,
+)
+from saurian_drake.campaign import passed
+
+
+def _arrays():
+    """1 kHz samples with exchanges at 0.3 s and 0.6 s; 20 N, 4 N on the stance foot."""
+    t = np.arange(0.0, 0.9, 1e-3)
+    step = (t >= 0.3).astype(float) + (t >= 0.6)
+    last = np.zeros((len(t), 5))
+    last[t >= 0.3, 0], last[t >= 0.6, 0] = 0.3, 0.6
+    forces = np.zeros((len(t), 2, 2))
+    stance = step % 2
+    forces[np.arange(len(t)), stance.astype(int)] = [4.0, 20.0]
+    return {"t": t, "step_count": step, "last_step": last, "foot_forces": forces, "stance": stance}
+
+
+def test_touchdown_windows_follow_each_exchange():
+    arrays = _arrays()
+    mask = touchdown_mask(arrays)
+    t = arrays["t"]
+    expected = ((t >= 0.3) & (t < 0.3 + TOUCHDOWN_WINDOW_S)) | (
+        (t >= 0.6) & (t < 0.6 + TOUCHDOWN_WINDOW_S)
+    )
+    np.testing.assert_array_equal(mask, expected)
+    impulses = touchdown_impulses(arrays, stance_forces(arrays))
+    np.testing.assert_allclose(impulses, [[4.0 * 0.02, 20.0 * 0.02]] * 2, rtol=1e-9)
+
+
+def _metrics(**changes):
+    m = {
+        "fell": False,
+        "min_normal_force_N": 20.0,
+        "max_friction_ratio": 0.4,
+        "max_impulse_ratio": 0.3,
+    }
+    m.update(changes)
+    return m
+
+
+@pytest.mark.parametrize(
+    "changes, ok",
+    [
+        ({}, True),
+        ({"fell": True}, False),
+        ({"min_normal_force_N": 0.0}, False),  # the stance foot lifted
+        ({"max_friction_ratio": 0.6}, False),  # on the cone: the foot slides
+        ({"max_friction_ratio": 0.56}, True),  # inside it, with the 5 % margin
+        ({"max_impulse_ratio": 0.6}, False),  # a touchdown that slides
+    ],
+)
+def test_pass_criterion(changes, ok):
+    assert passed(_metrics(**changes), friction=0.6) is ok
+
+
+def test_report_lists_campaign_limits_and_sweeps():
+    from saurian_drake.report import _markdown_tables_to_html, limits_lines
+
+    results = {
+        "limits": [
+            {"label": "step up (m)", "largest_passing": 0.02, "first_failing": 0.0225,
+             "beyond_search": False},
+            {"label": "mass scale down (-)", "largest_passing": 0.4, "first_failing": None,
+             "beyond_search": True},
+        ],
+        "sweep_summary": [
+            {"label": "edge position (m)", "values": [0.5, 0.6], "passed": [True, False],
+             "pass_fraction": 0.5},
+        ],
+        "ultimate_bound_rho": 0.1234,
+    }
+    text = "\n".join(limits_lines([results]))
+    assert "| step up (m) | 0.02 | 0.0225 |" in text
+    assert "| mass scale down (-) | 0.4 | beyond the search |" in text
+    assert "| edge position (m) | 50% | 0.5 pass, 0.6 FAIL |" in text
+    assert "ρ (Sec. 4) over the passing runs: 0.123" in text
+    page = _markdown_tables_to_html(limits_lines([results]))
+    assert page.count("<table>") == 2 and "<td>beyond the search</td>" in page
+    assert limits_lines([]) == []
+
+
+def test_report_refuses_a_campaign_folder_without_results(tmp_path):
+    import subprocess
+    import sys
+
+    run = subprocess.run(
+        [sys.executable, "-m", "saurian_drake.cli", "report", "--campaign", str(tmp_path),
+         "--output", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert run.returncode == 2 and "no results.json" in run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "out").exists()
