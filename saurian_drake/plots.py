@@ -90,23 +90,28 @@ def walk_plots(result, output_dir) -> None:
 
 
 def envelope_figure(results, path):
-    """The robustness envelope: per searched field, the range that passes;
-    below it, one row of pass/fail marks per sweep."""
+    """The robustness envelope, one row per bisection (the range that passes)
+    and per sweep (pass/fail marks), each on its own axis: the fields have
+    different units."""
     limits, sweeps = results["limits"], results.get("sweep_summary", [])
-    rows = len(limits) + len(sweeps)
-    fig, ax = plt.subplots(figsize=(8, 0.6 * rows + 1.8))
-    for i, limit in enumerate(limits):
-        for value, ok in limit["tried"]:
-            ax.plot(value, i, "o", color="tab:green" if ok else "tab:red", ms=5)
-        ax.plot([limit["start"], limit["largest_passing"]], [i, i], color="tab:green", lw=4, alpha=0.5)
-    for j, sweep in enumerate(sweeps, start=len(limits)):
-        for value, ok in zip(sweep["values"], sweep["passed"]):
-            ax.plot(value, j, "s", color="tab:green" if ok else "tab:red", ms=5)
-    labels = [lim["label"] for lim in limits] + [s["label"] for s in sweeps]
-    ax.set_yticks(range(rows), labels)
-    ax.axvline(0, color="k", lw=0.6)
-    ax.set_xlabel("disturbance (the field's unit, SI)")
-    ax.set_title("Robustness envelope: green passes, red fails (bar: from nominal to largest passing)")
+    rows = [("limit", lim) for lim in limits] + [("sweep", sw) for sw in sweeps]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 0.75 * len(rows) + 1.0), squeeze=False)
+    for ax, (kind, row) in zip(axes[:, 0], rows):
+        if kind == "limit":
+            for value, ok in row["tried"]:
+                ax.plot(value, 0, "o", color="tab:green" if ok else "tab:red", ms=5)
+            ax.plot([row["start"], row["largest_passing"]], [0, 0], color="tab:green", lw=5, alpha=0.5)
+            ax.axvline(row["start"], color="k", lw=0.6)
+        else:
+            for value, ok in zip(row["values"], row["passed"]):
+                ax.plot(value, 0, "s", color="tab:green" if ok else "tab:red", ms=6)
+        ax.set_yticks([])
+        ax.set_ylabel(row["label"], rotation=0, ha="right", va="center", fontsize=8)
+        ax.tick_params(axis="x", labelsize=7)
+    axes[0, 0].set_title(
+        "Robustness envelope: green passes, red fails (bar: nominal to largest passing)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
