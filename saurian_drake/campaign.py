@@ -6,7 +6,10 @@ over the steps and, after the first step, the stance normal force > 0 and
 friction ratio <= 0.95 μ in single support, and every touchdown's impulse
 ratio <= 0.95 μ). A bisection starts from a value that
 passes and searches toward `limit`, halving the bracket until it is narrower
-than `tolerance`; it reports the largest value that passed.
+than `tolerance`; it reports the largest value that passed. A sweep or a
+bisection may hold other fields at fixed values for its runs (`holding:`,
+e.g. a push while the step height is searched). See
+`diagrams/campaigns/*.yaml`.
 
 Runs are pure functions of (scenario, overrides, steps), so results do not
 depend on the engine: in this process, in worker processes (default), or on

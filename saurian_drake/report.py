@@ -4,7 +4,8 @@ Runs the nominal walk and each scenario of `diagrams/` named in
 EXPERIMENTS (in worker processes), then writes `report.md` and
 `report.html` with a table (experiment, the paper's figure, ours, pass or
 fail) and the figures like the paper's Figs. 8-11, plus the cost of
-transport against Table 2.
+transport against Table 2. With `--campaign DIR` (repeatable) the page also
+lists the limits and sweeps that `saurian campaign` wrote to DIR.
 """
 
 import dataclasses

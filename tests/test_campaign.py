@@ -93,3 +93,37 @@ def test_a_malformed_spec_names_the_bad_field(tmp_path):
     )
     with pytest.raises(ScenarioError, match="terrain.hieght_m"):
         run_campaign(spec, Engine(in_process=True, progress=False))
+    spec.write_text(
+        f"scenario: {DIAGRAMS / 'walk.yaml'}\n"
+        "sweeps:\n  - {fields: [steps], values: [3], holding: {disturbances.hip_forse_N[0]: 0.1}}\n"
+    )
+    with pytest.raises(ScenarioError, match=r"disturbances.hip_forse_N\[0\]"):
+        run_campaign(spec, Engine(in_process=True, progress=False))
+
+
+def test_held_fields_apply_to_every_run_of_a_sweep(tmp_path, monkeypatch):
+    """`holding:` sets its fields in each run, beside the swept field."""
+    import saurian_drake.campaign as campaign
+
+    seen = []
+
+    def fake_run(job):
+        seen.append(dict(job.overrides))
+        return {"passed": True, "z_minus": [[0.95, 1.37]] * 4, "overrides": dict(job.overrides)}
+
+    monkeypatch.setattr(campaign, "run_job", fake_run)
+    spec = tmp_path / "held.yaml"
+    spec.write_text(
+        f"scenario: {DIAGRAMS / 'step.yaml'}\n"
+        "sweeps:\n"
+        "  - fields: [terrain.start_x_m]\n"
+        "    values: [0.5, 0.6]\n"
+        '    holding: {"terrain.steps[0].height_m": 0.01}\n'
+    )
+    results = run_campaign(spec, Engine(in_process=True, progress=False))
+    assert seen[1:] == [
+        {"terrain.steps[0].height_m": 0.01, "terrain.start_x_m": 0.5},
+        {"terrain.steps[0].height_m": 0.01, "terrain.start_x_m": 0.6},
+    ]
+    (summary,) = results["sweep_summary"]
+    assert summary["passed"] == [True, True] and summary["pass_fraction"] == 1.0

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from saurian_drake.analysis import stance_forces, step_records, touchdown_comparison
+from saurian_drake.campaign import passed
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics
 from saurian_drake.scenario import load_scenario
@@ -37,9 +38,11 @@ def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):
     assert m["steps"] == 20
     # The controller clamps at 5 N·m; on flat ground it never needs to.
     assert m["max_abs_torque_Nm"] < 5.0 and m["torque_saturated_fraction"] == 0.0
-    # Stance-foot contact after the first step: pushing, and inside the cone.
-    assert m["min_normal_force_N"] > 0.0
-    assert m["max_friction_ratio"] <= 0.6
+    # Stance-foot contact after the first step: pushing, and inside the cone
+    # with the margins of the pass criterion (single support, touchdowns).
+    assert m["min_normal_force_N"] > 10.0
+    assert passed(m, friction=0.6)
+    assert m["touchdown_max_friction_ratio"] < 0.5  # level touchdowns do not slip
     assert 0 < len(m["poincare_eigenvalues_abs"]) and max(m["poincare_eigenvalues_abs"]) < 1.0
     # Walking forward, a step a leg.
     assert m["distance_m"] > 0.1 * 20
