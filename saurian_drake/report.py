@@ -110,35 +110,75 @@ def _ours(exp: Experiment, run: dict) -> str:
 PAPER_LIMITS = "height changes within ±10 mm, slopes ±3°, pushes ±0.4 N, masses ±20 %"
 
 
+_LIMIT_HEAD = ("disturbance", "passes up to", "fails at")
+_SWEEP_HEAD = ("sweep", "passing", "values (pass / FAIL)")
+
+
+def campaign_limits(campaigns: list):
+    """(limit rows, sweep rows, ρ or None) of campaigns' results.json."""
+    limits, sweeps = [], []
+    for results in campaigns:
+        for lim in results["limits"]:
+            fails = "beyond the search" if lim["beyond_search"] else f"{lim['first_failing']:g}"
+            limits.append((lim["label"], f"{lim['largest_passing']:g}", fails))
+        for sw in results.get("sweep_summary", []):
+            marks = ", ".join(
+                f"{v:g} {'pass' if ok else 'FAIL'}" for v, ok in zip(sw["values"], sw["passed"])
+            )
+            sweeps.append((sw["label"], f"{sw['pass_fraction']:.0%}", marks))
+    rho = [r["ultimate_bound_rho"] for r in campaigns if r.get("ultimate_bound_rho") is not None]
+    return limits, sweeps, (max(rho) if rho else None)
+
+
+_LIMITS_TITLE = "Limits (saurian campaign)"
+_LIMITS_INTRO = f"The paper's: {PAPER_LIMITS}. Ours, searched by bisection:"
+
+
+def _rho_text(rho) -> str:
+    return f"Ultimate bound ρ (Sec. 4) over the passing runs: {rho:.3f}."
+
+
+def _md_table(head, rows) -> list:
+    return [
+        "| " + " | ".join(head) + " |",
+        "| " + " | ".join("---" for _ in head) + " |",
+        *["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows],
+    ]
+
+
+def _html_table(head, rows) -> str:
+    cells = "".join(f"<th>{html.escape(c)}</th>" for c in head)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><tr>{cells}</tr>{body}</table>"
+
+
 def limits_lines(campaigns: list) -> list:
     """Markdown for the limits found by campaigns (their results.json)."""
     if not campaigns:
         return []
-    lines = [
-        "## Limits (`saurian campaign`)",
-        "",
-        f"The paper's: {PAPER_LIMITS}. Ours, searched by bisection:",
-        "",
-        "| disturbance | passes up to | fails at |",
-        "| --- | --- | --- |",
-    ]
-    sweeps = []
-    for results in campaigns:
-        for lim in results["limits"]:
-            fails = "beyond the search" if lim["beyond_search"] else f"{lim['first_failing']:g}"
-            lines.append(f"| {lim['label']} | {lim['largest_passing']:g} | {fails} |")
-        sweeps += results.get("sweep_summary", [])
+    limits, sweeps, rho = campaign_limits(campaigns)
+    lines = [f"## {_LIMITS_TITLE}", "", _LIMITS_INTRO, "", *_md_table(_LIMIT_HEAD, limits)]
     if sweeps:
-        lines += ["", "| sweep | passing | values (pass / FAIL) |", "| --- | --- | --- |"]
-        for sw in sweeps:
-            marks = ", ".join(
-                f"{v:g} {'pass' if ok else 'FAIL'}" for v, ok in zip(sw["values"], sw["passed"])
-            )
-            lines.append(f"| {sw['label']} | {sw['pass_fraction']:.0%} | {marks} |")
-    rho = [r["ultimate_bound_rho"] for r in campaigns if r.get("ultimate_bound_rho") is not None]
-    if rho:
-        lines += ["", f"Ultimate bound ρ (Sec. 4) over the passing runs: {max(rho):.3f}."]
+        lines += ["", *_md_table(_SWEEP_HEAD, sweeps)]
+    if rho is not None:
+        lines += ["", _rho_text(rho)]
     return lines + [""]
+
+
+def limits_html(campaigns: list) -> str:
+    """The same as `limits_lines`, as HTML."""
+    if not campaigns:
+        return ""
+    limits, sweeps, rho = campaign_limits(campaigns)
+    parts = [f"<h2>{html.escape(_LIMITS_TITLE)}</h2><p>{html.escape(_LIMITS_INTRO)}</p>"]
+    parts.append(_html_table(_LIMIT_HEAD, limits))
+    if sweeps:
+        parts.append(_html_table(_SWEEP_HEAD, sweeps))
+    if rho is not None:
+        parts.append(f"<p>{html.escape(_rho_text(rho))}</p>")
+    return "".join(parts)
 
 
 def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) -> Path:
@@ -156,21 +196,18 @@ def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) 
         )
         for e in EXPERIMENTS
     ]
+    cot_rows = [(k, f"{v:.3f}") for k, v in TABLE_2.items()]
+    cot_rows.append(("Saurian in Drake (this run)", f"{nominal['cost_of_transport']:.3f}"))
     lines = [
         "# Saurian in Drake: the experiments of Sec. 6 against the paper",
         "",
         PASS_CRITERION,
         "",
-        "| experiment | the paper | ours | result |",
-        "| --- | --- | --- | --- |",
-        *["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows],
+        *_md_table(("experiment", "the paper", "ours", "result"), rows),
         "",
         "## Cost of transport (Table 2)",
         "",
-        "| testbed | C_T |",
-        "| --- | --- |",
-        *[f"| {k} | {v:.3f} |" for k, v in TABLE_2.items()],
-        f"| Saurian in Drake (this run) | {nominal['cost_of_transport']:.3f} |",
+        *_md_table(("testbed", "C_T"), cot_rows),
         "",
         *limits_lines(list(campaigns)),
         "## Figures",
@@ -186,13 +223,12 @@ def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) 
         f"<td class='{d.lower()}'>{d}</td></tr>"
         for a, b, c, d in rows
     )
-    cot = "".join(f"<tr><td>{html.escape(k)}</td><td>{v:.3f}</td></tr>" for k, v in TABLE_2.items())
     images = "".join(
         f"<figure><img src='{n}' alt='{html.escape(c)}'><figcaption>"
         f"{html.escape(c)}</figcaption></figure>"
         for n, c in figures
     )
-    limits_html = _markdown_tables_to_html(limits_lines(list(campaigns)))
+    limits = limits_html(list(campaigns))
     (output / "report.html").write_text(
         "<!doctype html><html><head><meta charset='utf-8'><title>Saurian in Drake: report"
         "</title><style>body{font-family:sans-serif;max-width:1000px;margin:auto}"
@@ -201,35 +237,12 @@ def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) 
         "<h1>Saurian in Drake: the experiments of Sec. 6 against the paper</h1>"
         f"<p>{html.escape(PASS_CRITERION)}</p>"
         f"<table><tr><th>experiment</th><th>the paper</th><th>ours</th><th>result</th></tr>"
-        f"{table}</table><h2>Cost of transport (Table 2)</h2><table>{cot}<tr><td>Saurian in "
-        f"Drake (this run)</td><td>{nominal['cost_of_transport']:.3f}</td></tr></table>"
-        f"{limits_html}<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
+        f"{table}</table><h2>Cost of transport (Table 2)</h2>"
+        f"{_html_table(('testbed', 'C_T'), cot_rows)}"
+        f"{limits}<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
         f"{wall_s:.0f} s.</p></body></html>\n"
     )
     return output / "report.html"
-
-
-def _markdown_tables_to_html(lines: list) -> str:
-    """The few Markdown forms of `limits_lines` as HTML (headings, tables, text)."""
-    out, table = [], []
-    for line in [*lines, ""]:
-        if line.startswith("|"):
-            if not set(line) <= set("|- "):
-                table.append([html.escape(c.strip().strip("`")) for c in line.strip("|").split("|")])
-            continue
-        if table:
-            head, *body = table
-            out.append(
-                "<table><tr>" + "".join(f"<th>{c}</th>" for c in head) + "</tr>"
-                + "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in body)
-                + "</table>"
-            )
-            table = []
-        if line.startswith("## "):
-            out.append(f"<h2>{html.escape(line[3:].replace('`', ''))}</h2>")
-        elif line:
-            out.append(f"<p>{html.escape(line)}</p>")
-    return "".join(out)
 
 
 def _run(args) -> int:

@@ -63,7 +63,7 @@ def test_pass_criterion(changes, ok):
 
 
 def test_report_lists_campaign_limits_and_sweeps():
-    from saurian_drake.report import _markdown_tables_to_html, limits_lines
+    from saurian_drake.report import limits_html, limits_lines
 
     results = {
         "limits": [
@@ -83,9 +83,10 @@ def test_report_lists_campaign_limits_and_sweeps():
     assert "| mass scale down (-) | 0.4 | beyond the search |" in text
     assert "| edge position (m) | 50% | 0.5 pass, 0.6 FAIL |" in text
     assert "ρ (Sec. 4) over the passing runs: 0.123" in text
-    page = _markdown_tables_to_html(limits_lines([results]))
+    page = limits_html([results])
     assert page.count("<table>") == 2 and "<td>beyond the search</td>" in page
-    assert limits_lines([]) == []
+    assert "<td>0.5 pass, 0.6 FAIL</td>" in page
+    assert limits_lines([]) == [] and limits_html([]) == ""
 
 
 def test_report_refuses_a_campaign_folder_without_results(tmp_path):

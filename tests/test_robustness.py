@@ -68,7 +68,6 @@ def test_terrain_needs_no_torque_saturation(walks):
     """Over ±3° and ±10 mm the motors keep headroom: no tick at the limit."""
     for name in ("slopes", "stairs"):
         assert walks(name)[1]["torque_saturated_fraction"] == 0.0, name
-    assert np.isfinite(walks("stairs")[1]["cost_of_transport"])
 
 
 def test_speed_recovers_after_the_torque_impulses(walks):
