@@ -1,17 +1,32 @@
-"""`saurian bench`: what our LeafSystems cost, measured in one run.
+"""`saurian bench`: what our systems cost, measured in one run.
 
-- `walk_realtime_factor`: the full walking diagram (station, detector,
-  generator, GPI controller, loggers) over a walk of the given steps;
-- `plant_only_realtime_factor`: the bare station with zero torque over the
-  same simulated time, from the same initial state;
-- `overhead_ratio`: their ratio (the cost of our systems; goal <= 1.3);
-- `tick_us_median`, `tick_us_p99`: the time of one control tick (the
-  detector's, generator's and controller's updates and the outputs they
-  read) replayed on states recorded during the walk.
+Figures (JSON keys):
+  walk_realtime_factor     the full walking diagram (station, compound
+                           controller, monitor, loggers) over a walk
+  plant_only_realtime_factor
+                           the bare station with zero torque over the same
+                           simulated time, from the same initial state
+  overhead_ratio           their ratio, the cost of our systems (goal <= 1.5)
+  plant_step_us            the bare station's µs per 1 ms step
+  tick_us_median, tick_us_p99
+                           one control tick (the controller's whole discrete
+                           update, as the simulator calls it) replayed on
+                           states recorded during the walk
+  tick_per_plant_step      tick median / plant_step_us (goal <= 0.5)
+  tick_us_parts            the compiled parts of a tick, each timed alone
+                           (with the ~0.3 µs of a call from Python):
+                           kernels, detector, generator, controller
+  compile_s                generating and compiling the kernels and the tick
+                           in a fresh process: cold (empty caches) and cached
 """
 
+import argparse
 import json
 import logging
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -19,13 +34,34 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from saurian_drake import kernels
 from saurian_drake.analysis import station_states
+from saurian_drake.control.gpi import gpi_gains, gpi_torques
+from saurian_drake.control.impact import landed
+from saurian_drake.control.trajectory import SurfaceArrays, references
 from saurian_drake.gaits.library import load_library
+from saurian_drake.pinned import foot_forces, pinned_mass_gravity, role_values, theta_rate
 from saurian_drake.scenario import load_scenario
 from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
 
 log = logging.getLogger(__name__)
+
+# Run in a fresh interpreter to time a first compilation.
+_COMPILE_SCRIPT = """
+import time
+start = time.perf_counter()
+import numpy as np
+from saurian_drake.control.compound import CompoundController
+from saurian_drake.gaits.library import load_library
+dut = CompoundController(load_library())
+context = dut.CreateDefaultContext()
+dut.GetInputPort("measured_state").FixValue(context, np.zeros(14))
+dut.GetInputPort("step_length").FixValue(context, [0.15])
+tick = dut.GetSubsystemByName("detector_generator_gpi")
+tick.EvalUniquePeriodicDiscreteUpdate(tick.GetMyContextFromRoot(context))
+print(time.perf_counter() - start)
+"""
 
 
 def _plant_only_rtf(scenario, q0, v0, duration_s) -> float:
@@ -44,28 +80,101 @@ def _plant_only_rtf(scenario, q0, v0, duration_s) -> float:
     return duration_s / (time.perf_counter() - start)
 
 
+def _replayed_rows(logs, samples: int) -> np.ndarray:
+    return np.linspace(0, len(logs["t"]) - 1, min(samples, len(logs["t"]))).astype(int)
+
+
 def _tick_times_us(scenario, library, logs, samples: int) -> np.ndarray:
-    """One control tick, replayed on recorded states (µs per tick)."""
+    """The controller's discrete update, replayed on recorded states (µs)."""
     walking = build_walking_diagram(scenario, library=library)
     diagram = walking.diagram
-    names = ("impact_detector", "trajectory_generator", "gpi_controller")
-    systems = [diagram.GetSubsystemByName(n) for n in names]
+    tick = walking.controller.GetSubsystemByName("detector_generator_gpi")
     context = diagram.CreateDefaultContext()
     station = walking.station
-    rows = np.linspace(0, len(logs["t"]) - 1, min(samples, len(logs["t"]))).astype(int)
-    contexts = [system.GetMyMutableContextFromRoot(context) for system in systems]
-    times = []
+    tick_context = tick.GetMyMutableContextFromRoot(context)
     states = station_states(logs)
-    for i in rows:
+    times = []
+    for i in _replayed_rows(logs, samples):
         context.SetTime(logs["t"][i])
         set_station_state(
             station, station.GetMyMutableContextFromRoot(context), states[i, :7], states[i, 7:]
         )
         start = time.perf_counter()
-        for system, sub in zip(systems, contexts):
-            system.EvalUniquePeriodicDiscreteUpdate(sub)
+        tick.EvalUniquePeriodicDiscreteUpdate(tick_context)
         times.append(time.perf_counter() - start)
     return 1e6 * np.array(times)
+
+
+def _median_us(function, arguments, rows) -> float:
+    times = []
+    for args in (arguments(i) for i in rows):
+        start = time.perf_counter()
+        function(*args)
+        times.append(time.perf_counter() - start)
+    return float(1e6 * np.median(times))
+
+
+def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
+    """Each compiled part of the tick alone, on the recorded states (µs)."""
+    module = kernels.load_kernels()
+    p = kernels.parameter_vector(scenario.controller.internal_model)
+    states = station_states(logs)
+    rows = _replayed_rows(logs, samples)
+    terms = np.empty((len(states), kernels.TERMS_SIZE))
+    for i in rows:
+        module.mass_terms(states[i, :7], p, terms[i])
+    stance = logs["stance"].round().astype(int)
+    forces = logs["foot_forces"].reshape(-1, 4)
+    detector = scenario.gait.detector.as_array()
+    surfaces = SurfaceArrays.from_surfaces(library.surfaces)
+    trajectory = scenario.gait.trajectory
+    generator = np.array([trajectory.tau_sl_s, trajectory.k_tau_per_s, trajectory.extend_rad])
+    gains = gpi_gains(scenario.controller.roots)
+    segments = np.array([[-1e3, 0.0, 1e3, 0.0]])
+    tau_c = np.zeros(7)
+    period, limit = scenario.controller.period_s, scenario.controller.torque_limit_Nm
+
+    def detect(i):
+        foot_forces(terms[i], states[i, :2], tau_c, 0.008, 0.008, segments)
+        return landed(detector, 1.0, 0.0, stance[i], terms[i], states[i], forces[i], True)
+
+    def generate(i):
+        theta, theta_dot = theta_rate(terms[i], stance[i], states[i, 7:])
+        q = role_values(states[i, :7], stance[i])[:4]
+        return references(
+            surfaces.coefficients, surfaces.scales, surfaces.theta_range, generator, theta,
+            theta_dot, 0.15, 0.15, 0.1, q, np.zeros(4),
+        )  # fmt: skip
+
+    def control(i):
+        D, G = pinned_mass_gravity(terms[i], stance[i])
+        q = role_values(states[i, :7], stance[i])[:4]
+        return gpi_torques(gains, period, limit, np.zeros((5, 4)), q, q, np.zeros(4), D, G)
+
+    parts = {"kernels": (module.mass_terms, lambda i: (states[i, :7], p, terms[i]))}
+    parts["detector"] = (detect, lambda i: (i,))
+    parts["generator"] = (generate, lambda i: (i,))
+    parts["controller"] = (control, lambda i: (i,))
+    for function, arguments in parts.values():  # compile before timing
+        function(*arguments(0))
+    return {name: _median_us(f, a, rows) for name, (f, a) in parts.items()}
+
+
+def _compile_seconds() -> dict:
+    """First construction and tick in a fresh process, cold then cached (s)."""
+    with tempfile.TemporaryDirectory() as folder:
+        env = dict(os.environ, SAURIAN_CACHE_DIR=folder, NUMBA_CACHE_DIR=folder)
+        figures = {}
+        for name in ("cold", "cached"):
+            run = subprocess.run(
+                [sys.executable, "-c", _COMPILE_SCRIPT],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            figures[name] = float(run.stdout.split()[-1])
+    return figures
 
 
 def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) -> dict:
@@ -76,6 +185,7 @@ def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) 
     walking = build_walking_diagram(scenario, library=library)
     plant_rtf = _plant_only_rtf(scenario, walking.initial_q, walking.initial_v, m["sim_time_s"])
     ticks = _tick_times_us(scenario, library, result.logs, samples)
+    plant_step_us = 1e6 * scenario.plant.time_step_s / plant_rtf
     return {
         "scenario": str(scenario_path),
         "steps": m["steps"],
@@ -83,8 +193,12 @@ def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) 
         "walk_realtime_factor": m["realtime_factor"],
         "plant_only_realtime_factor": plant_rtf,
         "overhead_ratio": plant_rtf / m["realtime_factor"],
+        "plant_step_us": plant_step_us,
         "tick_us_median": float(np.median(ticks)),
         "tick_us_p99": float(np.percentile(ticks, 99)),
+        "tick_per_plant_step": float(np.median(ticks)) / plant_step_us,
+        "tick_us_parts": _tick_parts_us(scenario, library, result.logs, samples),
+        "compile_s": _compile_seconds(),
     }
 
 
@@ -92,9 +206,13 @@ def _run(args) -> int:
     figures = bench(args.scenario, args.steps)
     if args.json:
         print(json.dumps(figures, indent=2))
-    else:
-        for key, value in figures.items():
-            print(f"{key:28s} {value:.3f}" if isinstance(value, float) else f"{key:28s} {value}")
+        return 0
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            value = ", ".join(f"{k} {v:.3f}" for k, v in value.items())
+        elif isinstance(value, float):
+            value = f"{value:.3f}"
+        print(f"{key:28s} {value}")
     return 0
 
 
@@ -102,7 +220,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "bench",
         help="measure the cost of the walking diagram against the bare plant",
-        description=__doc__.split("\n\n", 1)[1],
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "scenario",

@@ -86,6 +86,25 @@ def urdf_text(parameters: ModelParameters | None = None) -> str:
     return _urdf_text((parameters or ModelParameters()).key())
 
 
+def foot_sphere(parameters: ModelParameters | None = None) -> tuple[float, float]:
+    """(radius, height of its centre above the foot frame) of the feet's
+    collision spheres (m), from the URDF; both feet must agree."""
+    root = ET.fromstring(urdf_text(parameters))
+    found = set()
+    for link in root.iter("link"):
+        if link.get("name") not in FOOT_BODIES:
+            continue
+        sphere = link.find("collision/geometry/sphere")
+        origin = link.find("collision/origin")
+        offset = [float(x) for x in (origin.get("xyz") if origin is not None else "0 0 0").split()]
+        if sphere is None or offset[0] != 0 or offset[1] != 0:
+            raise ValueError(f"{link.get('name')}: expected a sphere on the foot frame's z axis")
+        found.add((float(sphere.get("radius")), offset[2]))
+    if len(found) != 1:
+        raise ValueError(f"the feet's collision spheres differ or are missing: {found}")
+    return found.pop()
+
+
 def add_saurian(plant: MultibodyPlant, parameters: ModelParameters | None = None):
     """Adds the robot to an unfinalized plant; returns its model instance."""
     for scale in dataclasses.astuple(parameters or ModelParameters()):

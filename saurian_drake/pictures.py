@@ -5,6 +5,7 @@ Drake's `GetGraphvizString` is rendered to SVG with Graphviz (pydot).
 """
 
 import logging
+import re
 from pathlib import Path
 
 import pydot
@@ -21,9 +22,31 @@ def walking_diagram(scenario, hardware: bool = False):
     return build_walking_diagram(scenario, hardware=hardware).diagram
 
 
+def _show_stages(dot: str) -> str:
+    """Draws the compound controller's three blocks inside its box.
+
+    They are one compiled pass per tick, not systems, so Drake's picture has
+    only the controller's ports; the row added under its name lists the
+    blocks of Fig. 12 in the order the tick runs them (`compound.STAGES`).
+    """
+    from saurian_drake.control.compound import STAGES
+
+    cells = '<TD BORDER="0">&#8594;</TD>'.join(
+        f'<TD BORDER="1" BGCOLOR="#eef3fb">{name}<BR/><FONT POINT-SIZE="10">{where}</FONT></TD>'
+        for name, where in STAGES
+    )
+    row = (
+        f'<TR><TD COLSPAN="2"><TABLE BORDER="0" CELLSPACING="4"><TR>{cells}</TR></TABLE></TD></TR>'
+    )
+    return re.sub(
+        r"(name=compound_controller\n</TD></TR>\n)", lambda m: m.group(1) + row + "\n", dot
+    )
+
+
 def diagram_svg(diagram, max_depth: int = 1) -> str:
     """The diagram as SVG text (subsystems as boxes with their ports)."""
-    (graph,) = pydot.graph_from_dot_data(diagram.GetGraphvizString(max_depth=max_depth))
+    dot = _show_stages(diagram.GetGraphvizString(max_depth=max_depth))
+    (graph,) = pydot.graph_from_dot_data(dot)
     try:
         return graph.create_svg().decode()
     except FileNotFoundError as e:  # no Graphviz `dot` on the PATH

@@ -18,8 +18,10 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
+from saurian_drake import kernels
 from saurian_drake.dynamics import pinned_model, pinned_state, relabel
 from saurian_drake.model import ModelParameters
+from saurian_drake.pinned import foot_jacobian
 
 # The swing foot must be this far ahead of the stance foot to land (m).
 _MIN_STEP_M = 0.04
@@ -39,6 +41,8 @@ class RigidWalker(LeafSystem):
         - contact_forces (4: [F_x, F_z] left, right; the stance foot's
           reaction, the swing foot's zero, N)
         - nonfoot_contact (1: always 0; the pinned model has no other contact)
+        - generalized_contact_forces (7: station order, N and N·m; the stance
+          foot's reaction through its Jacobian)
 
     Continuous state: q_s, v_s (role order). Discrete state: [stance leg,
     stance foot x, stance foot z].
@@ -55,7 +59,11 @@ class RigidWalker(LeafSystem):
         self.DeclareVectorOutputPort(
             "measured_state", 14, self._calc_state, {self.all_state_ticket()}
         )
-        self.DeclareVectorOutputPort("contact_forces", 4, self._calc_forces)
+        self._forces = self.DeclareVectorOutputPort("contact_forces", 4, self._calc_forces)
+        self._state = self.GetOutputPort("measured_state")
+        self._kernels = kernels.load_kernels()
+        self._p = kernels.parameter_vector(parameters)
+        self.DeclareVectorOutputPort("generalized_contact_forces", 7, self._calc_generalized_forces)
         self.DeclareVectorOutputPort(
             "nonfoot_contact",
             1,
@@ -129,6 +137,13 @@ class RigidWalker(LeafSystem):
         )
         output.SetFromVector(forces)
 
+    def _calc_generalized_forces(self, context, output: BasicVector):
+        _, _, stance, _ = self._split(context)
+        terms = np.empty(kernels.TERMS_SIZE)
+        self._kernels.mass_terms(self._state.Eval(context)[:7], self._p, terms)
+        force = self._forces.Eval(context)[2 * stance : 2 * stance + 2]
+        output.SetFromVector(foot_jacobian(terms, stance).T @ force)
+
 
 def make_rigid_station(scenario):
     """The rigid-model station, with the simulated station's port names."""
@@ -141,7 +156,12 @@ def make_rigid_station(scenario):
     )
     for name in ("actuation", "hip_force"):
         builder.ExportInput(walker.GetInputPort(name), name)
-    for name in ("measured_state", "contact_forces", "nonfoot_contact"):
+    for name in (
+        "measured_state",
+        "contact_forces",
+        "nonfoot_contact",
+        "generalized_contact_forces",
+    ):
         builder.ExportOutput(walker.GetOutputPort(name), name)
     station = builder.Build()
     station.set_name("saurian_rigid_station")

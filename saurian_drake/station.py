@@ -16,7 +16,14 @@ a discrete MultibodyPlant with point contact on the scenario's terrain.
                       simulated only)
     - nonfoot_contact (1: number of robot bodies other than the feet that
                       touch the terrain; simulated only)
+    - generalized_contact_forces (7: station order, N and N·m; the contact
+                      forces' generalized forces, of the plant step that
+                      produced the state; simulated only)
     - contact_results (Drake's ContactResults; simulated only)
+
+`contact_forces` sorts the contact results in Python: fine for a look, too
+slow for every tick, where the controller splits `generalized_contact_forces`
+itself (`contact_sensing` says how).
 """
 
 from __future__ import annotations
@@ -38,7 +45,8 @@ from pydrake.multibody.plant import (
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
-from saurian_drake.model import FOOT_BODIES, CoordinateMap, add_saurian
+from saurian_drake.control.compound import ContactSensing
+from saurian_drake.model import FOOT_BODIES, STATION_JOINTS, CoordinateMap, add_saurian, foot_sphere
 from saurian_drake.scenario import ContactParameters, Scenario
 from saurian_drake.terrain import add_terrain, make_profile
 
@@ -169,6 +177,16 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     builder.ExportOutput(contact.GetOutputPort("contact_forces"), "contact_forces")
     builder.ExportOutput(contact.GetOutputPort("nonfoot_contact"), "nonfoot_contact")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    # The instance's velocities, in station order.
+    instance_v = list(plant.GetVelocitiesFromArray(instance, np.arange(plant.num_velocities())))
+    order = np.zeros((len(STATION_JOINTS), len(instance_v)))
+    for i, index in enumerate(coordinates.v_index):
+        order[i, instance_v.index(index)] = 1.0
+    generalized = builder.AddNamedSystem("contact_force_order", MatrixGain(order))
+    builder.Connect(
+        plant.get_generalized_contact_forces_output_port(instance), generalized.get_input_port()
+    )
+    builder.ExportOutput(generalized.get_output_port(), "generalized_contact_forces")
 
     # The boom's prismatic joints hip_x, hip_z act at the hip, so a hip force
     # [F_x, F_z] is exactly their generalized force.
@@ -184,6 +202,18 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     station = builder.Build()
     station.set_name("saurian_station")
     return station
+
+
+def contact_sensing(scenario: Scenario) -> ContactSensing:
+    """How the simulated station's `generalized_contact_forces` arise.
+
+    The contact plant: forces on the URDF's foot spheres, of the discrete
+    step that produced the state. The rigid model: point feet, at the state.
+    """
+    if scenario.plant.kind == "rigid":
+        return ContactSensing()
+    radius, center = foot_sphere(scenario.plant.model)
+    return ContactSensing(radius_m=radius, center_m=center, lagged=True)
 
 
 def set_station_state(station, station_context, q_station, v_station, stance=0) -> None:

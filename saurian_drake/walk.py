@@ -1,8 +1,8 @@
 """The walking diagram and `saurian walk`, the main job.
 
-`build_walking_diagram(scenario)` wires the station to the ImpactDetector,
-the TrajectoryGenerator and the GpiController (Fig. 12 of the paper), plus
-loggers; `walk(scenario=...)` runs it from the gait's fixed point until the
+`build_walking_diagram(scenario)` wires the station to the CompoundController
+(impact detector, trajectory generator and GPI controller, Fig. 12 of the
+paper), a monitor and loggers; `walk(scenario=...)` runs it from the gait's fixed point until the
 requested number of support-leg exchanges or a fall, and returns a
 `WalkResult` (logs and metrics) that `write_outputs` saves with plots.
 """
@@ -20,20 +20,19 @@ from pydrake.systems.analysis import (
     SimulatorConfig,
     SimulatorStatus,
 )
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
 
 from saurian_drake.analysis import walk_metrics
-from saurian_drake.control.gpi import GpiController
-from saurian_drake.control.impact import ImpactDetector
-from saurian_drake.control.trajectory import TrajectoryGenerator
+from saurian_drake.control import compound
+from saurian_drake.control.compound import CompoundController
 from saurian_drake.disturbances import DisturbanceSource
 from saurian_drake.dynamics import pinned_model
 from saurian_drake.errors import ScenarioError
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics, post_impact_state
 from saurian_drake.scenario import Scenario, load_scenario
-from saurian_drake.station import MakeSaurianStation, set_station_state
+from saurian_drake.station import MakeSaurianStation, contact_sensing, set_station_state
 from saurian_drake.terrain import make_profile
 from saurian_drake.visualization import MeshcatControls
 
@@ -59,9 +58,62 @@ def initial_walking_state(scenario: Scenario, library):
 class WalkingDiagram:
     diagram: object
     station: object
+    controller: object
+    monitor: object
     loggers: dict
     initial_q: np.ndarray
     initial_v: np.ndarray
+
+
+class WalkMonitor(LeafSystem):
+    """Ends a walk after the requested exchanges, or at a fall.
+
+    .. pydrake_system::
+
+        name: WalkMonitor
+        input_ports:
+        - measured_state (14: station order)
+        - gait_phase (3: from the controller)
+        - nonfoot_contact (1: robot bodies other than the feet on the
+          ground; optional)
+
+    Checks every `period_s` (a fall is seen within that time) and returns
+    `EventStatus.ReachedTermination` with the reason: "steps done", or a
+    message starting with `FALL_PREFIX`.
+    """
+
+    FALL_PREFIX = "fall: "
+
+    def __init__(self, *, steps: int, limits, profile, period_s: float = 0.01):
+        super().__init__()
+        self._steps = steps
+        self._limits = limits
+        self._profile = profile
+        self._state = self.DeclareVectorInputPort("measured_state", 14)
+        self._phase = self.DeclareVectorInputPort("gait_phase", 3)
+        self._nonfoot = self.DeclareVectorInputPort("nonfoot_contact", 1)
+        self.DeclarePeriodicPublishEvent(period_s, 0.0, self._check)
+
+    def fall_reason(self, context) -> str | None:
+        y = self._state.Eval(context)
+        if not np.all(np.isfinite(y)):
+            return "the simulation diverged (non-finite state)"
+        hip_height = y[1] - self._profile.height(float(y[0]))
+        if hip_height < self._limits.min_hip_height_m:
+            return f"hip {hip_height:.3f} m above the ground, below the limit"
+        if abs(y[2]) > self._limits.max_torso_pitch_rad:
+            return f"torso pitch {y[2]:.2f} rad beyond the limit"
+        if self._nonfoot.HasValue(context) and self._nonfoot.Eval(context)[0] > 0:
+            return "a link other than a foot touched the ground"
+        return None
+
+    def _check(self, context):
+        reason = self.fall_reason(context)
+        if reason is not None:
+            return EventStatus.ReachedTermination(self, self.FALL_PREFIX + reason)
+        if self._phase.Eval(context)[2] >= self._steps:
+            return EventStatus.ReachedTermination(self, "steps done")
+        return EventStatus.DidNothing()
 
 
 def build_walking_diagram(
@@ -71,6 +123,7 @@ def build_walking_diagram(
     meshcat=None,
     live_controls: bool = False,
     hardware: bool = False,
+    steps: int | None = None,
 ) -> WalkingDiagram:
     """The station and the compound controller, wired as in Fig. 12.
 
@@ -78,7 +131,8 @@ def build_walking_diagram(
     and `live_controls`, the page's slider (which also has push and stop
     buttons). With `hardware`, the station is the CAN hardware branch: the
     controller is the same, the detector then works from kinematics alone (no
-    foot forces are measured) and nothing pushes the hip.
+    foot forces are measured) and nothing pushes the hip. The monitor ends
+    the run after `steps` exchanges (default: the scenario's) or a fall.
     """
     library = library or load_library()
     lo, hi = library.surfaces.step_length_range_m
@@ -94,56 +148,47 @@ def build_walking_diagram(
     )
     control = scenario.controller
     q0, v0 = initial_walking_state(scenario, library)
+    profile = make_profile(scenario.terrain)
     try:
-        controller = GpiController(
-            roots=control.roots,
-            period_s=control.period_s,
-            internal_model=control.internal_model,
-            torque_limit_Nm=control.torque_limit_Nm,
+        controller = CompoundController(
+            library,
+            controller=control,
+            detector=scenario.gait.detector,
+            trajectory=scenario.gait.trajectory,
+            contact_sensing=None if hardware else contact_sensing(scenario),
+            terrain_segments=profile.segments,
+            initial_state=np.concatenate([q0, v0]),
+            initial_step_length_m=scenario.gait.initial_step_length_m,
         )
     except ValueError as e:
         raise ScenarioError(f"field 'controller.roots': {e}") from None
-    builder.AddNamedSystem("gpi_controller", controller)
-    detector = builder.AddNamedSystem(
-        "impact_detector",
-        ImpactDetector(
-            period_s=control.period_s,
-            config=scenario.gait.detector,
-            internal_model=control.internal_model,
-        ),
-    )
-    generator = builder.AddNamedSystem(
-        "trajectory_generator",
-        TrajectoryGenerator(
-            library,
-            period_s=control.period_s,
-            config=scenario.gait.trajectory,
-            internal_model=control.internal_model,
-            initial_state=np.concatenate([q0, v0]),
-            initial_step_length_m=scenario.gait.initial_step_length_m,
-        ),
-    )
+    builder.AddNamedSystem("compound_controller", controller)
     state = station.GetOutputPort("measured_state")
-    for system in (detector, generator, controller):
-        builder.Connect(state, system.GetInputPort("measured_state"))
-    simulated = station.HasOutputPort("contact_forces")
-    if simulated:
+    builder.Connect(state, controller.GetInputPort("measured_state"))
+    simulated = station.HasOutputPort("generalized_contact_forces")
+    if controller.HasInputPort("generalized_contact_forces"):
         builder.Connect(
-            station.GetOutputPort("contact_forces"), detector.GetInputPort("contact_forces")
+            station.GetOutputPort("generalized_contact_forces"),
+            controller.GetInputPort("generalized_contact_forces"),
         )
-    phase = detector.GetOutputPort("gait_phase")
-    builder.Connect(phase, generator.GetInputPort("gait_phase"))
-    builder.Connect(phase, controller.GetInputPort("gait_phase"))
-    builder.Connect(generator.GetOutputPort("references"), controller.GetInputPort("references"))
-    disturbances = builder.AddNamedSystem(
-        "disturbances", DisturbanceSource(scenario.disturbances, control.period_s)
-    )
-    builder.Connect(phase, disturbances.GetInputPort("gait_phase"))
-    # Disturbance torques add to the motor torques (Sec. 6.3).
-    torques = builder.AddNamedSystem("applied_torques", Adder(2, 4))
-    builder.Connect(controller.GetOutputPort("actuation"), torques.get_input_port(0))
-    builder.Connect(disturbances.GetOutputPort("joint_torques"), torques.get_input_port(1))
-    builder.Connect(torques.get_output_port(), station.GetInputPort("actuation"))
+    phase = controller.GetOutputPort("gait_phase")
+    disturbances = scenario.disturbances
+    if disturbances.impulses or live_controls:
+        source = builder.AddNamedSystem(
+            "disturbances", DisturbanceSource(disturbances, control.period_s)
+        )
+        builder.Connect(phase, source.GetInputPort("gait_phase"))
+        # Disturbance torques add to the motor torques (Sec. 6.3).
+        torques = builder.AddNamedSystem("applied_torques", Adder(2, 4))
+        builder.Connect(controller.GetOutputPort("actuation"), torques.get_input_port(0))
+        builder.Connect(source.GetOutputPort("joint_torques"), torques.get_input_port(1))
+        builder.Connect(torques.get_output_port(), station.GetInputPort("actuation"))
+        hip_force = source.GetOutputPort("hip_force")
+    else:  # nothing that changes: no Python system on the way
+        builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
+        hip_force = builder.AddNamedSystem(
+            "hip_force", ConstantVectorSource(np.asarray(disturbances.hip_force_N, float))
+        ).get_output_port()
     if meshcat is not None and live_controls:
         controls = builder.AddNamedSystem(
             "meshcat_controls",
@@ -152,38 +197,43 @@ def build_walking_diagram(
             ),
         )
         builder.Connect(
-            controls.GetOutputPort("step_length"), generator.GetInputPort("step_length")
+            controls.GetOutputPort("step_length"), controller.GetInputPort("step_length")
         )
+        builder.Connect(controls.GetOutputPort("push"), source.GetInputPort("push"))
     else:
-        controls = None
         target = builder.AddNamedSystem(
             "target_step_length", ConstantVectorSource([scenario.gait.step_length_m])
         )
-        builder.Connect(target.get_output_port(), generator.GetInputPort("step_length"))
+        builder.Connect(target.get_output_port(), controller.GetInputPort("step_length"))
     if simulated:
-        builder.Connect(disturbances.GetOutputPort("hip_force"), station.GetInputPort("hip_force"))
-    if controls is not None:
-        builder.Connect(controls.GetOutputPort("push"), disturbances.GetInputPort("push"))
+        builder.Connect(hip_force, station.GetInputPort("hip_force"))
 
+    monitor = builder.AddNamedSystem(
+        "walk_monitor",
+        WalkMonitor(
+            steps=steps if steps is not None else scenario.steps,
+            limits=scenario.fall,
+            profile=profile,
+        ),
+    )
+    builder.Connect(state, monitor.GetInputPort("measured_state"))
+    builder.Connect(phase, monitor.GetInputPort("gait_phase"))
+    if station.HasOutputPort("nonfoot_contact"):
+        builder.Connect(
+            station.GetOutputPort("nonfoot_contact"), monitor.GetInputPort("nonfoot_contact")
+        )
+    # Two loggers: the plant's state and everything the controller's tick
+    # computed (`compound.OUTPUT_PORTS`), both sampled with the controller.
     period = control.period_s
-    ports = {
-        "state": state,
-        "torques": controller.GetOutputPort("actuation"),
-        "references": controller.GetOutputPort("tracked_position"),
-        "step_length_reference": generator.GetOutputPort("step_length_reference"),
-        # The live phase: consistent with the logged (post-update) state.
-        "gait_phase": phase,
-        "last_step": detector.GetOutputPort("last_step"),
+    loggers = {
+        "state": LogVectorOutput(state, builder, period),
+        "controller": LogVectorOutput(controller.GetOutputPort("outputs"), builder, period),
     }
-    if simulated:
-        ports["foot_forces"] = station.GetOutputPort("contact_forces")
-        ports["nonfoot_contact"] = station.GetOutputPort("nonfoot_contact")
-    loggers = {k: LogVectorOutput(p, builder, period) for k, p in ports.items()}
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
     diagram = builder.Build()
     diagram.set_name("saurian_walking")
-    return WalkingDiagram(diagram, station, loggers, q0, v0)
+    return WalkingDiagram(diagram, station, controller, monitor, loggers, q0, v0)
 
 
 @dataclasses.dataclass
@@ -192,43 +242,6 @@ class WalkResult:
 
     logs: dict
     metrics: dict
-
-
-class _Monitor:
-    """Ends the walk after the requested exchanges, or at a fall."""
-
-    def __init__(self, walking: WalkingDiagram, scenario: Scenario, steps: int):
-        self._root = walking.diagram
-        self._station = walking.station
-        self._detector = walking.diagram.GetSubsystemByName("impact_detector")
-        self._profile = make_profile(scenario.terrain)
-        self._limits = scenario.fall
-        self._steps = steps
-        self.fall_reason = None
-        self.completed = 0
-
-    def __call__(self, root_context):
-        station_context = self._station.GetMyContextFromRoot(root_context)
-        y = self._station.GetOutputPort("measured_state").Eval(station_context)
-        hip_height = y[1] - self._profile.height(y[0])
-        if not np.all(np.isfinite(y)):
-            self.fall_reason = "the simulation diverged (non-finite state)"
-        elif hip_height < self._limits.min_hip_height_m:
-            self.fall_reason = f"hip {hip_height:.3f} m above the ground, below the limit"
-        elif abs(y[2]) > self._limits.max_torso_pitch_rad:
-            self.fall_reason = f"torso pitch {y[2]:.2f} rad beyond the limit"
-        elif (
-            self._station.HasOutputPort("nonfoot_contact")
-            and self._station.GetOutputPort("nonfoot_contact").Eval(station_context)[0] > 0
-        ):
-            self.fall_reason = "a link other than a foot touched the ground"
-        if self.fall_reason is not None:
-            return EventStatus.ReachedTermination(self._station, self.fall_reason)
-        detector_context = self._detector.GetMyContextFromRoot(root_context)
-        self.completed = self._detector.latched_step_count(detector_context)
-        if self.completed >= self._steps:
-            return EventStatus.ReachedTermination(self._detector, "steps done")
-        return EventStatus.DidNothing()
 
 
 def walk(
@@ -252,7 +265,12 @@ def walk(
     library = library or load_library()
     steps = steps if steps is not None else scenario.steps
     walking = build_walking_diagram(
-        scenario, library=library, meshcat=meshcat, live_controls=live_controls, hardware=hardware
+        scenario,
+        library=library,
+        meshcat=meshcat,
+        live_controls=live_controls,
+        hardware=hardware,
+        steps=steps,
     )
     simulator = Simulator(walking.diagram)
     if walking.diagram.CreateDefaultContext().num_continuous_states():
@@ -273,8 +291,6 @@ def walk(
         set_station_state(
             walking.station, station_context, walking.initial_q, walking.initial_v, stance=0
         )
-    monitor = _Monitor(walking, scenario, steps)
-    simulator.set_monitor(monitor)
     # A walk that stalls (the hip stops moving forward) ends by time.
     nominal_period = library.gait(scenario.gait.step_length_m).period_s
     max_time = 2.0 * steps * nominal_period + 1.0
@@ -295,24 +311,27 @@ def walk(
         meshcat.PublishRecording()
         record_html.parent.mkdir(parents=True, exist_ok=True)
         record_html.write_text(meshcat.StaticHtml())
-    logs = {
-        k: (v.FindLog(context).sample_times(), v.FindLog(context).data().T)
-        for k, v in walking.loggers.items()
-    }
-    fall_reason = monitor.fall_reason or solver_failure
-    completed = monitor.completed
-    # A system other than the monitor ended the run (the page's Stop button,
-    # a hardware safe stop): not a fall, but its reason is kept.
-    ended_by_system = (
+    arrays = _arrays(
+        {k: (v.FindLog(context).sample_times(), v.FindLog(context).data().T)
+         for k, v in walking.loggers.items()},
+        steps,
+    )  # fmt: skip
+    completed = int(arrays["step_count"][-1]) if len(arrays["t"]) else 0
+    terminated = (
         status is not None
         and status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
-        and fall_reason is None
-        and completed < steps
     )
-    stop_reason = status.message() if ended_by_system else None
-    if fall_reason is None and completed < steps and not ended_by_system:
+    message = status.message() if terminated else ""
+    fall_reason = solver_failure
+    stop_reason = None
+    if message.startswith(WalkMonitor.FALL_PREFIX):
+        fall_reason = message[len(WalkMonitor.FALL_PREFIX) :]
+    elif terminated and completed < steps:
+        # A system other than the monitor ended the run (the page's Stop
+        # button, a hardware safe stop): not a fall, but its reason is kept.
+        stop_reason = message
+    if fall_reason is None and completed < steps and stop_reason is None:
         fall_reason = f"stopped walking: {completed} of {steps} steps in {max_time:.1f} s"
-    arrays = _arrays(logs)
     metrics = walk_metrics(
         arrays,
         library=library,
@@ -326,13 +345,14 @@ def walk(
     return WalkResult(logs=arrays, metrics=metrics)
 
 
-def _arrays(logs) -> dict:
+def _arrays(logs, steps: int) -> dict:
+    """The logs as named arrays, up to the sample of the `steps`-th exchange."""
     t, y = logs["state"]
-    n = len(t)
-
-    def data(name):
-        return logs[name][1][:n]
-
+    c = logs["controller"][1][: len(t)]
+    count = c[:, compound.PHASE][:, 2]
+    reached = np.flatnonzero(count >= steps)
+    n = reached[0] + 1 if len(reached) else len(t)
+    t, y, c = t[:n], y[:n], c[:n]
     return {
         "t": t,
         "hip_xz": y[:, :2],
@@ -341,21 +361,14 @@ def _arrays(logs) -> dict:
         "hip_rates": y[:, 7:9],
         "q_T_rate": y[:, 9],
         "joint_rates": y[:, 10:14],
-        "torques": data("torques"),
-        "references": data("references"),
-        "step_length_reference": data("step_length_reference")[:, 0],
-        "stance": data("gait_phase")[:, 0],
-        "step_count": data("gait_phase")[:, 2],
-        "last_step": data("last_step"),
+        "torques": c[:, compound.ACTUATION],
+        "references": c[:, compound.REFERENCES][:, :4],
+        "step_length_reference": c[:, compound.SL_R],
+        "stance": c[:, compound.PHASE][:, 0],
+        "step_count": c[:, compound.PHASE][:, 2],
+        "last_step": c[:, compound.LAST_STEP],
         # Not measured on hardware: NaN there.
-        "foot_forces": (
-            data("foot_forces").reshape(-1, 2, 2)
-            if "foot_forces" in logs
-            else np.full((n, 2, 2), np.nan)
-        ),
-        "nonfoot_contact": (
-            data("nonfoot_contact")[:, 0] if "nonfoot_contact" in logs else np.zeros(n)
-        ),
+        "foot_forces": c[:, compound.FOOT_FORCES].reshape(-1, 2, 2),
     }
 
 

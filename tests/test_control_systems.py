@@ -1,11 +1,31 @@
-"""The TrajectoryGenerator and ImpactDetector LeafSystems, each alone."""
+"""The compound controller's blocks alone (detector, generator), then one tick."""
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize_scalar
 
-from saurian_drake.control.impact import ImpactDetector
-from saurian_drake.control.trajectory import SurfaceJet, blend
+from saurian_drake import kernels
+from saurian_drake.control import compound
+from saurian_drake.control.compound import CompoundController, ContactSensing
+from saurian_drake.control.impact import ImpactDetectorConfig, landed
+from saurian_drake.control.trajectory import (
+    SurfaceArrays,
+    TrajectoryConfig,
+    blend,
+    references,
+    reset_step_length,
+    surface_jet,
+    surface_value,
+    theta_range,
+)
 from saurian_drake.dynamics import pinned_model
+from saurian_drake.gaits.library import load_library
+
+
+def _terms(y):
+    terms = np.empty(kernels.TERMS_SIZE)
+    kernels.load_kernels().mass_terms(np.asarray(y[:7], float), kernels.parameter_vector(), terms)
+    return terms
 
 
 def test_blend_boundary_conditions_of_eq_64():
@@ -30,6 +50,7 @@ class _Surfaces:
         self.step_center, self.step_scale = 0.165, 0.035
         self.theta_plus_coefficients = np.array([1.78, 0.02])
         self.theta_minus_coefficients = np.array([1.36, -0.02])
+        self.step_length_range_m = (0.13, 0.20)
 
     def value(self, theta, sl):
         from numpy.polynomial import polynomial
@@ -41,11 +62,12 @@ class _Surfaces:
 
 def test_surface_jet_partials_match_finite_differences():
     surfaces = _Surfaces()
-    dut = SurfaceJet(surfaces)
+    s = SurfaceArrays.from_surfaces(surfaces)
     theta, sl, h = 1.62, 0.151, 1e-5
-    q, q_t, q_tt, q_s, q_ss, q_ts = dut(theta, sl)
+    q, q_t, q_tt, q_s, q_ss, q_ts = surface_jet(s.coefficients, s.scales, theta, sl)
     f = surfaces.value
     np.testing.assert_allclose(q, f(theta, sl), atol=1e-12)
+    np.testing.assert_allclose(surface_value(s.coefficients, s.scales, theta, sl), q, atol=1e-14)
     np.testing.assert_allclose(
         q_t, (f(theta + h, sl) - f(theta - h, sl)) / (2 * h), rtol=1e-6, atol=1e-8
     )
@@ -64,18 +86,33 @@ def test_surface_jet_partials_match_finite_differences():
     np.testing.assert_allclose(q_ts, mixed, rtol=1e-3, atol=1e-3)
 
 
-def _detector_context(dut, *, t, swing_ahead, swing_force, stance=0):
-    """A state with the left foot in support and the right foot ahead or behind."""
-    context = dut.CreateDefaultContext()
-    context.SetTime(t)
+@pytest.mark.parametrize("seed", range(5))
+def test_reset_law_is_scipys_bounded_minimisation(seed):
+    """The compiled Brent search returns what scipy's does, to its tolerance."""
+    library = load_library()
+    s = SurfaceArrays.from_surfaces(library.surfaces)
+    rng = np.random.default_rng(seed)
+    sl_true = rng.uniform(0.13, 0.20)
+    lo, hi = theta_range(s.theta_range, s.scales, sl_true)
+    theta_plus = rng.uniform(lo, hi)
+    q_b = surface_value(s.coefficients, s.scales, theta_plus, sl_true) + rng.normal(0, 0.01, 4)
+
+    def error(sl):
+        lo, hi = theta_range(s.theta_range, s.scales, sl)
+        d = surface_value(s.coefficients, s.scales, np.clip(theta_plus, lo, hi), sl) - q_b
+        return float(d @ d)
+
+    expected = minimize_scalar(error, bounds=library.surfaces.step_length_range_m,
+                               method="bounded", options={"xatol": 1e-5}).x  # fmt: skip
+    dut = reset_step_length(s.coefficients, s.scales, s.theta_range, theta_plus, q_b)
+    assert dut == pytest.approx(expected, abs=1e-12)
+
+
+def _landing_state(swing_ahead, stance=0, v_s=np.zeros(5)):
     sign = 1.0 if swing_ahead else -1.0
     q_s = np.array([0.25 * sign, -0.25 * sign, 0.05, 0.05, 0.0])
-    q, v = pinned_model().full_state(q_s, np.zeros(5), stance=stance)
-    dut.GetInputPort("measured_state").FixValue(context, np.r_[q, v])
-    forces = np.zeros(4)
-    forces[2 * (1 - stance) + 1] = swing_force
-    dut.GetInputPort("contact_forces").FixValue(context, forces)
-    return context
+    q, v = pinned_model().full_state(q_s, v_s, stance=stance)
+    return np.r_[q, v]
 
 
 @pytest.mark.parametrize(
@@ -88,97 +125,133 @@ def _detector_context(dut, *, t, swing_ahead, swing_force, stance=0):
     ],
 )
 def test_detector_exchanges_only_on_a_real_landing(t, ahead, force, exchanged):
-    dut = ImpactDetector()
-    context = _detector_context(dut, t=t, swing_ahead=ahead, swing_force=force)
-    phase = dut.GetOutputPort("gait_phase").Eval(context)
-    assert phase[0] == (1.0 if exchanged else 0.0)
-    assert phase[2] == (1.0 if exchanged else 0.0)
-    # The update latches the same decision (no double flip), and records it.
-    context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
-    np.testing.assert_array_equal(dut.GetOutputPort("gait_phase").Eval(context), phase)
-    if exchanged:
-        last = dut.GetOutputPort("last_step").Eval(context)
-        assert last[0] == pytest.approx(t) and last[4] == pytest.approx(t)
-        expected = pinned_model().swing_foot_position([0.25, -0.25, 0.05, 0.05, 0.0])[0]
-        assert last[3] == pytest.approx(expected, abs=1e-12) and expected > 0.1
+    y = _landing_state(ahead)
+    forces = np.zeros(4)
+    forces[3] = force  # the right (swing) foot's normal force
+    config = ImpactDetectorConfig().as_array()
+    dut, step = landed(config, t, 0.0, 0, _terms(y), y, forces, True)
+    assert dut == exchanged
+    if t > 0.12:
+        expected = pinned_model().swing_foot_position([0.25 * (1 if ahead else -1),
+                                                       -0.25 * (1 if ahead else -1),
+                                                       0.05, 0.05, 0.0])[0]  # fmt: skip
+        assert step == pytest.approx(expected, abs=1e-12)
 
 
 def test_detector_by_kinematics_without_foot_forces():
-    dut = ImpactDetector()
-    context = dut.CreateDefaultContext()
-    context.SetTime(0.3)
-    q_s = np.array([0.25, -0.25, 0.05, 0.05, 0.0])  # right foot ahead, on the ground
-    v_s = np.array([0.0, 0.0, 0.0, 0.0, 1.0])  # pitching forward: the foot ahead goes down
-    q, v = pinned_model().full_state(q_s, v_s)
-    dut.GetInputPort("measured_state").FixValue(context, np.r_[q, v])
-    assert dut.GetOutputPort("gait_phase").Eval(context)[0] == 1.0
-
-
-def _pitch_for(joints, theta):
-    """The torso pitch that puts the posture `joints` at Θ = theta."""
-    from scipy.optimize import brentq
-
-    model = pinned_model()
-    return brentq(lambda p: model.theta(np.r_[joints, p]) - theta, -1.2, 1.2)
-
-
-def _generator_at(dut, theta, theta_rate=-1.0, t=1.0):
-    """The generator's context with the left leg in support at Θ = theta.
-
-    The joints are those of an arbitrary posture; the torso pitch turns the
-    whole robot about the stance foot until Θ is as asked. t is past the
-    blend, so the references are the surfaces' (or their continuation).
-    """
-    model = pinned_model()
-    joints = np.array([-0.4, 0.1, 0.2, 0.3])
-    q_s = np.r_[joints, _pitch_for(joints, theta)]
-    _, rate = model.theta_rate(q_s, np.r_[0, 0, 0, 0, 1.0])
-    v_s = np.r_[0, 0, 0, 0, theta_rate / rate]
-    context = dut.CreateDefaultContext()
-    context.SetTime(t)
-    q, v = model.full_state(q_s, v_s)
-    dut.GetInputPort("measured_state").FixValue(context, np.r_[q, v])
-    dut.GetInputPort("gait_phase").FixValue(context, [0.0, 0.0, 0.0])
-    dut.GetInputPort("step_length").FixValue(context, [0.15])
-    return context, model.theta_rate(q_s, v_s)
+    # Right foot ahead on the ground, pitching forward: the foot goes down.
+    y = _landing_state(True, v_s=np.array([0.0, 0.0, 0.0, 0.0, 1.0]))
+    config = ImpactDetectorConfig().as_array()
+    assert landed(config, 0.3, 0.0, 0, _terms(y), y, np.full(4, np.nan), False)[0]
+    y = _landing_state(True, v_s=np.array([0.0, 0.0, 0.0, 0.0, -1.0]))  # foot going up
+    assert not landed(config, 0.3, 0.0, 0, _terms(y), y, np.full(4, np.nan), False)[0]
 
 
 def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
-    from saurian_drake.control.trajectory import TrajectoryConfig, TrajectoryGenerator
-    from saurian_drake.gaits.library import load_library
-
     library = load_library()
-    jet = SurfaceJet(library.surfaces)
-    config = TrajectoryConfig(extend_rad=0.1)
-    dut = TrajectoryGenerator(library, config=config, initial_step_length_m=0.15)
-    lo, hi = jet.theta_range(0.15)
-    port = dut.GetOutputPort("references")
+    s = SurfaceArrays.from_surfaces(library.surfaces)
+    c, scales, poly = s.coefficients, s.scales, s.theta_range
+    config = np.array([0.05, 5.0, 0.1])  # tau_sl, k_tau, extend_rad
+    lo, hi = theta_range(poly, scales, 0.15)
+    rate = -1.0
+
+    def refs(theta):  # past the blend (tau = 1 s), at the target step length
+        return references(c, scales, poly, config, theta, rate, 0.15, 0.15, 1.0,
+                          np.zeros(4), np.zeros(4))  # fmt: skip
+
     # Inside the range: the surfaces, with q̇_d = ∂q/∂Θ Θ̇.
-    context, (theta, rate) = _generator_at(dut, 0.5 * (lo + hi))
-    q, dq, *_ = jet(theta, 0.15)
-    ref = port.Eval(context)
-    np.testing.assert_allclose(ref[:4], q, atol=1e-9)
-    np.testing.assert_allclose(ref[4:8], dq * rate, atol=1e-9)
+    theta = 0.5 * (lo + hi)
+    q, dq, *_ = surface_jet(c, scales, theta, 0.15)
+    q_d, v_d, _ = refs(theta)
+    np.testing.assert_allclose(q_d, q, atol=1e-12)
+    np.testing.assert_allclose(v_d, dq * rate, atol=1e-12)
     # 0.05 rad past Θ⁻ (no touchdown yet): on along the tangent at Θ⁻, so the
     # swing foot keeps going down and forward instead of hanging.
-    context, (theta, rate) = _generator_at(dut, lo - 0.05)
-    q, dq, *_ = jet(lo, 0.15)
-    ref = port.Eval(context)
-    np.testing.assert_allclose(ref[:4], q + dq * (theta - lo), atol=1e-9)
-    np.testing.assert_allclose(ref[4:8], dq * rate, atol=1e-9)
-    np.testing.assert_allclose(ref[8:], 0.0, atol=1e-9)
-    at_end, past = (
-        pinned_model().swing_foot_position(np.r_[joints, _pitch_for(joints, th)])
-        for joints, th in ((q, lo), (ref[:4], theta))
-    )
+    q, dq, *_ = surface_jet(c, scales, lo, 0.15)
+    q_d, v_d, a_d = refs(lo - 0.05)
+    np.testing.assert_allclose(q_d, q - dq * 0.05, atol=1e-12)
+    np.testing.assert_allclose(v_d, dq * rate, atol=1e-12)
+    np.testing.assert_allclose(a_d, 0.0, atol=1e-12)
+    model = pinned_model()
+
+    def swing_foot(joints, theta):
+        from scipy.optimize import brentq
+
+        pitch = brentq(lambda p: model.theta(np.r_[joints, p]) - theta, -1.2, 1.2)
+        return model.swing_foot_position(np.r_[joints, pitch])
+
+    at_end, past = swing_foot(q, lo), swing_foot(q_d, lo - 0.05)
     assert past[1] < at_end[1] - 1e-3 and past[0] > at_end[0]  # lower, further ahead
     # Beyond extend_rad: the posture at the end of the extension, held still.
-    context, _ = _generator_at(dut, lo - 0.15)
-    ref = port.Eval(context)
-    np.testing.assert_allclose(ref[:4], q - dq * 0.1, atol=1e-9)
-    np.testing.assert_allclose(ref[4:], 0.0, atol=1e-9)
+    q_d, v_d, a_d = refs(lo - 0.15)
+    np.testing.assert_allclose(q_d, q - dq * 0.1, atol=1e-12)
+    np.testing.assert_allclose(np.r_[v_d, a_d], 0.0, atol=1e-12)
     # Before Θ⁺: the posture at Θ⁺, held still.
-    context, _ = _generator_at(dut, hi + 0.05)
-    ref = port.Eval(context)
-    np.testing.assert_allclose(ref[:4], jet.value(hi, 0.15), atol=1e-9)
-    np.testing.assert_allclose(ref[4:], 0.0, atol=1e-9)
+    q_d, v_d, a_d = refs(hi + 0.05)
+    np.testing.assert_allclose(q_d, surface_value(c, scales, hi, 0.15), atol=1e-12)
+    np.testing.assert_allclose(np.r_[v_d, a_d], 0.0, atol=1e-12)
+
+
+def test_compound_controller_ports():
+    library = load_library()
+    dut = CompoundController(library, contact_sensing=ContactSensing())
+    sizes = {"measured_state": 14, "generalized_contact_forces": 7, "step_length": 1}
+    for name, size in sizes.items():
+        assert dut.GetInputPort(name).size() == size
+    for name, part in compound.OUTPUT_PORTS:
+        assert dut.GetOutputPort(name).size() == part.stop - part.start
+    assert dut.GetOutputPort("outputs").size() == compound.OUTPUTS_SIZE
+    # Without contact sensing (the robot) there is no force input.
+    assert not CompoundController(library).HasInputPort("generalized_contact_forces")
+
+
+def test_one_tick_at_an_exchange_swaps_the_legs_and_starts_on_the_measurement():
+    """At the exchange sample every block sees the new stance leg at once."""
+    library = load_library()
+    v_s = np.array([0.3, -0.5, 0.2, -1.0, 0.8])
+    y = _landing_state(True, v_s=v_s)
+    dut = CompoundController(library, contact_sensing=ContactSensing(), initial_state=y,
+                             initial_step_length_m=0.15)  # fmt: skip
+    context = dut.CreateDefaultContext()
+    context.SetTime(0.3)
+    # The swing (right) foot carries 20 N, the stance foot the rest of the
+    # weight, as generalized forces through the two feet's Jacobians.
+    terms = _terms(y)
+    from saurian_drake.pinned import foot_jacobian
+
+    f = np.array([1.0, 30.0, -0.5, 20.0])
+    tau = foot_jacobian(terms, 0).T @ f[:2] + foot_jacobian(terms, 1).T @ f[2:]
+    dut.GetInputPort("measured_state").FixValue(context, y)
+    dut.GetInputPort("generalized_contact_forces").FixValue(context, tau)
+    dut.GetInputPort("step_length").FixValue(context, [0.15])
+    tick = dut.GetSubsystemByName("detector_generator_gpi")
+    tick_context = tick.GetMyMutableContextFromRoot(context)
+    tick_context.SetDiscreteState(tick.EvalUniquePeriodicDiscreteUpdate(tick_context))
+    # Point feet, forces of this configuration: the split is exact.
+    np.testing.assert_allclose(dut.GetOutputPort("foot_forces").Eval(context), f, atol=1e-9)
+    phase = dut.GetOutputPort("gait_phase").Eval(context)
+    np.testing.assert_array_equal(phase, [1.0, 0.3, 1.0])
+    last = dut.GetOutputPort("last_step").Eval(context)
+    model = pinned_model()
+    q_s = np.array([0.25, -0.25, 0.05, 0.05, 0.0])
+    assert last[1] == pytest.approx(model.angular_momentum(q_s, v_s), rel=1e-12)
+    assert last[2] == pytest.approx(model.theta(q_s), rel=1e-12)
+    # The new step's references start on the measured joints with the rates
+    # of the impact map (the passive trend): zero error, station order.
+    refs = dut.GetOutputPort("references").Eval(context)
+    np.testing.assert_allclose(refs[:4], y[3:7], atol=1e-12)
+    _, v_plus, _ = model.impact_map(q_s, v_s)  # the new stance's role order
+    np.testing.assert_allclose(refs[4:8], v_plus[[1, 0, 3, 2]], atol=1e-9)
+    assert (
+        library.surfaces.step_length_range_m[0]
+        <= (dut.GetOutputPort("step_length_reference").Eval(context)[0])
+        <= library.surfaces.step_length_range_m[1]
+    )
+    assert np.all(np.abs(dut.GetOutputPort("actuation").Eval(context)) <= 5.0)
+
+
+def test_config_defaults_are_the_scenarios():
+    from saurian_drake.scenario import GaitConfig
+
+    assert GaitConfig().trajectory == TrajectoryConfig()
+    assert GaitConfig().detector == ImpactDetectorConfig()

@@ -1,9 +1,18 @@
-"""The GPI compensator alone, then the GpiController LeafSystem."""
+"""The GPI compensator and one GPI tick, alone."""
 
 import numpy as np
 import pytest
 
-from saurian_drake.control.gpi import DEFAULT_ROOTS, GpiController, GpiLaw, gpi_gains
+from saurian_drake import kernels
+from saurian_drake.control.gpi import (
+    DEFAULT_ROOTS,
+    gpi_advance,
+    gpi_command,
+    gpi_gains,
+    gpi_torques,
+)
+from saurian_drake.dynamics import pinned_model, pinned_state
+from saurian_drake.pinned import pinned_mass_gravity
 
 
 def test_gains_place_the_roots_of_the_dominant_polynomial():
@@ -28,18 +37,18 @@ def test_closed_loop_on_a_double_integrator_has_the_chosen_roots():
 
 @pytest.mark.parametrize("period_s", [1e-3, 2e-4])
 def test_ramp_disturbance_is_rejected_without_velocity_measurement(period_s):
-    dut = GpiLaw(DEFAULT_ROOTS, period_s)
+    gains = gpi_gains(DEFAULT_ROOTS)
     h = period_s
     e, e_dot = 0.1, 0.5  # initial error and error rate (never measured)
-    state = np.zeros(5)
+    state = np.zeros((5, 1))
     history = []
     for i in range(int(1.0 / h)):
         t = i * h
-        e_u = dut.command(state, e)
-        state = dut.advance(state, e, e_u)
+        e_u = gpi_command(gains, state, np.array([e]))
+        gpi_advance(state, np.array([e]), e_u, True, h)
         # The plant ë = e_u + γ with a ramp γ = 3 + 20 t, exact over the step
         # (its mean over the step is γ at mid-step).
-        acc = e_u + 3.0 + 20.0 * (t + h / 2)
+        acc = e_u[0] + 3.0 + 20.0 * (t + h / 2)
         e, e_dot = e + e_dot * h + acc * h * h / 2, e_dot + acc * h
         history.append(e)
     assert abs(history[-1]) < 1e-5
@@ -48,45 +57,37 @@ def test_ramp_disturbance_is_rejected_without_velocity_measurement(period_s):
     assert abs(history[int(0.3 / h)]) < 1e-3
 
 
-def test_controller_ports_and_saturation():
-    dut = GpiController()
-    assert dut.GetInputPort("measured_state").size() == 14
-    assert dut.GetInputPort("references").size() == 12
-    assert dut.GetInputPort("gait_phase").size() == 3
-    assert dut.GetOutputPort("actuation").size() == 4
-    context = dut.CreateDefaultContext()
+def _internal_model(y, stance=0):
+    terms = np.empty(kernels.TERMS_SIZE)
+    kernels.load_kernels().mass_terms(y[:7], kernels.parameter_vector(), terms)
+    return pinned_mass_gravity(terms, stance)
+
+
+def test_saturation_clamps_and_freezes_the_error_integrals():
     y = np.zeros(14)
     y[3:7] = [-0.2, 0.2, 0.1, 0.3]
-    dut.GetInputPort("measured_state").FixValue(context, y)
-    refs = np.zeros(12)
-    refs[:4] = y[3:7] + np.array([0.5, 0, 0, 0])  # a large error on h_l
-    dut.GetInputPort("references").FixValue(context, refs)
-    dut.GetInputPort("gait_phase").FixValue(context, [0.0, 0.0, 0.0])
-    state = dut.EvalUniquePeriodicDiscreteUpdate(context)
-    context.SetDiscreteState(state)
-    u = dut.GetOutputPort("actuation").Eval(context)
+    joints = y[3:7]
+    integrators = np.zeros((5, 4))
+    D, G = _internal_model(y)
+    q_d = joints + np.array([0.5, 0, 0, 0])  # a large error on h_stance
+    u = gpi_torques(gpi_gains(DEFAULT_ROOTS), 1e-3, 5.0, integrators, joints, q_d,
+                    np.zeros(4), D, G)  # fmt: skip
     assert np.all(np.abs(u) <= 5.0 + 1e-12)
-    assert u[0] == pytest.approx(5.0)  # the error drives h_l to its limit
-    # Saturated: iterated integrals frozen.
-    assert np.all(state.get_vector().value()[4:20] == 0)
+    assert u[0] == pytest.approx(5.0)  # the error drives h_stance to its limit
+    assert np.all(integrators[1:] == 0)  # saturated: iterated integrals frozen
+    # The reconstructor integrated the realised input, which the model maps
+    # back to the clamped torques.
+    assert np.any(integrators[0] != 0)
 
 
-def test_controller_holds_gravity_with_zero_error():
-    """With q = q_d and q̈_d = 0, u is the model's static holding torque."""
-    dut = GpiController()
-    context = dut.CreateDefaultContext()
+@pytest.mark.parametrize("stance", [0, 1])
+def test_zero_error_gives_the_models_holding_torque(stance):
+    """With q = q_d and q̈_d = 0, q̈_b = 0 under the pinned model's dynamics."""
     y = np.zeros(14)
     y[2:7] = [0.1, -0.2, 0.2, 0.1, 0.3]
-    refs = np.zeros(12)
-    refs[:4] = y[3:7]
-    dut.GetInputPort("measured_state").FixValue(context, y)
-    dut.GetInputPort("references").FixValue(context, refs)
-    dut.GetInputPort("gait_phase").FixValue(context, [0.0, 0.0, 0.0])
-    context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
-    u = dut.GetOutputPort("actuation").Eval(context)
-    # Check against the pinned model: D q̈ + G = B u with q̈_b = 0 and q̈_T free.
-    from saurian_drake.dynamics import pinned_model
-
-    d = pinned_model().swing_dynamics(np.r_[y[3:7], y[2]], np.zeros(5))
-    acc = d.acceleration(u)
-    np.testing.assert_allclose(acc[:4], 0, atol=1e-9)
+    q_s, _ = pinned_state(y, stance)
+    D, G = _internal_model(y, stance)
+    u = gpi_torques(gpi_gains(DEFAULT_ROOTS), 1e-3, 5.0, np.zeros((5, 4)), q_s[:4], q_s[:4],
+                    np.zeros(4), D, G)  # fmt: skip
+    d = pinned_model().swing_dynamics(q_s, np.zeros(5))
+    np.testing.assert_allclose(d.acceleration(u)[:4], 0, atol=1e-9)

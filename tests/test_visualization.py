@@ -12,6 +12,7 @@ from pydrake.systems.analysis import Simulator
 
 from saurian_drake.analysis import step_records
 from saurian_drake.browser import browser_page, screenshots
+from saurian_drake.control.compound import LAST_STEP, PHASE
 from saurian_drake.pictures import system_and_port_names, walking_diagram
 from saurian_drake.scenario import load_scenario
 from saurian_drake.station import set_station_state
@@ -29,8 +30,12 @@ def _pixels(path) -> np.ndarray:
 def recording(tmp_path_factory):
     out = tmp_path_factory.mktemp("recording")
     meshcat = make_meshcat()
-    result = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=4, meshcat=meshcat,
-                  record_html=out / "walk.html")
+    result = walk(
+        scenario=load_scenario(DEFAULT_SCENARIO),
+        steps=4,
+        meshcat=meshcat,
+        record_html=out / "walk.html",
+    )
     return out, result
 
 
@@ -73,8 +78,13 @@ def test_live_view_and_the_stop_button(tmp_path):
 
     browser = threading.Thread(target=look_and_stop)
     browser.start()
-    result = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=60, meshcat=meshcat,
-                  live_controls=True, realtime_rate=1.0)
+    result = walk(
+        scenario=load_scenario(DEFAULT_SCENARIO),
+        steps=60,
+        meshcat=meshcat,
+        live_controls=True,
+        realtime_rate=1.0,
+    )
     browser.join(timeout=60)
     assert "failure" not in seen, seen.get("failure")
     assert seen["errors"] == []
@@ -89,15 +99,21 @@ def test_the_slider_changes_the_walked_step_length():
     walking = build_walking_diagram(scenario, meshcat=meshcat, live_controls=True)
     simulator = Simulator(walking.diagram)
     context = simulator.get_mutable_context()
-    set_station_state(walking.station, walking.station.GetMyMutableContextFromRoot(context),
-                      walking.initial_q, walking.initial_v)
+    set_station_state(
+        walking.station,
+        walking.station.GetMyMutableContextFromRoot(context),
+        walking.initial_q,
+        walking.initial_v,
+    )
     simulator.AdvanceTo(4.0)
     meshcat.SetSliderValue(MeshcatControls.STEP_LENGTH, 0.17)
     simulator.AdvanceTo(9.0)
-    t, last = walking.loggers["last_step"].FindLog(context).sample_times(), None
-    phase = walking.loggers["gait_phase"].FindLog(context).data().T
-    steps = walking.loggers["last_step"].FindLog(context).data().T
-    records = step_records({"step_count": phase[:, 2], "last_step": steps})
+    log = walking.loggers["controller"].FindLog(context)
+    t, last = log.sample_times(), None
+    outputs = log.data().T
+    records = step_records(
+        {"step_count": outputs[:, PHASE][:, 2], "last_step": outputs[:, LAST_STEP]}
+    )
     before = records[(records[:, 0] > 2.0) & (records[:, 0] < 4.0), 3]
     after = records[records[:, 0] > 6.5, 3]
     assert len(before) >= 2 and len(after) >= 2, (t[-1], last)
@@ -106,8 +122,10 @@ def test_the_slider_changes_the_walked_step_length():
 
 @pytest.mark.parametrize(
     "name, scenario, hardware",
-    [("walking.svg", DEFAULT_SCENARIO, False),
-     ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml", True)],
+    [
+        ("walking.svg", DEFAULT_SCENARIO, False),
+        ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml", True),
+    ],
 )
 def test_committed_pictures_show_the_real_diagrams(name, scenario, hardware):
     svg = (DIAGRAMS / name).read_text()

@@ -28,7 +28,7 @@ def rigid_walk():
 
 def test_diagram_names_its_systems():
     dut = build_walking_diagram(load_scenario(DEFAULT_SCENARIO)).diagram
-    for name in ("station", "gpi_controller", "trajectory_generator", "impact_detector"):
+    for name in ("station", "compound_controller", "walk_monitor"):
         assert dut.HasSubsystemNamed(name)
 
 

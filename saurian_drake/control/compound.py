@@ -1,0 +1,348 @@
+"""The compound controller of Fig. 12: detector, generator and GPI in one pass.
+
+Each control tick runs, in one compiled call over arrays, the three blocks of
+the paper's Fig. 12 in their causal order:
+
+1. the impact detector (`control.impact`) decides whether the support legs
+   exchange at this sample and records z⁻ of the step that ends;
+2. the trajectory generator (`control.trajectory`) applies the reset law and
+   the passive trend at an exchange, then gives q_d, q̇_d, q̈_d;
+3. the GPI controller (`control.gpi`) tracks them with the feedback
+   linearization of the internal model.
+
+The model quantities of the tick come from one call of the compiled kernels
+(`kernels.mass_terms`) at the measured state, each used by every block;
+those of the sample before are kept in the state for the impact map and z⁻.
+One Python callback per tick is what a 1 kHz loop can afford (see the style
+note, item 11): the blocks are functions, not systems.
+"""
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
+
+from saurian_drake import kernels
+from saurian_drake.control.gpi import gpi_gains, gpi_torques
+from saurian_drake.control.impact import ImpactDetectorConfig, landed
+from saurian_drake.control.trajectory import (
+    SurfaceArrays,
+    TrajectoryConfig,
+    references,
+    reset_step_length,
+)
+from saurian_drake.jit import jit
+from saurian_drake.pinned import (
+    angular_momentum,
+    foot_forces,
+    impact_map,
+    pinned_mass_gravity,
+    role_values,
+    theta_rate,
+)
+from saurian_drake.scenario import ControllerConfig
+
+# The blocks of Fig. 12 that one tick runs, in order, for the diagram's picture.
+STAGES = (
+    ("ImpactDetector", "guard (10)"),
+    ("TrajectoryGenerator", "Sec. 5.3"),
+    ("GpiController", "Sec. 3"),
+)
+
+# The outputs (one vector, split into ports by `OUTPUT_PORTS`).
+PHASE = slice(0, 3)  # [stance 0 left / 1 right, t of the last exchange s, steps]
+ACTUATION = slice(3, 7)  # [h_l, h_r, k_l, k_r], N·m
+REFERENCES = slice(7, 19)  # q_d, q̇_d, q̈_d of [h_l, h_r, k_l, k_r]
+SL_R = 19  # sl_r, m
+LAST_STEP = slice(20, 25)  # the last exchange, `impact.STEP_RECORD_FIELDS`
+FOOT_FORCES = slice(25, 29)  # [F_x, F_z] left, right, N (NaN unmeasured)
+OUTPUTS_SIZE = 29
+OUTPUT_PORTS = (
+    ("gait_phase", PHASE),
+    ("actuation", ACTUATION),
+    ("references", REFERENCES),
+    ("step_length_reference", slice(SL_R, SL_R + 1)),
+    ("last_step", LAST_STEP),
+    ("foot_forces", FOOT_FORCES),
+)
+# The memory between ticks.
+INTEGRATORS = slice(0, 20)  # GPI: 5 x 4, row-major (see gpi.gpi_command)
+Q_PLUS = slice(20, 24)  # generator: joints after the exchange (role order)
+V_PLUS = slice(24, 28)  # ... and their rates, from the impact map
+T0 = 28  # ... time of the exchange (s)
+PREVIOUS_STATE = slice(29, 43)  # the measured state one sample ago
+PREVIOUS_TERMS = slice(43, 43 + kernels.TERMS_SIZE)  # the kernels' there
+MEMORY_SIZE = PREVIOUS_TERMS.stop
+
+# Layout of the tick's parameter vector.
+_DETECTOR = slice(0, 4)
+_GENERATOR = slice(4, 7)
+_GAINS = slice(7, 13)
+_PERIOD, _LIMIT, _RADIUS, _CENTER, _DECAY = 13, 14, 15, 16, 17
+_PARAMETERS_SIZE = 18
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactSensing:
+    """How a station's `generalized_contact_forces` arise, for the feet's split.
+
+    Each foot is a sphere of `radius_m` whose centre is `center_m` above the
+    foot frame along its +z axis (both 0: a point foot). `lagged`: the forces
+    are those of the plant step that produced the measured state (a discrete
+    plant), so they are split at the configuration one sample before.
+    """
+
+    radius_m: float = 0.0
+    center_m: float = 0.0
+    lagged: bool = False
+
+
+@jit
+def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales, theta_poly,
+                 segments):  # fmt: skip
+    """One control tick, in place on the state x (outputs, then memory).
+
+    `inputs` is [measured state (14), generalized contact forces (7), target
+    step length]; `terms` the kernels' at the measured state.
+    """
+    y, tau_c, sl_target = inputs[:14], inputs[14:21], inputs[21]
+    out, memory = x[:OUTPUTS_SIZE], x[OUTPUTS_SIZE:]
+    previous_y = memory[PREVIOUS_STATE]
+    previous_terms = memory[PREVIOUS_TERMS]
+    stance = int(round(out[0]))
+    if has_forces:
+        if lagged:
+            forces = foot_forces(
+                previous_terms, previous_y[:2], tau_c, parameters[_RADIUS],
+                parameters[_CENTER], segments,
+            )  # fmt: skip
+        else:
+            forces = foot_forces(
+                terms, y[:2], tau_c, parameters[_RADIUS], parameters[_CENTER], segments
+            )
+    else:
+        forces = np.full(4, np.nan)
+    out[FOOT_FORCES] = forces
+    integrators = memory[INTEGRATORS].reshape(5, 4)
+
+    # 1. The impact detector.
+    exchange, step = landed(parameters[_DETECTOR], t, out[1], stance, terms, y, forces, has_forces)
+    if exchange:
+        old = stance
+        v_minus = previous_y[7:]
+        theta_minus, _ = theta_rate(previous_terms, old, v_minus)
+        eta_minus = angular_momentum(previous_terms, old, v_minus)
+        out[LAST_STEP] = np.array([t, eta_minus, theta_minus, step, t - out[1]])
+        stance = 1 - old
+        out[0] = stance
+        out[1] = t
+        out[2] += 1
+        # 2a. The generator's reset: the passive trend starts at the joints
+        # measured now (positions do not jump) with the rates the internal
+        # model's impact map predicts from the sample before (during a
+        # compliant touchdown the measured rates are not yet post-impact).
+        _, v_s_plus, _ = impact_map(previous_terms, old, v_minus)
+        q_s = role_values(y[:7], stance)
+        theta_plus, _ = theta_rate(terms, stance, y[7:])
+        memory[Q_PLUS] = q_s[:4]
+        memory[V_PLUS] = v_s_plus[:4]
+        memory[T0] = t
+        out[SL_R] = reset_step_length(c, scales, theta_poly, theta_plus, q_s[:4])
+        integrators[:, :] = 0.0
+
+    # 2b. The generator's references.
+    theta, theta_dot = theta_rate(terms, stance, y[7:])
+    q_d, v_d, a_d = references(
+        c, scales, theta_poly, parameters[_GENERATOR], theta, theta_dot, out[SL_R],
+        sl_target, t - memory[T0], memory[Q_PLUS], memory[V_PLUS],
+    )  # fmt: skip
+
+    # 3. The GPI controller.
+    D, G = pinned_mass_gravity(terms, stance)
+    joints = role_values(y[:7], stance)[:4]
+    u = gpi_torques(
+        parameters[_GAINS], parameters[_PERIOD], parameters[_LIMIT], integrators, joints,
+        q_d, a_d, D, G,
+    )  # fmt: skip
+
+    # Role order -> station order ([h_l, h_r, k_l, k_r]).
+    order = np.array([0, 1, 2, 3]) if stance == 0 else np.array([1, 0, 3, 2])
+    for i in range(4):
+        out[ACTUATION.start + order[i]] = u[i]
+        out[REFERENCES.start + order[i]] = q_d[i]
+        out[REFERENCES.start + 4 + order[i]] = v_d[i]
+        out[REFERENCES.start + 8 + order[i]] = a_d[i]
+    # The step-length transition (56), exact over the period.
+    if t > memory[T0]:
+        out[SL_R] = sl_target + (out[SL_R] - sl_target) * parameters[_DECAY]
+    memory[PREVIOUS_STATE] = y
+    memory[PREVIOUS_TERMS] = terms
+
+
+class ControlTick(LeafSystem):
+    """The compound controller's sampled computation (inside CompoundController).
+
+    .. pydrake_system::
+
+        name: ControlTick
+        input_ports:
+        - inputs (22: measured state 14, generalized contact forces 7 N and
+          N·m, target step length 1 m)
+        output_ports:
+        - state (the outputs, `OUTPUTS_SIZE`, then the memory, `MEMORY_SIZE`)
+
+    One input and one state vector, so that a tick costs one port evaluation
+    and one call of compiled code beside the kernels'.
+    """
+
+    def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
+                 terrain_segments, initial_state, initial_step_length_m):  # fmt: skip
+        super().__init__()
+        self._kernels = kernels.load_kernels()
+        self._p = kernels.parameter_vector(controller.internal_model)
+        self._surfaces = SurfaceArrays.from_surfaces(library.surfaces)
+        self._segments = np.ascontiguousarray(terrain_segments, dtype=float)
+        self._has_forces = contact_sensing is not None
+        sensing = contact_sensing or ContactSensing()
+        self._lagged = bool(sensing.lagged)
+        parameters = np.zeros(_PARAMETERS_SIZE)
+        parameters[_DETECTOR] = detector.as_array()
+        parameters[_GENERATOR] = [
+            trajectory.tau_sl_s,
+            trajectory.k_tau_per_s,
+            trajectory.extend_rad,
+        ]
+        parameters[_GAINS] = gpi_gains(controller.roots)
+        parameters[_PERIOD] = controller.period_s
+        parameters[_LIMIT] = controller.torque_limit_Nm
+        parameters[_RADIUS] = sensing.radius_m
+        parameters[_CENTER] = sensing.center_m
+        parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
+        self._parameters = parameters
+
+        y0 = np.zeros(14) if initial_state is None else np.asarray(initial_state, float)
+        terms0 = np.empty(kernels.TERMS_SIZE)
+        self._kernels.mass_terms(y0[:7], self._p, terms0)
+        state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
+        outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
+        outputs[SL_R] = initial_step_length_m
+        outputs[REFERENCES.start : REFERENCES.start + 4] = y0[3:7]
+        memory[Q_PLUS] = y0[3:7]  # left stance: role order is station order
+        memory[V_PLUS] = y0[10:14]
+        memory[PREVIOUS_STATE] = y0
+        memory[PREVIOUS_TERMS] = terms0
+        # Compile (or load from numba's cache) now, not in the first tick.
+        warm = np.concatenate([y0, np.zeros(7), [initial_step_length_m]])
+        control_tick(
+            0.0, warm, self._has_forces, self._lagged, terms0, state.copy(), parameters,
+            self._surfaces.coefficients, self._surfaces.scales, self._surfaces.theta_range,
+            self._segments,
+        )  # fmt: skip
+        self._state = self.DeclareDiscreteState(state)
+        self._inputs = self.DeclareVectorInputPort("inputs", 22)
+        self.DeclareStateOutputPort("state", self._state)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=controller.period_s, offset_sec=0.0, update=self._update
+        )
+
+    def _update(self, context, discrete_state):
+        inputs = self._inputs.Eval(context)
+        terms = np.empty(kernels.TERMS_SIZE)
+        self._kernels.mass_terms(inputs, self._p, terms)
+        s = self._surfaces
+        control_tick(
+            context.get_time(), inputs, self._has_forces, self._lagged, terms,
+            discrete_state.get_mutable_value(0), self._parameters, s.coefficients, s.scales,
+            s.theta_range, self._segments,
+        )  # fmt: skip
+        return EventStatus.Succeeded()
+
+
+class CompoundController(Diagram):
+    """The GPI controller with the adaptive trajectory generator (Fig. 12).
+
+    .. pydrake_system::
+
+        name: CompoundController
+        input_ports:
+        - measured_state (14: station order; the joints' and torso's
+          positions feed the GPI, their rates Θ̇ and the impact map)
+        - generalized_contact_forces (7: station order, N and N·m; only with
+          `contact_sensing`: without it the exchange is detected by
+          kinematics)
+        - step_length (1: target sl_d, m)
+        output_ports:
+        - actuation (4: [h_l, h_r, k_l, k_r], N·m, held between ticks)
+        - gait_phase (3: [stance 0 left / 1 right, t of the last exchange s,
+          step count])
+        - references (12: q_d, q̇_d, q̈_d of [h_l, h_r, k_l, k_r]; rad,
+          rad/s, rad/s²)
+        - step_length_reference (1: sl_r, m)
+        - last_step (5: [t of the exchange s, η₁⁻ kg·m²/s, Θ⁻ rad, step
+          length m, step duration s] of the latest exchange)
+        - foot_forces (4: [F_x, F_z] on the left foot, then the right, N, as
+          the tick split them; NaN without forces)
+        - outputs (29: all of the above in one vector, for logging)
+
+    Every output holds the values of the last tick (sampled at `period_s`).
+    `library` gives the gait surfaces; `controller` is a scenario's
+    `ControllerConfig` (roots, period, torque limit, internal model);
+    `contact_sensing` says how to split the station's generalized contact
+    forces into the feet's (None: no force is measured, as on the robot) and
+    `terrain_segments` ([x0, z0, x1, z1] rows, m) where the ground is.
+    `initial_state` (station order, 14) is where the robot starts, just
+    after an exchange with the left leg in support.
+    """
+
+    def __init__(
+        self,
+        library,
+        *,
+        controller=None,
+        detector: ImpactDetectorConfig | None = None,
+        trajectory: TrajectoryConfig | None = None,
+        contact_sensing: ContactSensing | None = None,
+        terrain_segments=None,
+        initial_state=None,
+        initial_step_length_m: float | None = None,
+    ):
+        super().__init__()
+        builder = DiagramBuilder()
+        tick = builder.AddNamedSystem(
+            "detector_generator_gpi",
+            ControlTick(
+                library,
+                controller=controller or ControllerConfig(),
+                detector=detector or ImpactDetectorConfig(),
+                trajectory=trajectory or TrajectoryConfig(),
+                contact_sensing=contact_sensing,
+                terrain_segments=(
+                    np.array([[-1e3, 0.0, 1e3, 0.0]])
+                    if terrain_segments is None
+                    else terrain_segments
+                ),
+                initial_state=initial_state,
+                initial_step_length_m=(
+                    initial_step_length_m or float(np.mean(library.surfaces.step_length_range_m))
+                ),
+            ),
+        )
+        inputs = builder.AddNamedSystem("inputs", Multiplexer([14, 7, 1]))
+        builder.Connect(inputs.get_output_port(), tick.get_input_port())
+        builder.ExportInput(inputs.get_input_port(0), "measured_state")
+        if contact_sensing is not None:
+            builder.ExportInput(inputs.get_input_port(1), "generalized_contact_forces")
+        else:
+            none = builder.AddNamedSystem("no_forces", ConstantVectorSource(np.zeros(7)))
+            builder.Connect(none.get_output_port(), inputs.get_input_port(1))
+        builder.ExportInput(inputs.get_input_port(2), "step_length")
+        state = builder.AddNamedSystem("state", Demultiplexer([OUTPUTS_SIZE, MEMORY_SIZE]))
+        builder.Connect(tick.get_output_port(), state.get_input_port())
+        sizes = [s.stop - s.start for _, s in OUTPUT_PORTS]
+        split = builder.AddNamedSystem("outputs", Demultiplexer(sizes))
+        builder.Connect(state.get_output_port(0), split.get_input_port())
+        for i, (name, _) in enumerate(OUTPUT_PORTS):
+            builder.ExportOutput(split.get_output_port(i), name)
+        builder.ExportOutput(state.get_output_port(0), "outputs")
+        builder.BuildInto(self)

@@ -1,0 +1,266 @@
+"""The pinned model of eqs. (1), (7)-(8), compiled, over the kernels' terms.
+
+`saurian_drake.kernels` gives the floating plant's quantities at one
+configuration; these numba functions project them onto the stance-foot
+constraint exactly as `dynamics.PinnedDynamics` does with plant queries (the
+reference the tests hold them to): v = T v_s, D = TᵀMT, G = -Tᵀτ_g, and the
+plastic impact of the swing foot. Here the stance leg is chosen by index, not
+by relabelling a left-stance model, so nothing assumes a symmetric robot.
+
+Every function takes station-order states (conventions note) and returns
+role order q_s = [h_stance, h_swing, k_stance, k_swing, q_T] where it says so.
+`stance` is 0 for the left leg, 1 for the right.
+"""
+
+import numpy as np
+
+from saurian_drake.jit import jit
+from saurian_drake.kernels import FOOT_AXIS, FOOT_J, FOOT_P, FOOT_W, TAU_G, M
+
+# Station indices of q_s's roles, per stance leg.
+ROLES = np.array([[3, 4, 5, 6, 2], [4, 3, 6, 5, 2]], dtype=np.int64)
+
+_M0, _G0, _P0, _J0, _A0, _W0 = (
+    M.start,
+    TAU_G.start,
+    FOOT_P.start,
+    FOOT_J.start,
+    FOOT_AXIS.start,
+    FOOT_W.start,
+)
+
+
+@jit
+def mass_matrix(terms):
+    return terms[_M0 : _M0 + 49].reshape(7, 7)
+
+
+@jit
+def foot_jacobian(terms, foot):
+    """Translational Jacobian (2 x 7, rows x, z) of a foot."""
+    return terms[_J0 + 14 * foot : _J0 + 14 * foot + 14].reshape(2, 7)
+
+
+@jit
+def foot_position(terms, foot):
+    """A foot's [x, z] relative to the hip (m)."""
+    return terms[_P0 + 2 * foot : _P0 + 2 * foot + 2]
+
+
+@jit
+def solve(A, b):
+    """x with A x = b, by Gaussian elimination with partial pivoting.
+
+    For the small systems of a tick: no allocation beyond copies of A and b,
+    no LAPACK call.
+    """
+    n = b.shape[0]
+    A = A.copy()
+    x = b.copy()
+    for k in range(n):
+        pivot = k
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > abs(A[pivot, k]):
+                pivot = i
+        if pivot != k:
+            for j in range(n):
+                A[k, j], A[pivot, j] = A[pivot, j], A[k, j]
+            x[k], x[pivot] = x[pivot], x[k]
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            for j in range(k, n):
+                A[i, j] -= f * A[k, j]
+            x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= A[k, j] * x[j]
+        x[k] = s / A[k, k]
+    return x
+
+
+@jit
+def tangent(terms, stance):
+    """T (7 x 5) with v = T v_s for the stance foot pinned."""
+    J = foot_jacobian(terms, stance)
+    roles = ROLES[stance]
+    T = np.zeros((7, 5))
+    for i in range(5):
+        T[roles[i], i] = 1.0
+        T[0, i] -= J[0, roles[i]]
+        T[1, i] -= J[1, roles[i]]
+    return T
+
+
+@jit
+def pinned_mass_gravity(terms, stance):
+    """(D, G) of eq. (1) in role order: D = TᵀMT (5 x 5), G = -Tᵀτ_g (5).
+
+    T is the identity on the roles' rows less the stance foot's Jacobian in
+    the hip's rows, which these loops use instead of forming it.
+    """
+    Mm = mass_matrix(terms)
+    J = foot_jacobian(terms, stance)
+    tau = terms[_G0 : _G0 + 7]
+    roles = ROLES[stance]
+    MT = np.empty((7, 5))
+    for j in range(5):
+        c = roles[j]
+        for r in range(7):
+            MT[r, j] = Mm[r, c] - Mm[r, 0] * J[0, c] - Mm[r, 1] * J[1, c]
+    D = np.empty((5, 5))
+    G = np.empty(5)
+    for i in range(5):
+        c = roles[i]
+        for j in range(5):
+            D[i, j] = MT[c, j] - J[0, c] * MT[0, j] - J[1, c] * MT[1, j]
+        G[i] = -(tau[c] - J[0, c] * tau[0] - J[1, c] * tau[1])
+    return D, G
+
+
+@jit
+def role_values(x, stance):
+    """q_s or v_s (5, role order) from a station-order q or v (7)."""
+    roles = ROLES[stance]
+    out = np.empty(5)
+    for i in range(5):
+        out[i] = x[roles[i]]
+    return out
+
+
+@jit
+def theta_rate(terms, stance, v):
+    """(Θ, Θ̇) with the stance foot pinned, from station-order v (7)."""
+    J = foot_jacobian(terms, stance)
+    p = foot_position(terms, stance)
+    x, z = -p[0], -p[1]
+    xd = 0.0
+    zd = 0.0
+    for k in range(2, 7):  # the joints' part: the hip is where the foot is not
+        xd -= J[0, k] * v[k]
+        zd -= J[1, k] * v[k]
+    return np.arctan2(z, x), (x * zd - z * xd) / (x * x + z * z)
+
+
+@jit
+def feet(terms, y):
+    """World [x, z] positions (2 x 2) and velocities (2 x 2) of the feet.
+
+    From the station-order state y (14), the hip free (no foot pinned).
+    """
+    p = np.empty((2, 2))
+    pd = np.empty((2, 2))
+    for foot in range(2):
+        J = foot_jacobian(terms, foot)
+        rel = foot_position(terms, foot)
+        for r in range(2):
+            p[foot, r] = y[r] + rel[r]
+            s = 0.0
+            for k in range(7):
+                s += J[r, k] * y[7 + k]
+            pd[foot, r] = s
+    return p, pd
+
+
+@jit
+def pinned_velocity(terms, stance, v):
+    """Station-order v (7) rebuilt from the joints' rates with the foot pinned."""
+    T = tangent(terms, stance)
+    v_s = role_values(v, stance)
+    out = np.zeros(7)
+    for r in range(7):
+        for i in range(5):
+            out[r] += T[r, i] * v_s[i]
+    return out
+
+
+@jit
+def impact_map(terms, stance, v):
+    """Δ of eq. (8) at a configuration whose swing foot touches down.
+
+    `v` is the station-order velocity before the impact (only the joints' and
+    the torso's rates are used: the hip's follow from the pinned stance foot).
+    Returns (v⁺ station order (7), v_s⁺ in the *new* stance's role order (5),
+    the impulse on the new stance foot [horizontal, vertical] N·s).
+    """
+    v_minus = pinned_velocity(terms, stance, v)
+    Mm = mass_matrix(terms)
+    J = foot_jacobian(terms, 1 - stance)
+    K = np.zeros((9, 9))
+    rhs = np.zeros(9)
+    for r in range(7):
+        for c in range(7):
+            K[r, c] = Mm[r, c]
+            rhs[r] += Mm[r, c] * v_minus[c]
+        for k in range(2):
+            K[r, 7 + k] = -J[k, r]
+            K[7 + k, r] = J[k, r]
+    sol = solve(K, rhs)
+    v_plus = sol[:7].copy()
+    return v_plus, role_values(v_plus, 1 - stance), sol[7:].copy()
+
+
+@jit
+def angular_momentum(terms, stance, v):
+    """η₁ = D[q_T] · v_s, the angular momentum about the stance foot."""
+    D, _ = pinned_mass_gravity(terms, stance)
+    v_s = role_values(v, stance)
+    eta = 0.0
+    for i in range(5):
+        eta += D[4, i] * v_s[i]
+    return eta
+
+
+@jit
+def _segment(segments, x):
+    n = segments.shape[0]
+    i = np.searchsorted(segments[:, 0], x, side="right") - 1
+    return min(max(i, 0), n - 1)
+
+
+@jit
+def terrain_height(segments, x):
+    """Ground height (m) of a terrain profile's segments [x0, z0, x1, z1]."""
+    x0, z0, x1, z1 = segments[_segment(segments, x)]
+    return z0 + (z1 - z0) * (x - x0) / (x1 - x0)
+
+
+@jit
+def foot_forces(terms, hip, tau_c, radius, center, segments):
+    """Ground forces [F_x, F_z] on each foot (4: left, then right; N).
+
+    Solves Σ J_Cᵀ f = τ_c for the two feet, J_C the Jacobian of each foot's
+    contact point, with the terms of the configuration at which the forces
+    acted and `hip` the hip's [x, z] there. A foot is a sphere of `radius`
+    whose centre is `center` above the foot frame along its +z axis (a point
+    foot has both 0); its contact point is midway through its penetration of
+    the terrain's plane below it (Drake's point contact); a point foot's is
+    the foot frame's origin. Exact while only the feet touch the ground.
+    """
+    A = np.empty((7, 4))
+    for foot in range(2):
+        J = foot_jacobian(terms, foot)
+        rel = foot_position(terms, foot)
+        axis = terms[_A0 + 2 * foot : _A0 + 2 * foot + 2]
+        w = terms[_W0 + 7 * foot : _W0 + 7 * foot + 7]
+        sx = hip[0] + rel[0] + center * axis[0]
+        sz = hip[1] + rel[1] + center * axis[1]
+        x0, z0, x1, z1 = segments[_segment(segments, sx)]
+        length = np.hypot(x1 - x0, z1 - z0)
+        nx, nz = -(z1 - z0) / length, (x1 - x0) / length
+        d = (sx - x0) * nx + (sz - z0) * nz  # the centre's height over the plane
+        reach = 0.5 * (radius + d) if 0.0 < radius and d < radius else radius
+        # C - F, with F the foot frame's origin.
+        rx = center * axis[0] - reach * nx
+        rz = center * axis[1] - reach * nz
+        for k in range(7):
+            A[k, 2 * foot] = J[0, k] + rz * w[k]
+            A[k, 2 * foot + 1] = J[1, k] - rx * w[k]
+    N = np.zeros((4, 4))
+    rhs = np.zeros(4)
+    for i in range(4):
+        for k in range(7):
+            rhs[i] += A[k, i] * tau_c[k]
+            for j in range(4):
+                N[i, j] += A[k, i] * A[k, j]
+    return solve(N, rhs)
