@@ -174,6 +174,10 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         "mean_step_length_m": float(np.mean(records[:, 3])) if len(records) else 0.0,
         "mean_step_duration_s": float(np.mean(records[:, 4])) if len(records) else 0.0,
         "max_abs_torque_Nm": float(np.max(np.abs(arrays["torques"]))) if len(t) else 0.0,
+        # After the first support-leg exchange: the walk without its start.
+        "max_abs_torque_after_first_step_Nm": float(np.max(np.abs(arrays["torques"][after_first])))
+        if after_first.any()
+        else float("nan"),
         # Share of ticks with a joint at the torque limit (the controller clamps).
         "torque_saturated_fraction": float(
             np.mean(

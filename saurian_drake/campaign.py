@@ -29,7 +29,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from saurian_drake.cli import positive_int
 from saurian_drake.errors import ScenarioError
+from saurian_drake.outputs import check_output_folder, strict_json
 from saurian_drake.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -290,7 +292,9 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
                 "holding": dict(s.holding),
                 "values": list(s.values),
                 "passed": [r["passed"] for r in runs_of],
-                "pass_fraction": float(np.mean([r["passed"] for r in runs_of])) if runs_of else None,
+                "pass_fraction": float(np.mean([r["passed"] for r in runs_of]))
+                if runs_of
+                else None,
             }
         )
 
@@ -331,7 +335,7 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
 def write_campaign(results: dict, output: Path) -> None:
     """results.json, results.csv (one row per run) and the envelope plot."""
     output.mkdir(parents=True, exist_ok=True)
-    (output / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    (output / "results.json").write_text(strict_json(results, indent=1) + "\n")
     rows = (
         [("nominal", results["nominal"])]
         + [("sweep", r) for r in results["sweeps"]]
@@ -374,6 +378,7 @@ def write_campaign(results: dict, output: Path) -> None:
 
 
 def _run(args) -> int:
+    check_output_folder(args.output)
     engine = Engine(workers=args.workers, scheduler=args.scheduler, in_process=args.in_process)
     try:
         results = run_campaign(Path(args.spec), engine)
@@ -405,7 +410,9 @@ def register(subparsers) -> None:
         help="sweep or bisect scenario fields for the robustness limits",
         description=__doc__.split("\n\n", 1)[1],
     )
-    parser.add_argument("spec", help="campaign spec YAML, e.g. diagrams/campaign_limits.yaml")
+    parser.add_argument(
+        "spec", help="campaign spec YAML, e.g. diagrams/campaigns/limits.yaml (see that folder)"
+    )
     parser.add_argument(
         "--output",
         default="results/campaign",
@@ -413,7 +420,10 @@ def register(subparsers) -> None:
         help="folder for results.csv, results.json, envelope.png",
     )
     parser.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: one per core)"
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="local worker processes (default: one per core)",
     )
     parser.add_argument(
         "--scheduler",

@@ -1,14 +1,20 @@
 """The `saurian` command line: one subcommand per job.
 
 Each job's module has a `register(subparsers)` that adds its parser and sets
-`func`; `main` turns the errors a user can cause into one line on stderr.
+`func`; `main` turns the errors a user can cause into one line on stderr and
+exit code 2: a bad argument (argparse, with the `type=` checks below), a bad
+scenario or output path (SaurianError) or a file-system error.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
+import re
 import sys
+import textwrap
 
 from saurian_drake.errors import SaurianError
 
@@ -27,10 +33,75 @@ _COMMAND_MODULES = (
 )
 
 
+# ---- argument types: a bad number is refused before anything runs -----------
+
+
+def _number(kind, text: str, ok, what: str):
+    try:
+        value = kind(text)
+    except ValueError:
+        value = None
+    if value is None or not math.isfinite(value) or not ok(value):
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    return _number(int, text, lambda v: v > 0, "a whole number > 0")
+
+
+def non_negative_int(text: str) -> int:
+    return _number(int, text, lambda v: v >= 0, "a whole number >= 0")
+
+
+def positive_float(text: str) -> float:
+    return _number(float, text, lambda v: v > 0, "a number > 0")
+
+
+def non_negative_float(text: str) -> float:
+    return _number(float, text, lambda v: v >= 0, "a number >= 0")
+
+
+# ---- parsers ------------------------------------------------------------------
+
+
+class ParagraphFormatter(argparse.HelpFormatter):
+    """Wraps each paragraph of a description on its own and keeps "- " list
+    items on their own lines (argparse's default joins them all)."""
+
+    def _fill_text(self, text, width, indent):
+        paragraphs = []
+        for paragraph in re.split(r"\n\s*\n", text.strip()):
+            items = re.split(r"\n\s*(?=- )", paragraph)
+            paragraphs.append(
+                "\n".join(
+                    textwrap.fill(
+                        " ".join(item.split()),
+                        width,
+                        initial_indent=indent,
+                        subsequent_indent=indent + ("  " if item.lstrip().startswith("- ") else ""),
+                    )
+                    for item in items
+                )
+            )
+        return "\n\n".join(paragraphs)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Paragraphs kept in --help; a usage error is one line."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", ParagraphFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     import importlib
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="saurian",
         description=(
             "Robust compound control (GPI + adaptive trajectory generation) of "
@@ -38,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
     for name in _COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
@@ -47,14 +118,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a usage error (2), already printed
+        return e.code
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
     )
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
     except SaurianError as e:
+        print(f"saurian {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        # The reader left (`saurian gaits --json | head`): stop quietly, as a
+        # tool killed by SIGPIPE does, and keep Python from complaining when
+        # it flushes stdout at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + 13
+    except OSError as e:  # the file system refused (disk full, ...)
+        if args.verbose:
+            raise
         print(f"saurian {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -5,11 +5,12 @@ Drake's `GetGraphvizString` is rendered to SVG with Graphviz (pydot).
 """
 
 import logging
-from pathlib import Path
 
 import pydot
 
-from saurian_drake.errors import SaurianError
+from saurian_drake.cli import non_negative_int
+from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.outputs import check_output_file, write_file_atomically
 from saurian_drake.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -44,10 +45,12 @@ def system_and_port_names(diagram) -> set[str]:
 
 def _run(args) -> int:
     scenario = load_scenario(args.scenario)
-    diagram = walking_diagram(scenario, hardware=args.hardware)
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(diagram_svg(diagram, args.depth))
+    output = check_output_file(args.output)
+    try:
+        diagram = walking_diagram(scenario, hardware=args.hardware)
+    except ScenarioError as e:  # a field the diagram refused: name the file too
+        raise ScenarioError(f"{args.scenario}: {e}") from None
+    write_file_atomically(output, diagram_svg(diagram, args.depth))
     log.info("wrote %s", output)
     return 0
 
@@ -74,6 +77,9 @@ def register(subparsers) -> None:
         help="draw the diagram on the CAN hardware branch of the station",
     )
     parser.add_argument(
-        "--depth", type=int, default=1, help="how many levels of subsystems to expand (default 1)"
+        "--depth",
+        type=non_negative_int,
+        default=1,
+        help="how many levels of subsystems to expand, 0 or more (default 1)",
     )
     parser.set_defaults(func=_run)

@@ -6,86 +6,273 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from saurian_drake.analysis import stance_forces, stick_points, theta_series  # noqa: E402
+from saurian_drake.analysis import (  # noqa: E402
+    TOUCHDOWN_WINDOW_S,
+    stance_forces,
+    stick_points,
+    theta_series,
+    touchdown_mask,
+)
+from saurian_drake.campaign import FRICTION_MARGIN  # noqa: E402
+from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM  # noqa: E402
+from saurian_drake.terrain import make_profile  # noqa: E402
 
 JOINT_LABELS = ("left hip $h_l$", "right hip $h_r$", "left knee $k_l$", "right knee $k_r$")
+# The time derivative as a label that renders (DejaVu has no combining dot).
+THETA_RATE_LABEL = "dΘ/dt (deg/s)"
 
 
-def _exchanges(ax, arrays):
-    for t in arrays["t"][np.flatnonzero(np.diff(arrays["step_count"]) > 0) + 1]:
-        ax.axvline(t, color="0.85", lw=0.6, zorder=0)
+def _exchange_times(arrays) -> np.ndarray:
+    return arrays["t"][np.flatnonzero(np.diff(arrays["step_count"]) > 0) + 1]
 
 
-def tracking_figure(arrays, path):
-    """Fig. 6: joint angles against their references, and the torques."""
+def _exchanges(ax, arrays, label=None):
+    for k, t in enumerate(_exchange_times(arrays)):
+        ax.axvline(t, color="0.8", lw=0.7, zorder=0, label=label if k == 0 else None)
+
+
+def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
+    """Fig. 6: joint angles against their references, the tracking error of
+    each joint on its own scale, and the torques against their limit."""
     t = arrays["t"]
-    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+    fig, axes = plt.subplots(
+        6,
+        1,
+        figsize=(9, 13),
+        sharex=True,
+        layout="constrained",
+        gridspec_kw={"height_ratios": [1, 1, 1, 1, 1.2, 1.3]},
+    )
     for j, ax in enumerate(axes[:4]):
         _exchanges(ax, arrays)
-        ax.plot(t, np.degrees(arrays["joints"][:, j]), label="measured")
-        ax.plot(t, np.degrees(arrays["references"][:, j]), "--", label="reference $q_d$")
+        ax.plot(t, np.degrees(arrays["joints"][:, j]), color="k", lw=1.2, label="measured")
+        ax.plot(
+            t,
+            np.degrees(arrays["references"][:, j]),
+            "--",
+            color="tab:orange",
+            label="reference $q_d$",
+        )
         ax.set_ylabel(f"{JOINT_LABELS[j]}\n(deg)")
-    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].legend(loc="best", fontsize=8)
     axes[0].set_title("Joint tracking by the GPI controller (grey lines: support-leg exchanges)")
+    # The error from the first control update on: the sample at t = 0 is
+    # logged before the controller has computed a reference.
     ax = axes[4]
     _exchanges(ax, arrays)
+    error = np.degrees(arrays["joints"] - arrays["references"])[1:]
     for j in range(4):
-        ax.plot(t, arrays["torques"][:, j], lw=0.8, label=JOINT_LABELS[j])
-    ax.axhline(5, color="r", lw=0.8, ls=":")
-    ax.axhline(-5, color="r", lw=0.8, ls=":", label="±5 N·m limit")
-    ax.set_ylabel("torque (N·m)")
+        ax.plot(t[1:], error[:, j], lw=0.9, color=f"C{j}", label=JOINT_LABELS[j])
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_ylabel("tracking error\n$q - q_d$ (deg)")
+    ax.set_title(
+        f"Tracking error on its own scale: largest {np.abs(error).max():.2f}° "
+        "(from the first control tick on)"
+        if len(error)
+        else "Tracking error",
+        fontsize=9,
+    )
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    ax = axes[5]
+    _exchanges(ax, arrays)
+    for j in range(4):
+        ax.plot(t, arrays["torques"][:, j], lw=0.9, color=f"C{j}", label=JOINT_LABELS[j])
+    for sign in (1, -1):
+        ax.axhline(
+            sign * torque_limit_Nm,
+            color="r",
+            lw=1.0,
+            ls=":",
+            label=f"±{torque_limit_Nm:g} N·m limit" if sign > 0 else None,
+        )
+    ax.set_ylim(-1.25 * torque_limit_Nm, 1.25 * torque_limit_Nm)
+    ax.set_ylabel("torque $u$ (N·m)")
     ax.set_xlabel("time (s)")
-    ax.legend(loc="upper right", fontsize=7, ncol=5)
-    fig.tight_layout()
+    # Beside the axes, so that it never hides the limit lines.
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def forces_figure(arrays, path, friction=0.6):
-    """Fig. 7: reaction forces on the stance foot and their ratio."""
+def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
+    """Fig. 7: reaction forces on the stance foot and their ratio.
+
+    The touchdowns (the TOUCHDOWN_WINDOW_S after each exchange, shaded) carry
+    peaks ten times the single-support force, so single support has its own
+    panel, and the ratio is drawn in single support, where it is judged (the
+    first step faintly: it is not judged). With a terrain profile the forces
+    are normal and tangential to the ground, as the metrics take them.
+    """
     t = arrays["t"]
-    f = stance_forces(arrays)
+    f = stance_forces(arrays, terrain)
+    touchdown = touchdown_mask(arrays)
+    first = arrays["step_count"] < 1
+    single = ~touchdown & ~first
     ratio = np.abs(f[:, 0]) / np.maximum(f[:, 1], 1e-9)
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    _exchanges(axes[0], arrays)
-    axes[0].plot(t, f[:, 1], label="normal $F_v$")
-    axes[0].plot(t, f[:, 0], label="tangential $F_h$")
-    axes[0].axhline(0, color="k", lw=0.6)
-    axes[0].set_ylabel("force on the stance foot (N)")
-    axes[0].set_title("Ground reaction on the stance foot")
-    axes[0].legend(loc="upper right", fontsize=8)
-    _exchanges(axes[1], arrays)
-    axes[1].plot(t, ratio, label="$|F_h / F_v|$")
-    axes[1].axhline(friction, color="r", ls=":", label=f"friction coefficient μ = {friction}")
-    axes[1].set_ylim(0, max(1.0, friction * 1.5))
-    axes[1].set_ylabel("friction ratio (-)")
-    axes[1].set_xlabel("time (s)")
-    axes[1].legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
+    threshold = FRICTION_MARGIN * friction
+    fig, axes = plt.subplots(
+        3,
+        1,
+        figsize=(9, 9.5),
+        sharex=True,
+        layout="constrained",
+        gridspec_kw={"height_ratios": [1, 1.3, 1.3]},
+    )
+
+    def background(ax, legend=False):
+        _exchanges(ax, arrays, label="touchdown (support-leg exchange)" if legend else None)
+        if first.any():
+            ax.axvspan(
+                t[0],
+                t[first][-1],
+                color="0.93",
+                zorder=0,
+                label="first step (not judged)" if legend else None,
+            )
+        for k, t0 in enumerate(_exchange_times(arrays)):
+            ax.axvspan(
+                t0,
+                t0 + TOUCHDOWN_WINDOW_S,
+                color="tab:purple",
+                alpha=0.15,
+                lw=0,
+                zorder=0,
+                label=f"touchdown window ({1e3 * TOUCHDOWN_WINDOW_S:.0f} ms)"
+                if legend and k == 0
+                else None,
+            )
+
+    ax = axes[0]
+    background(ax, legend=True)
+    ax.plot(t, f[:, 1], color="tab:blue", lw=0.9, label="normal $F_v$")
+    ax.plot(t, f[:, 0], color="tab:orange", lw=0.9, label="tangential $F_h$")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_ylabel("force (N)")
+    ax.set_title("Ground reaction on the stance foot: whole walk (touchdown peaks)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+
+    ax = axes[1]
+    background(ax)
+    ax.plot(t, np.where(first & ~touchdown, f[:, 1], np.nan), color="tab:blue", lw=0.8, alpha=0.35)
+    ax.plot(
+        t, np.where(first & ~touchdown, f[:, 0], np.nan), color="tab:orange", lw=0.8, alpha=0.35
+    )
+    ax.plot(t, np.where(single, f[:, 1], np.nan), color="tab:blue", lw=1.0, label="normal $F_v$")
+    ax.plot(
+        t,
+        np.where(single, f[:, 0], np.nan),
+        color="tab:orange",
+        lw=1.0,
+        label="tangential $F_h$",
+    )
+    ax.axhline(0, color="k", lw=0.5)
+    if single.any():
+        i = np.flatnonzero(single)[np.argmin(f[single, 1])]
+        ax.plot(t[i], f[i, 1], "v", color="tab:blue", ms=7, label=f"min $F_v$ = {f[i, 1]:.1f} N")
+    ax.set_ylabel("force (N)")
+    ax.set_title("Single support after the first step (its own scale)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+
+    ax = axes[2]
+    background(ax)
+    ax.plot(t, np.where(first & ~touchdown, ratio, np.nan), color="tab:green", lw=0.8, alpha=0.35)
+    ax.plot(
+        t,
+        np.where(single, ratio, np.nan),
+        color="tab:green",
+        lw=1.0,
+        label="$|F_h / F_v|$ (single support)",
+    )
+    ax.axhline(friction, color="r", ls=":", label=f"friction coefficient μ = {friction:g}")
+    ax.axhline(
+        threshold,
+        color="r",
+        ls="--",
+        lw=0.8,
+        label=f"pass threshold {FRICTION_MARGIN:g} μ = {threshold:.2f}",
+    )
+    if single.any():
+        i = np.flatnonzero(single)[np.argmax(ratio[single])]
+        ax.plot(t[i], ratio[i], "^", color="tab:green", ms=7, label=f"max = {ratio[i]:.2f}")
+    ax.set_ylim(0, max(1.0, friction * 1.5))
+    ax.set_ylabel("friction ratio (-)")
+    ax.set_xlabel("time (s)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    fig.text(
+        0.01,
+        0.0,
+        "The metrics (min F_v, max |F_h/F_v|) are taken in single support after the first "
+        "step: the first step and the touchdown windows are excluded.",
+        fontsize=8,
+        va="bottom",
+    )
+    fig.get_layout_engine().set(rect=(0, 0.03, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def phase_portrait_figure(arrays, path, parameters=None, title=None):
-    """Θ against Θ̇ over the walk: the limit cycle of the zero dynamics."""
-    theta, theta_dot = theta_series(arrays, parameters)
-    fig, ax = plt.subplots(figsize=(6.5, 5))
-    sc = ax.scatter(np.degrees(theta), np.degrees(theta_dot), c=arrays["t"], s=1.5, cmap="viridis")
-    fig.colorbar(sc, ax=ax, label="time (s)")
+    """Θ against dΘ/dt over the walk: the limit cycle of the zero dynamics,
+    with the flow's direction and the impacts (Θ⁻ to Θ⁺) marked."""
+    theta, theta_rate = (np.degrees(x) for x in theta_series(arrays, parameters))
+    t = arrays["t"]
+    fig, ax = plt.subplots(figsize=(7.5, 5.5), layout="constrained")
+    # One line per step, so the jump at an impact is not drawn as flow.
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(arrays["stance"]) != 0) + 1, [len(t)]])
+    norm = plt.Normalize(t[0], t[-1])
+    for a, b in zip(starts[:-1], starts[1:]):
+        ax.plot(theta[a:b], theta_rate[a:b], color=plt.cm.viridis(norm(t[a])), lw=1.2)
+        # The flow's direction, at a quarter, half and three quarters of the step.
+        for m in (a + (b - a) * np.array([1, 2, 3]) // 4) if b - a > 8 else ():
+            ax.annotate(
+                "",
+                xy=(theta[m + 1], theta_rate[m + 1]),
+                xytext=(theta[m - 1], theta_rate[m - 1]),
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": plt.cm.viridis(norm(t[a])),
+                    "lw": 1.2,
+                    "mutation_scale": 20,
+                },
+            )
+    for k, b in enumerate(starts[1:-1]):
+        ax.plot(
+            theta[[b - 1, b]],
+            theta_rate[[b - 1, b]],
+            ":",
+            color="0.4",
+            lw=1.0,
+            label="impact: Θ⁻ → Θ⁺ (support-leg exchange)" if k == 0 else None,
+        )
+        ax.plot(
+            theta[b - 1],
+            theta_rate[b - 1],
+            "x",
+            color="tab:red",
+            ms=6,
+            label="pre-impact state" if k == 0 else None,
+        )
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap="viridis"), ax=ax, label="time (s)")
     ax.set_xlabel("Θ, virtual-leg angle (deg)")
-    ax.set_ylabel("Θ̇ (deg/s)")
-    ax.set_title(title or "Zero-dynamics phase portrait")
-    fig.tight_layout()
+    ax.set_ylabel(THETA_RATE_LABEL)
+    ax.set_title(title or "Zero-dynamics phase portrait (arrows: direction of motion)")
+    if len(starts) > 2:
+        ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def walk_plots(result, output_dir) -> None:
+def walk_plots(result, output_dir, scenario=None) -> None:
+    """The walk's figures; the limits drawn are the scenario's (or nominal)."""
     arrays = result.logs
     if len(arrays["t"]) < 2:
         return
-    tracking_figure(arrays, output_dir / "tracking_and_torques.png")
-    forces_figure(arrays, output_dir / "reaction_forces.png")
+    torque_limit = scenario.controller.torque_limit_Nm if scenario else TORQUE_LIMIT_NM
+    friction = scenario.plant.contact.friction if scenario else FRICTION_COEFFICIENT
+    tracking_figure(arrays, output_dir / "tracking_and_torques.png", torque_limit)
+    terrain = make_profile(scenario.terrain) if scenario else None
+    forces_figure(arrays, output_dir / "reaction_forces.png", friction, terrain)
     phase_portrait_figure(arrays, output_dir / "phase_portrait.png")
 
 
@@ -100,7 +287,9 @@ def envelope_figure(results, path):
         if kind == "limit":
             for value, ok in row["tried"]:
                 ax.plot(value, 0, "o", color="tab:green" if ok else "tab:red", ms=5)
-            ax.plot([row["start"], row["largest_passing"]], [0, 0], color="tab:green", lw=5, alpha=0.5)
+            ax.plot(
+                [row["start"], row["largest_passing"]], [0, 0], color="tab:green", lw=5, alpha=0.5
+            )
             ax.axvline(row["start"], color="k", lw=0.6)
         else:
             for value, ok in zip(row["values"], row["passed"]):
@@ -161,7 +350,7 @@ def phase_figure(runs: dict, labels: dict, path, title):
         run = runs[key]
         ax.plot(np.degrees(run["theta"]), np.degrees(run["theta_dot"]), lw=0.7, label=label)
     ax.set_xlabel("Θ, virtual-leg angle (deg)")
-    ax.set_ylabel("Θ̇ (deg/s)")
+    ax.set_ylabel(THETA_RATE_LABEL)
     ax.set_title(title)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -172,7 +361,6 @@ def phase_figure(runs: dict, labels: dict, path, title):
 def report_figures(runs: dict, output) -> list[tuple[str, str]]:
     """The report's figures; returns (file name, caption) pairs."""
     from saurian_drake.scenario import load_scenario
-    from saurian_drake.terrain import make_profile
 
     figures = []
     for key, name, caption in (
@@ -204,7 +392,7 @@ def report_figures(runs: dict, output) -> list[tuple[str, str]]:
         runs,
         {"mass_80.yaml": "masses 80 %", "walk.yaml": "100 %", "mass_120.yaml": "masses 120 %"},
         output / "fig11_masses.png",
-        "Fig. 11: Θ-Θ̇ with mismatched masses",
+        "Fig. 11: Θ against dΘ/dt with mismatched masses",
     )
     figures.append(("fig11_masses.png", "Fig. 11: Θ-Θ̇ for masses of 80, 100 and 120 %"))
     return figures

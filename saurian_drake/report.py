@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from saurian_drake.campaign import PASS_CRITERION, Engine, passed
+from saurian_drake.cli import positive_int
 from saurian_drake.errors import ScenarioError
+from saurian_drake.outputs import check_output_folder
 
 log = logging.getLogger(__name__)
 
@@ -246,12 +248,15 @@ def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) 
 
 
 def _run(args) -> int:
+    check_output_folder(args.output)
     start = time.perf_counter()
     campaigns = []
     for folder in args.campaign or []:
         path = Path(folder) / "results.json"
         if not path.is_file():
-            raise ScenarioError(f"--campaign {folder}: no results.json there (run saurian campaign)")
+            raise ScenarioError(
+                f"--campaign {folder}: no results.json there (run saurian campaign)"
+            )
         campaigns.append(json.loads(path.read_text()))
     engine = Engine(workers=args.workers, in_process=args.workers == 1)
     try:
@@ -290,7 +295,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=positive_int,
         default=None,
         help="worker processes (default: one per core; 1 runs in this process)",
     )

@@ -355,9 +355,16 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
     sources = []
     if filename is not None:
         path = Path(filename)
+        if path.is_dir():
+            raise ScenarioError(f"{filename}: is a folder, not a scenario file")
         if not path.is_file():
             raise ScenarioError(f"{filename}: no such scenario file")
-        sources.append((str(filename), path.read_text()))
+        try:
+            sources.append((str(filename), path.read_text(encoding="utf-8")))
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{filename}: not a text file (a scenario is UTF-8 YAML)") from None
+        except OSError as e:
+            raise ScenarioError(f"{filename}: cannot be read ({e.strerror})") from None
     if data is not None:
         sources.append(("<override>", data))
     for name, text in sources:
@@ -365,8 +372,12 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             raw = yaml.load(text, Loader=_TagLoader)
         except yaml.YAMLError as e:
             raise ScenarioError(f"{name}: not valid YAML: {e}".replace("\n", " "))
+        if raw is None:
+            raise ScenarioError(
+                f"{name}: empty; a scenario is a YAML mapping (`{{}}` takes every default)"
+            )
         try:
-            check_schema(schema, raw if raw is not None else {}, "")
+            check_schema(schema, raw, "")
         except ScenarioError as e:
             raise ScenarioError(f"{name}: {e}") from None
     result = schema()

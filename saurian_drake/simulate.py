@@ -21,6 +21,7 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
+from saurian_drake.cli import positive_float
 from saurian_drake.dynamics import pinned_model
 from saurian_drake.model import TORQUE_LIMIT_NM
 from saurian_drake.scenario import Scenario, load_scenario
@@ -169,13 +170,15 @@ def register(subparsers) -> None:
             "Simulate the station on the scenario's terrain from its initial "
             "state, open loop (zero torque) or with the joints held at a "
             "posture by a saturated PD (the scenario's joint_hold), and print "
-            "a summary: speed, final pose, foot forces, penetration."
+            "a summary: simulated and wall time (the real-time factor), final "
+            "pose, final foot forces, deepest penetration and the non-foot "
+            "bodies on the ground."
         ),
     )
     parser.add_argument("scenario", help="scenario YAML file, e.g. diagrams/drop.yaml")
     parser.add_argument(
         "--duration",
-        type=float,
+        type=positive_float,
         default=None,
         metavar="S",
         help="simulated time in seconds (default: the scenario's duration_s)",

@@ -8,7 +8,6 @@ requested number of support-leg exchanges or a fall, and returns a
 """
 
 import dataclasses
-import json
 import logging
 import time
 from pathlib import Path
@@ -24,14 +23,21 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
 
 from saurian_drake.analysis import walk_metrics
+from saurian_drake.cli import non_negative_float, positive_int
 from saurian_drake.control.gpi import GpiController
 from saurian_drake.control.impact import ImpactDetector
 from saurian_drake.control.trajectory import TrajectoryGenerator
 from saurian_drake.disturbances import DisturbanceSource
 from saurian_drake.dynamics import pinned_model
-from saurian_drake.errors import ScenarioError
+from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics, post_impact_state
+from saurian_drake.outputs import (
+    check_output_file,
+    check_output_folder,
+    staged_folder,
+    strict_json,
+)
 from saurian_drake.scenario import Scenario, load_scenario
 from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.terrain import make_profile
@@ -359,68 +365,107 @@ def _arrays(logs) -> dict:
     }
 
 
-def write_outputs(result: WalkResult, output_dir: Path) -> None:
-    """metrics.json, log.npz and the plots (PNG) into output_dir."""
+# The files `saurian walk` writes into its output folder (screenshots only
+# with --screenshots): a rerun removes those it does not write again.
+OUTPUT_FILES = (
+    "metrics.json",
+    "log.npz",
+    "tracking_and_torques.png",
+    "reaction_forces.png",
+    "phase_portrait.png",
+    "live_view.png",
+    "recording_start.png",
+    "recording_later.png",
+)
+
+
+def write_outputs(result: WalkResult, output_dir: Path, scenario: Scenario | None = None) -> None:
+    """metrics.json (strict JSON: NaN is null), log.npz and the plots (PNG)
+    into output_dir; the plots draw the scenario's limits (or the nominal)."""
     from saurian_drake.plots import walk_plots
 
     output_dir.mkdir(parents=True, exist_ok=True)
-    (output_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+    (output_dir / "metrics.json").write_text(strict_json(result.metrics, indent=2) + "\n")
     np.savez_compressed(output_dir / "log.npz", **result.logs)
-    walk_plots(result, output_dir)
+    walk_plots(result, output_dir, scenario)
+
+
+def summary_line(m: dict, output: Path) -> str:
+    """The one-line summary `saurian walk` prints."""
+
+    def number(key, spec):
+        value = m.get(key)
+        return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
+
+    eigenvalues = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"]) or "n/a"
+    return (
+        f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
+        f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
+        f"max |u| {m['max_abs_torque_Nm']:.2f} N·m "
+        f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
+        f"min F_v {number('min_normal_force_N', '.1f')} N, "
+        f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
+        f"C_T {number('cost_of_transport', '.3f')}, |λ(Φ)| {eigenvalues}; "
+        f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
+    )
 
 
 def _run(args) -> int:
+    # Everything the user named is checked before the walk starts.
     scenario = load_scenario(args.scenario)
-    output = Path(args.output)
-    log.info("walking %s (%s steps) -> %s", args.scenario, args.steps or scenario.steps, output)
+    output = check_output_folder(args.output)
+    record = check_output_file(args.record, "--record") if args.record else None
+    if args.screenshots and not (args.meshcat or record):
+        raise SaurianError("--screenshots needs --meshcat or --record (nothing to photograph)")
+    steps = args.steps or scenario.steps
+    log.debug("walking %s (%s steps) -> %s", args.scenario, steps, output)
     meshcat = None
-    if args.meshcat or args.record:
+    if args.meshcat or record:
         from saurian_drake.visualization import make_meshcat
 
         meshcat = make_meshcat()
-        print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    result = walk(
-        scenario=scenario,
-        steps=args.steps,
-        meshcat=meshcat,
-        live_controls=args.meshcat,
-        realtime_rate=args.realtime,
-        record_html=Path(args.record) if args.record else None,
-    )
-    write_outputs(result, output)
-    if args.screenshots:
-        _screenshots(meshcat, args, output)
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        else:
+            log.info("recording the walk into %s (open it when the walk is done)", record)
+    try:
+        result = walk(
+            scenario=scenario,
+            steps=args.steps,
+            meshcat=meshcat,
+            live_controls=args.meshcat,
+            realtime_rate=args.realtime,
+            record_html=record,
+        )
+    except ScenarioError as e:  # a field the walk refused: name the file too
+        raise ScenarioError(f"{args.scenario}: {e}") from None
+    with staged_folder(output, OUTPUT_FILES) as staging:
+        write_outputs(result, staging, scenario)
+        if args.screenshots:
+            _screenshots(meshcat, record, staging)
     m = result.metrics
     if m["fell"]:
         log.error("fell after %d steps: %s", m["steps"], m["fall_reason"])
-    print(
-        f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
-        f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
-        f"max |u| {m['max_abs_torque_Nm']:.2f} N·m, min F_v "
-        f"{m['min_normal_force_N']:.1f} N, max |F_h/F_v| {m['max_friction_ratio']:.2f}, "
-        f"C_T {m['cost_of_transport']:.3f}, |λ(Φ)| "
-        f"{', '.join(f'{x:.3f}' for x in m['poincare_eigenvalues_abs'])}; "
-        f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
-    )
+    print(summary_line(m, output))
     return 1 if m["fell"] else 0
 
 
-def _screenshots(meshcat, args, output: Path) -> None:
+def _screenshots(meshcat, record: Path | None, output: Path) -> None:
     """Pictures of the live view (its final frame) and of the recording."""
     from saurian_drake.browser import screenshots
 
     shots = {}
     if meshcat is not None:
         shots[meshcat.web_url()] = {output / "live_view.png": 1500}
-    if args.record:
-        shots[Path(args.record).resolve().as_uri()] = {
+    if record is not None:
+        shots[record.resolve().as_uri()] = {
             output / "recording_start.png": 800,
             output / "recording_later.png": 2500,
         }
     for url, paths in shots.items():
         for error in screenshots(url, paths):
             log.warning("%s: %s", url, error)
-        log.info("screenshots: %s", ", ".join(str(p) for p in paths))
+        log.info("screenshots: %s", ", ".join(p.name for p in paths))
 
 
 def register(subparsers) -> None:
@@ -443,16 +488,17 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--steps",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
-        help="support-leg exchanges to take (default: the scenario's, 20)",
+        help="support-leg exchanges to take, at least 1 (default: the scenario's, 20)",
     )
     parser.add_argument(
         "--output",
         default="results/walk",
         metavar="DIR",
-        help="folder for the results (default: results/walk)",
+        help="folder for the results (default: results/walk); a rerun replaces the "
+        "files of the earlier run once all the new ones are written",
     )
     parser.add_argument(
         "--meshcat",
@@ -462,20 +508,21 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--realtime",
-        type=float,
+        type=non_negative_float,
         default=0.0,
         metavar="RATE",
-        help="pace the simulation at RATE x real time (default: as fast as possible)",
+        help="pace the simulation at RATE x real time; 0 (the default) runs as fast as possible",
     )
     parser.add_argument(
         "--screenshots",
         action="store_true",
         help="save PNG screenshots of the live view and the recording into the output "
-        "folder (needs Chromium and playwright)",
+        "folder (with --meshcat or --record; needs Chromium and playwright)",
     )
     parser.add_argument(
         "--record",
         metavar="FILE.html",
-        help="write a standalone page that replays the walk offline",
+        help="write a standalone page that replays the walk offline (without --meshcat "
+        "no live view is offered: Meshcat runs only to record)",
     )
     parser.set_defaults(func=_run)

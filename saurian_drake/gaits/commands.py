@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from saurian_drake.cli import positive_float, positive_int
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.library import (
     LIBRARY_PATH,
@@ -21,6 +22,7 @@ from saurian_drake.gaits.library import (
     save_library,
 )
 from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
+from saurian_drake.outputs import check_output_file, check_output_folder, staged_folder
 
 log = logging.getLogger(__name__)
 
@@ -51,17 +53,35 @@ def parse_step_lengths(text: str) -> list[float]:
     return values
 
 
+DEFAULT_OUTPUT = Path("results/gait_library.json")
+
+
 def register(subparsers) -> None:
     design = subparsers.add_parser(
         "design-gaits",
         help="optimize the Bézier gait library and its surfaces (Sec. 5.1-5.2)",
         description="Designs one gait per step length with the zero dynamics as "
         "the behavioural constraint, checks each with the ODE zero dynamics, fits "
-        "the q_d_aux(Θ, sl) surfaces and writes the library file.",
+        "the q_d_aux(Θ, sl) surfaces and writes the library file: to --output "
+        f"({DEFAULT_OUTPUT} by default; `saurian gaits --library FILE` shows it). "
+        "The library that the walks use, saurian_drake/data/gait_library.json, "
+        "is replaced only with --update-shipped.",
     )
-    design.add_argument("--output", type=Path, default=LIBRARY_PATH, help="library file to write")
+    target = design.add_mutually_exclusive_group()
+    target.add_argument(
+        "--output",
+        type=Path,
+        default=DEFAULT_OUTPUT,
+        metavar="FILE.json",
+        help=f"library file to write (default: {DEFAULT_OUTPUT})",
+    )
+    target.add_argument(
+        "--update-shipped",
+        action="store_true",
+        help=f"overwrite the shipped library {LIBRARY_PATH} instead, which every walk uses",
+    )
     design.add_argument(
-        "--degree", type=int, help="Bézier degree M (default: DesignSettings.degree, 4)"
+        "--degree", type=positive_int, help="Bézier degree M (default: DesignSettings.degree, 4)"
     )
     design.add_argument(
         "--step-lengths",
@@ -70,13 +90,13 @@ def register(subparsers) -> None:
     )
     design.add_argument(
         "--friction",
-        type=float,
+        type=positive_float,
         default=FRICTION_COEFFICIENT,
         help="friction coefficient μ",
     )
     design.add_argument(
         "--torque-limit",
-        type=float,
+        type=positive_float,
         default=TORQUE_LIMIT_NM,
         help="actuator limit, N·m",
     )
@@ -87,7 +107,11 @@ def register(subparsers) -> None:
         help="show the gait library",
         description="Prints the gait library's table, or its JSON, or draws it.",
     )
-    show.add_argument("--json", action="store_true", help="print one JSON object per gait")
+    show.add_argument(
+        "--json",
+        action="store_true",
+        help="print the gaits as one JSON array, an object per gait",
+    )
     show.add_argument("--plot", type=Path, metavar="DIR", help="draw the figures into DIR")
     show.add_argument("--library", type=Path, default=LIBRARY_PATH, help="library file to read")
     show.set_defaults(func=gaits_command)
@@ -102,26 +126,40 @@ def design_gaits_command(args: argparse.Namespace) -> int:
         torque_limit_Nm=args.torque_limit,
     )
     step_lengths = parse_step_lengths(args.step_lengths)
+    output = check_output_file(LIBRARY_PATH if args.update_shipped else args.output)
     start = time.perf_counter()
     library = design_library(step_lengths, settings, progress=True)
-    path = save_library(library, args.output)
+    path = save_library(library, output)
     load_library.cache_clear()
     wall = time.perf_counter() - start
     log.info("wrote %s (%.1f kB)", path, path.stat().st_size / 1e3)
     print(format_table(library))
     print(f"design wall time: {wall:.1f} s")
+    if not args.update_shipped:
+        log.info("the walks still use %s (--update-shipped replaces it)", LIBRARY_PATH)
     return 0
+
+
+PLOT_FILES = (
+    "gait_surfaces.png",
+    "gait_joint_trajectories.png",
+    "zero_dynamics_phase_portrait.png",
+)
 
 
 def gaits_command(args: argparse.Namespace) -> int:
     library = read_library(args.library)
+    if args.plot is not None:
+        check_output_folder(args.plot, "--plot")
     if args.json:
         print(json.dumps([g.to_json() for g in library.gaits], indent=1))
     else:
         print(format_table(library))
     if args.plot is not None:
-        for path in plot_library(library, args.plot):
-            log.info("wrote %s", path)
+        with staged_folder(args.plot, PLOT_FILES) as staging:
+            plot_library(library, staging)
+        for name in PLOT_FILES:
+            log.info("wrote %s", args.plot / name)
     return 0
 
 
@@ -165,14 +203,8 @@ def plot_library(library: GaitLibrary, directory: Path) -> list[Path]:
     """Draws the surfaces, the joint trajectories and the phase portrait."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    return [
-        _save(_surfaces_figure(library), directory / "gait_surfaces.png"),
-        _save(_joints_figure(library), directory / "gait_joint_trajectories.png"),
-        _save(
-            _phase_portrait_figure(library),
-            directory / "zero_dynamics_phase_portrait.png",
-        ),
-    ]
+    figures = (_surfaces_figure, _joints_figure, _phase_portrait_figure)
+    return [_save(figure(library), directory / name) for figure, name in zip(figures, PLOT_FILES)]
 
 
 _JOINT_TITLES = (
@@ -192,11 +224,26 @@ def _surfaces_figure(library: GaitLibrary) -> Figure:
     fig = Figure(figsize=(11, 9))
     fig.suptitle(
         "Virtual-constraint surfaces q_d_aux(Θ, sl) (Sec. 5.2); black: library gaits; "
-        f"fit error ≤ {np.degrees(surf.max_error_rad):.2f}°"
+        f"fit error ≤ {np.degrees(surf.max_error_rad):.2f}°\n"
+        "drawn over Θ⁻(sl) ≤ Θ ≤ Θ⁺(sl) only (grey on the floor), the range the controller "
+        "evaluates them in"
     )
+    edge_sl = np.linspace(sl_lo, sl_hi, 30)
+    edge_theta = np.degrees(
+        np.concatenate([surf.theta_plus(edge_sl), surf.theta_minus(edge_sl)[::-1]])
+    )
+    edge_sl = np.concatenate([edge_sl, edge_sl[::-1]])
     for j in range(4):
         ax = fig.add_subplot(2, 2, j + 1, projection="3d")
         ax.plot_surface(np.degrees(theta), sl, np.degrees(values[j]), cmap="viridis", alpha=0.8)
+        floor = np.degrees(values[j]).min()
+        ax.plot(
+            np.append(edge_theta, edge_theta[0]),
+            np.append(edge_sl, edge_sl[0]),
+            np.full(edge_sl.size + 1, floor),
+            color="0.5",
+            lw=1,
+        )
         for g in library.gaits:
             th = np.linspace(g.constraints.theta_plus, g.constraints.theta_minus, 50)
             ax.plot(
@@ -267,7 +314,16 @@ def _phase_portrait_figure(library: GaitLibrary) -> Figure:
             color=color,
             ls=":",
         )
-    left.set_title("periodic orbits (dotted: impact Δ_z)")
+        left.annotate(
+            f"{g.step_length_m:.2f}",
+            (np.degrees(z_plus[1]), z_plus[0]),
+            xytext=(4, 0),
+            textcoords="offset points",
+            va="center",
+            fontsize=7,
+            color=color,
+        )
+    left.set_title("periodic orbits, one per step length sl in m (dotted: impact Δ_z)")
     left.set_xlabel("Θ (deg)")
     left.set_ylabel("η₁, angular momentum about the stance foot (kg·m²/s)")
     left.grid(True, alpha=0.3)
@@ -279,14 +335,29 @@ def _phase_portrait_figure(library: GaitLibrary) -> Figure:
         z = np.array([factor * g.fixed_point[0], g.fixed_point[1]])
         for k in range(4):
             step = hzd.integrate_step(hzd.impact(z))
-            right.plot(np.degrees(step.z[1]), step.z[0], color=color, alpha=1 - 0.2 * k)
+            shade = 1 - 0.2 * k
+            right.plot(np.degrees(step.z[1]), step.z[0], color=color, alpha=shade)
+            # Each step's number at its start (Θ⁺, right), where the curves part.
+            right.annotate(
+                f"{k + 1}",
+                (np.degrees(step.z[1][0]), step.z[0][0]),
+                xytext=(4, 0),
+                textcoords="offset points",
+                va="center",
+                fontsize=8,
+                color=color,
+                alpha=shade,
+            )
             z = step.z_minus
         right.plot([], [], color=color, label=f"η₁⁻(0) = {factor}·η₁⁻*")
+    for k in range(4):
+        right.plot([], [], color="0.3", alpha=1 - 0.2 * k, label=f"step {k + 1}")
     step = hzd.integrate_step(hzd.impact(g.fixed_point))
     right.plot(np.degrees(step.z[1]), step.z[0], "k--", label="periodic orbit")
     right.set_title(
         f"sl = {g.step_length_m:.2f} m: four steps from perturbed states "
-        f"(|λ| = {g.poincare_eigenvalues_abs[0]:.3f})"
+        f"(|λ| = {g.poincare_eigenvalues_abs[0]:.3f});\nstep 1 darkest, 4 lightest, "
+        "numbered at Θ⁺"
     )
     right.set_xlabel("Θ (deg)")
     right.set_ylabel("η₁ (kg·m²/s)")
