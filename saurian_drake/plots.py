@@ -33,7 +33,10 @@ def _exchanges(ax, arrays, label=None):
 
 def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
     """Fig. 6: joint angles against their references, the tracking error of
-    each joint on its own scale, and the torques against their limit."""
+    each joint on its own scale, and the torques against their limit.
+
+    Saves the figure to path and returns it (closed: pyplot no longer holds it).
+    """
     t = arrays["t"]
     fig, axes = plt.subplots(
         6,
@@ -92,6 +95,7 @@ def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return fig
 
 
 def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
@@ -209,6 +213,7 @@ def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
     fig.get_layout_engine().set(rect=(0, 0.03, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return fig
 
 
 def phase_portrait_figure(arrays, path, parameters=None, title=None):
@@ -261,6 +266,7 @@ def phase_portrait_figure(arrays, path, parameters=None, title=None):
     ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return fig
 
 
 def walk_plots(result, output_dir, scenario=None) -> None:

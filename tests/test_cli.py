@@ -1,0 +1,393 @@
+"""The command line as a user meets it: bad input ends in one line on stderr
+and exit code 2 before anything runs, with nothing written; outputs are
+whole, strict and in the folder the user names; the help texts are true."""
+
+import json
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import saurian_drake.walk as walk_module
+from saurian_drake.analysis import step_records
+from saurian_drake.cli import main
+from saurian_drake.gaits import commands as gait_commands
+from saurian_drake.gaits.library import LIBRARY_PATH, read_library
+from saurian_drake.scenario import load_scenario
+from saurian_drake.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
+from tests.test_scenario import DIAGRAMS
+
+REPO = DIAGRAMS.parent
+
+
+def one_error_line(capsys, *needles) -> str:
+    """The captured stderr: exactly one line, naming every needle."""
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0, err
+    assert "error:" in err and "Traceback" not in err, err
+    for needle in needles:
+        assert str(needle) in err, err
+    return err
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fails the test if a walk starts."""
+
+    def refuse(**kwargs):
+        raise AssertionError("a walk started despite the bad input")
+
+    monkeypatch.setattr(walk_module, "walk", refuse)
+
+
+@pytest.fixture(scope="module")
+def short_walk():
+    """One real walk of three steps, replayed by the tests that need one."""
+    return walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=3)
+
+
+@pytest.fixture
+def replay(monkeypatch, short_walk):
+    """`saurian walk` returns the short walk instead of simulating again."""
+    monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short_walk)
+    return short_walk
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    """A folder this process cannot write in (root writes in a 0o555 folder,
+    so then a sysfs folder stands in)."""
+    folder = tmp_path / "read_only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    candidates = [folder, Path("/sys/kernel")]
+    usable = [c for c in candidates if c.is_dir() and not _writable(c)]
+    if not usable:
+        folder.chmod(0o755)
+        pytest.skip("no read-only folder on this machine")
+    yield usable[0]
+    folder.chmod(0o755)
+
+
+# ---- bad scenario files ------------------------------------------------------
+
+
+def _binary(tmp_path):
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(bytes(range(256)) * 4)
+    return path
+
+
+def _empty(tmp_path):
+    path = tmp_path / "empty.yaml"
+    path.write_text("")
+    return path
+
+
+def _comments_only(tmp_path):
+    path = tmp_path / "comments.yaml"
+    path.write_text("# nothing but a comment\n")
+    return path
+
+
+def _folder(tmp_path):
+    path = tmp_path / "a_folder.yaml"
+    path.mkdir()
+    return path
+
+
+def _missing(tmp_path):
+    return tmp_path / "missing.yaml"
+
+
+@pytest.mark.parametrize(
+    "make, why",
+    [
+        (_binary, "not a text file"),
+        (_empty, "empty"),
+        (_comments_only, "empty"),
+        (_folder, "is a folder"),
+        (_missing, "no such scenario file"),
+    ],
+    ids=["binary", "empty", "comments only", "folder", "missing"],
+)
+def test_a_bad_scenario_file_is_one_line_before_any_walk(
+    make, why, tmp_path, capsys, no_simulation
+):
+    path = make(tmp_path)
+    out = tmp_path / "out"
+    assert main(["walk", str(path), "--output", str(out)]) == 2
+    one_error_line(capsys, path, why)
+    assert not out.exists()
+
+
+def test_a_step_length_outside_the_library_names_the_file(tmp_path, capsys):
+    path = tmp_path / "far.yaml"
+    path.write_text("gait: {step_length_m: 0.30}\n")
+    out = tmp_path / "out"
+    assert main(["walk", str(path), "--output", str(out)]) == 2
+    one_error_line(capsys, path, "gait.step_length_m", "0.3")
+    assert not out.exists()
+
+
+# ---- bad numbers: refused by argparse ----------------------------------------
+
+
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["walk", "--steps", "0"], "--steps"),
+        (["walk", "--steps", "-3"], "--steps"),
+        (["walk", "--steps", "two"], "--steps"),
+        (["walk", "--realtime", "-1"], "--realtime"),
+        (["walk", "--realtime", "nan"], "--realtime"),
+        (["simulate", str(DIAGRAMS / "drop.yaml"), "--duration", "-1"], "--duration"),
+        (["simulate", str(DIAGRAMS / "drop.yaml"), "--duration", "0"], "--duration"),
+        (["diagram", str(DEFAULT_SCENARIO), "--output", "x.svg", "--depth", "-1"], "--depth"),
+        (["design-gaits", "--degree", "0"], "--degree"),
+        (["design-gaits", "--friction", "-0.6"], "--friction"),
+        (["campaign", "spec.yaml", "--workers", "0"], "--workers"),
+        (["report", "--workers", "-2"], "--workers"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_an_out_of_range_number_is_one_line_and_exit_2(argv, option, capsys, no_simulation):
+    assert main(argv) == 2
+    one_error_line(capsys, option, "must be")
+
+
+def test_a_usage_error_is_one_line(capsys):
+    assert main(["walk", "--no-such-option"]) == 2
+    one_error_line(capsys, "--no-such-option", "--help")
+
+
+# ---- output paths: checked before the run ------------------------------------
+
+
+def test_an_output_that_is_a_file_is_refused_before_the_walk(tmp_path, capsys, no_simulation):
+    taken = tmp_path / "results"
+    taken.write_text("not a folder\n")
+    assert main(["walk", "--output", str(taken)]) == 2
+    one_error_line(capsys, "--output", taken, "is a file")
+    assert main(["walk", "--output", str(taken / "below")]) == 2
+    one_error_line(capsys, "--output", "is under the file")
+    assert taken.read_text() == "not a folder\n"
+
+
+def test_a_folder_where_a_file_is_wanted_is_refused(tmp_path, capsys, no_simulation):
+    assert main(["walk", "--output", str(tmp_path / "out"), "--record", str(tmp_path)]) == 2
+    one_error_line(capsys, "--record", "is a folder")
+    assert main(["diagram", str(DEFAULT_SCENARIO), "--output", str(tmp_path)]) == 2
+    one_error_line(capsys, "--output", "is a folder")
+    assert main(["design-gaits", "--output", str(tmp_path)]) == 2
+    one_error_line(capsys, "--output", "is a folder")
+    assert not (tmp_path / "out").exists()
+
+
+def test_gaits_plot_into_a_file_is_refused(tmp_path, capsys):
+    taken = tmp_path / "figures"
+    taken.write_text("")
+    assert main(["gaits", "--plot", str(taken)]) == 2
+    one_error_line(capsys, "--plot", "is a file")
+    assert capsys.readouterr().out == ""  # refused before the table
+
+
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["walk", "--output", "{ro}/walk"], "--output"),
+        (["walk", "--output", "{tmp}/walk", "--record", "{ro}/walk.html"], "--record"),
+        (["gaits", "--plot", "{ro}/figures"], "--plot"),
+        (["diagram", str(DEFAULT_SCENARIO), "--output", "{ro}/walking.svg"], "--output"),
+        (["design-gaits", "--output", "{ro}/library.json"], "--output"),
+        (["campaign", "spec.yaml", "--output", "{ro}/campaign"], "--output"),
+        (["report", "--output", "{ro}/report"], "--output"),
+    ],
+    ids=lambda v: v[0] if isinstance(v, list) else None,
+)
+def test_a_read_only_target_is_refused_before_the_run(
+    argv, option, read_only, tmp_path, capsys, no_simulation
+):
+    argv = [a.format(ro=read_only, tmp=tmp_path) for a in argv]
+    assert main(argv) == 2
+    one_error_line(capsys, option, read_only, "cannot write")
+    assert not (tmp_path / "walk").exists()
+
+
+def test_screenshots_need_something_to_photograph(tmp_path, capsys, no_simulation):
+    assert main(["walk", "--output", str(tmp_path / "out"), "--screenshots"]) == 2
+    one_error_line(capsys, "--screenshots", "--meshcat or --record")
+
+
+# ---- outputs -----------------------------------------------------------------
+
+
+def _refuse_nan(constant):
+    raise ValueError(f"bare {constant} in metrics.json")
+
+
+def test_metrics_json_is_strict_and_the_summary_says_n_a(tmp_path, capsys, replay):
+    # Three steps are too few for the Poincaré fit: its figures are NaN.
+    assert np.isnan(replay.metrics["ultimate_bound_rho"])
+    out = tmp_path / "out"
+    assert main(["walk", "--output", str(out)]) == 0
+    dut = json.loads((out / "metrics.json").read_text(), parse_constant=_refuse_nan)
+    assert dut["ultimate_bound_rho"] is None
+    assert dut["poincare_eigenvalues_abs"] == []
+    assert "|λ(Φ)| n/a" in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES[:5])
+
+
+def test_max_torque_after_the_first_step_is_the_walk_without_its_start(short_walk):
+    logs, m = short_walk.logs, short_walk.metrics
+    first_exchange = step_records(logs)[0, 0]
+    after = np.abs(logs["torques"][logs["t"] >= first_exchange])
+    assert m["max_abs_torque_after_first_step_Nm"] == pytest.approx(after.max())
+    assert m["max_abs_torque_after_first_step_Nm"] <= m["max_abs_torque_Nm"]
+
+
+def test_a_failed_write_leaves_the_earlier_results_whole(tmp_path, capsys, replay, monkeypatch):
+    out = tmp_path / "out"
+    assert main(["walk", "--output", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", disk_full)
+    capsys.readouterr()
+    assert main(["walk", "--output", str(out)]) == 2
+    one_error_line(capsys, "No space left on device")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # no staging left
+
+
+def test_a_rerun_replaces_the_earlier_files_and_keeps_the_users(tmp_path, replay):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "live_view.png").write_bytes(b"a screenshot of an earlier run")
+    (out / "notes.txt").write_text("mine\n")
+    (out / "metrics.json").write_text("{}\n")
+    assert main(["walk", "--output", str(out)]) == 0
+    assert not (out / "live_view.png").exists()  # not taken this time
+    assert (out / "notes.txt").read_text() == "mine\n"
+    assert json.loads((out / "metrics.json").read_text())["steps"] == replay.metrics["steps"]
+
+
+def test_record_without_meshcat_announces_no_live_url(tmp_path, capsys, replay, monkeypatch):
+    class FakeMeshcat:
+        def web_url(self):
+            return "http://localhost:7000"
+
+    import saurian_drake.visualization as visualization
+
+    monkeypatch.setattr(visualization, "make_meshcat", FakeMeshcat)
+    argv = ["walk", "--output", str(tmp_path / "out"), "--record", str(tmp_path / "w.html")]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "localhost:7000" not in captured.out + captured.err
+    assert main([*argv, "--meshcat"]) == 0
+    assert "Meshcat: http://localhost:7000" in capsys.readouterr().out
+
+
+def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
+    tmp_path, monkeypatch, capsys
+):
+    import saurian_drake.gaits.design as design
+
+    library = read_library(LIBRARY_PATH)
+    # The design itself is tested in test_gaits.py; here it returns the library.
+    monkeypatch.setattr(design, "design_library", lambda *args, **kwargs: library)
+    shipped = tmp_path / "package" / "gait_library.json"  # stands in for the shipped file
+    shipped.parent.mkdir()
+    shipped.write_text("placeholder\n")
+    monkeypatch.setattr(gait_commands, "LIBRARY_PATH", shipped)
+    real_shipped = LIBRARY_PATH.read_bytes()
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+
+    assert main(["design-gaits"]) == 0
+    assert read_library(work / gait_commands.DEFAULT_OUTPUT).gaits
+    assert shipped.read_text() == "placeholder\n"
+    assert main(["design-gaits", "--update-shipped"]) == 0
+    assert len(read_library(shipped).gaits) == len(library.gaits)
+    assert main(["design-gaits", "--update-shipped", "--output", "x.json"]) == 2
+    one_error_line(capsys, "--output", "--update-shipped")
+    assert LIBRARY_PATH.read_bytes() == real_shipped
+
+
+# ---- help texts --------------------------------------------------------------
+
+
+def help_text(capsys, *command) -> str:
+    assert main([*command, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+def test_help_texts_name_files_that_exist(capsys):
+    text = help_text(capsys, "campaign")
+    named = re.findall(r"diagrams/[\w/]+\.yaml", text)
+    assert named and all((REPO / path).is_file() for path in named), named
+    assert "diagrams/campaigns" in text
+
+
+def test_help_keeps_lists_on_their_own_lines(capsys):
+    lines = help_text(capsys, "bench").splitlines()
+    for figure in ("walk_realtime_factor", "plant_only_realtime_factor", "overhead_ratio"):
+        assert any(line.startswith(f"- `{figure}`") for line in lines), figure
+    paragraphs = help_text(capsys, "campaign").split("\n\n")
+    assert any(p.startswith("Runs are pure functions") for p in paragraphs)
+
+
+def test_design_gaits_help_says_where_it_writes(capsys):
+    text = " ".join(help_text(capsys, "design-gaits").split())
+    assert str(gait_commands.DEFAULT_OUTPUT) in text and "--update-shipped" in text
+    assert "gait_library.json" in text
+
+
+def test_simulate_summary_prints_what_its_help_promises(capsys):
+    from saurian_drake.simulate import simulate, summary
+
+    text = " ".join(help_text(capsys, "simulate").split())
+    assert "speed" not in text
+    tape = simulate(scenario=load_scenario(DIAGRAMS / "drop.yaml"), duration_s=0.02)
+    printed = summary(tape)
+    for promised, shown in (
+        ("real-time factor", "x real time"),
+        ("final pose", "final hip"),
+        ("final foot forces", "final foot normal forces"),
+        ("deepest penetration", "deepest foot penetration"),
+        ("non-foot bodies", "non-foot bodies"),
+    ):
+        assert promised in text and shown in printed, promised
+
+
+def test_gaits_json_is_the_array_its_help_names(capsys):
+    assert "one JSON array" in " ".join(help_text(capsys, "gaits").split())
+    assert main(["gaits", "--json"]) == 0
+    assert isinstance(json.loads(capsys.readouterr().out), list)
+
+
+def test_gaits_json_into_a_closed_pipe_ends_quietly():
+    dut = subprocess.Popen(
+        [sys.executable, "-m", "saurian_drake.cli", "gaits", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=REPO,
+    )
+    dut.stdout.close()  # the reader has gone before the first line (`| head -0`)
+    err = dut.stderr.read().decode()
+    assert dut.wait(timeout=120) == 141
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
