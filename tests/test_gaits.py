@@ -4,6 +4,7 @@ coefficients, independently of the optimizer, and the commands' contracts."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import numpy as np
@@ -294,6 +295,39 @@ def test_joint_rate_bound_shapes_the_design_and_is_reported():
     tight = GaitProblem(0.15, DesignSettings(max_joint_rate_radps=0.5))
     reasons = tight.violations(tight.initial_guess())
     assert any(r.startswith("joint_rate: max joint rate") for r in reasons), reasons
+
+
+def test_the_shortest_gait_is_one_optimum_shaped_by_the_momentum_floor():
+    """The 0.13 m gait (swing knee near 50°, where 0.15-0.20 m have 41°) is
+    what the optimizer finds from the symmetric guess and from its
+    neighbours' shapes alike; with a lower momentum floor |Θ̇| ≥ 0.6 rad/s it
+    rejoins the family, at a lower effort."""
+
+    def design_from(gait, settings=SETTINGS):
+        problem = GaitProblem(0.13, settings)
+        vc = gait.constraints
+        x, problem = design_gait(
+            0.13, settings, x0=problem.pack(vc.theta_minus, vc.coefficients[:, 2:])
+        )
+        return analyse_gait(problem, x), problem.evaluate(x).objective
+
+    def swing_knee_peak_deg(gait):
+        hzd = HybridZeroDynamics(gait.constraints)
+        theta = gait.constraints.theta_plus + np.linspace(0, 1, 201) * gait.constraints.theta_span
+        return np.degrees(hzd.configuration(theta)[0][3].max())
+
+    shipped = LIBRARY.gait(0.13)
+    x, problem = design_gait(0.13, SETTINGS)
+    cold = problem.evaluate(x).objective
+    for neighbour in (0.14, 0.16):
+        dut, effort = design_from(LIBRARY.gait(neighbour))
+        assert effort == pytest.approx(cold, rel=1e-6)
+        assert swing_knee_peak_deg(dut) == pytest.approx(swing_knee_peak_deg(shipped), abs=0.1)
+    relaxed, effort = design_from(shipped, dataclasses.replace(SETTINGS, min_theta_rate=0.6))
+    assert effort < 0.8 * cold
+    assert swing_knee_peak_deg(relaxed) == pytest.approx(
+        swing_knee_peak_deg(LIBRARY.gait(0.15)), abs=1.5
+    )
 
 
 @pytest.mark.parametrize("gait", LIBRARY.gaits, ids=GAIT_IDS)
