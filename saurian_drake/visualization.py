@@ -28,9 +28,20 @@ log = logging.getLogger(__name__)
 _FRAME_PERIOD_S = 1 / 32
 
 
-def make_meshcat() -> Meshcat:
-    """A Meshcat server bound to localhost (nothing leaves the machine)."""
-    return Meshcat(MeshcatParams(host="localhost"))
+def make_meshcat(announce: bool = True) -> Meshcat:
+    """A Meshcat server bound to localhost (nothing leaves the machine).
+
+    Without `announce` Drake does not log its URL: a server that only
+    records a walk (`saurian walk --record`) is no live view to open.
+    """
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    if not announce:
+        drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host="localhost"))
+    finally:
+        drake_log.setLevel(level)
 
 
 class FollowAndTrail(LeafSystem):
@@ -71,8 +82,7 @@ class FollowAndTrail(LeafSystem):
 
     def _draw(self, context):
         y = self._input.Eval(context)
-        self._meshcat.SetTransform("/drake", RigidTransform([-y[0], 0.0, 0.0]),
-                                   context.get_time())
+        self._meshcat.SetTransform("/drake", RigidTransform([-y[0], 0.0, 0.0]), context.get_time())
         x = context.get_discrete_state(self._trail).value()
         count, start = int(x[1]), int(x[0])
         if count < 2:

@@ -423,7 +423,7 @@ def _run(args) -> int:
     if args.meshcat or record:
         from saurian_drake.visualization import make_meshcat
 
-        meshcat = make_meshcat()
+        meshcat = make_meshcat(announce=args.meshcat)
         if args.meshcat:
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
         else:

@@ -3,6 +3,7 @@ and exit code 2 before anything runs, with nothing written; outputs are
 whole, strict and in the folder the user names; the help texts are true."""
 
 import json
+import logging
 import re
 import subprocess
 import sys
@@ -286,7 +287,12 @@ def test_a_rerun_replaces_the_earlier_files_and_keeps_the_users(tmp_path, replay
 
 
 def test_record_without_meshcat_announces_no_live_url(tmp_path, capsys, replay, monkeypatch):
+    asked = []
+
     class FakeMeshcat:
+        def __init__(self, announce=True):
+            asked.append(announce)
+
         def web_url(self):
             return "http://localhost:7000"
 
@@ -299,6 +305,18 @@ def test_record_without_meshcat_announces_no_live_url(tmp_path, capsys, replay, 
     assert "localhost:7000" not in captured.out + captured.err
     assert main([*argv, "--meshcat"]) == 0
     assert "Meshcat: http://localhost:7000" in capsys.readouterr().out
+    assert asked == [False, True]
+
+
+def test_a_meshcat_that_only_records_is_not_announced(caplog):
+    from saurian_drake.visualization import make_meshcat
+
+    with caplog.at_level(logging.INFO):
+        make_meshcat(announce=False)
+    assert "localhost" not in caplog.text
+    with caplog.at_level(logging.INFO):
+        make_meshcat()  # Drake announces a live view
+    assert "localhost" in caplog.text
 
 
 def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(

@@ -113,7 +113,13 @@ def register(subparsers) -> None:
         help="print the gaits as one JSON array, an object per gait",
     )
     show.add_argument("--plot", type=Path, metavar="DIR", help="draw the figures into DIR")
-    show.add_argument("--library", type=Path, default=LIBRARY_PATH, help="library file to read")
+    show.add_argument(
+        "--library",
+        type=Path,
+        default=LIBRARY_PATH,
+        metavar="FILE.json",
+        help="library file to read",
+    )
     show.set_defaults(func=gaits_command)
 
 
