@@ -67,14 +67,26 @@ def test_report_lists_campaign_limits_and_sweeps():
 
     results = {
         "limits": [
-            {"label": "step up (m)", "largest_passing": 0.02, "first_failing": 0.0225,
-             "beyond_search": False},
-            {"label": "mass scale down (-)", "largest_passing": 0.4, "first_failing": None,
-             "beyond_search": True},
+            {
+                "label": "step up (m)",
+                "largest_passing": 0.02,
+                "first_failing": 0.0225,
+                "beyond_search": False,
+            },
+            {
+                "label": "mass scale down (-)",
+                "largest_passing": 0.4,
+                "first_failing": None,
+                "beyond_search": True,
+            },
         ],
         "sweep_summary": [
-            {"label": "edge position (m)", "values": [0.5, 0.6], "passed": [True, False],
-             "pass_fraction": 0.5},
+            {
+                "label": "edge position (m)",
+                "values": [0.5, 0.6],
+                "passed": [True, False],
+                "pass_fraction": 0.5,
+            },
         ],
         "ultimate_bound_rho": 0.1234,
     }
@@ -94,9 +106,19 @@ def test_report_refuses_a_campaign_folder_without_results(tmp_path):
     import sys
 
     run = subprocess.run(
-        [sys.executable, "-m", "saurian_drake.cli", "report", "--campaign", str(tmp_path),
-         "--output", str(tmp_path / "out")],
-        capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "saurian_drake.cli",
+            "report",
+            "--campaign",
+            str(tmp_path),
+            "--output",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert run.returncode == 2 and "no results.json" in run.stderr
     assert "Traceback" not in run.stderr and not (tmp_path / "out").exists()

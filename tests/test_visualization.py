@@ -29,8 +29,12 @@ def _pixels(path) -> np.ndarray:
 def recording(tmp_path_factory):
     out = tmp_path_factory.mktemp("recording")
     meshcat = make_meshcat()
-    result = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=4, meshcat=meshcat,
-                  record_html=out / "walk.html")
+    result = walk(
+        scenario=load_scenario(DEFAULT_SCENARIO),
+        steps=4,
+        meshcat=meshcat,
+        record_html=out / "walk.html",
+    )
     return out, result
 
 
@@ -73,8 +77,13 @@ def test_live_view_and_the_stop_button(tmp_path):
 
     browser = threading.Thread(target=look_and_stop)
     browser.start()
-    result = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=60, meshcat=meshcat,
-                  live_controls=True, realtime_rate=1.0)
+    result = walk(
+        scenario=load_scenario(DEFAULT_SCENARIO),
+        steps=60,
+        meshcat=meshcat,
+        live_controls=True,
+        realtime_rate=1.0,
+    )
     browser.join(timeout=60)
     assert "failure" not in seen, seen.get("failure")
     assert seen["errors"] == []
@@ -89,8 +98,12 @@ def test_the_slider_changes_the_walked_step_length():
     walking = build_walking_diagram(scenario, meshcat=meshcat, live_controls=True)
     simulator = Simulator(walking.diagram)
     context = simulator.get_mutable_context()
-    set_station_state(walking.station, walking.station.GetMyMutableContextFromRoot(context),
-                      walking.initial_q, walking.initial_v)
+    set_station_state(
+        walking.station,
+        walking.station.GetMyMutableContextFromRoot(context),
+        walking.initial_q,
+        walking.initial_v,
+    )
     simulator.AdvanceTo(4.0)
     meshcat.SetSliderValue(MeshcatControls.STEP_LENGTH, 0.17)
     simulator.AdvanceTo(9.0)
@@ -106,8 +119,10 @@ def test_the_slider_changes_the_walked_step_length():
 
 @pytest.mark.parametrize(
     "name, scenario, hardware",
-    [("walking.svg", DEFAULT_SCENARIO, False),
-     ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml", True)],
+    [
+        ("walking.svg", DEFAULT_SCENARIO, False),
+        ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml", True),
+    ],
 )
 def test_committed_pictures_show_the_real_diagrams(name, scenario, hardware):
     svg = (DIAGRAMS / name).read_text()
