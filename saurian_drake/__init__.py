@@ -1,0 +1,67 @@
+"""Saurian in Drake: the five-link planar biped on a boom and its compound controller.
+
+What this module names (``__all__``) is the stable public API; everything else
+in the package may change. A walk, with its logs and metrics::
+
+    from saurian_drake import load_scenario, walk
+
+    result = walk(scenario=load_scenario("diagrams/walk.yaml"), steps=6)
+    print(result.metrics["mean_speed_mps"])
+
+Build your own diagram around the station's ports (`actuation` in, 4 torques
+[h_l, h_r, k_l, k_r] in N·m; `measured_state` out, 14) as the README's "Build
+your own diagram" shows. Units are SI in every API (m, kg, s, rad, N, N·m);
+the coordinates are those of ``shared/notes/conventions.md``.
+"""
+
+from saurian_drake.dynamics import (
+    SwingDynamics,
+    impact_map,
+    stance_foot_force,
+    swing_dynamics,
+    swing_foot_position,
+    theta,
+)
+from saurian_drake.errors import SaurianError
+from saurian_drake.gaits.design import DesignSettings, analyse_gait, design_gait
+from saurian_drake.gaits.library import load_library
+from saurian_drake.model import ModelParameters
+from saurian_drake.scenario import Scenario, load_scenario
+from saurian_drake.station import MakeSaurianStation, set_station_state
+from saurian_drake.visualization import make_meshcat
+from saurian_drake.walk import WalkingDiagram, WalkResult, build_walking_diagram, walk
+
+# ---- the controller (Fig. 12) ------------------------------------------------
+# MERGE: `CompoundController` and its config, from saurian_drake.control, are
+# imported here and named in __all__ below. Until then the controller is
+# reached only through build_walking_diagram and walk.
+
+__all__ = [
+    # Scenarios and the station.
+    "Scenario",
+    "load_scenario",
+    "MakeSaurianStation",
+    "set_station_state",
+    # The walking diagram.
+    "WalkingDiagram",
+    "build_walking_diagram",
+    "WalkResult",
+    "walk",
+    "make_meshcat",
+    # The controller: CompoundController and its config (see MERGE above).
+    # Gaits.
+    "load_library",
+    "DesignSettings",
+    "design_gait",
+    "analyse_gait",
+    # The pinned swing-phase and impact dynamics (eqs. 1, 7-8).
+    "ModelParameters",
+    "SwingDynamics",
+    "swing_dynamics",
+    "impact_map",
+    "theta",
+    "swing_foot_position",
+    "stance_foot_force",
+    # Errors a user can cause.
+    "SaurianError",
+]

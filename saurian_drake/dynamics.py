@@ -59,7 +59,12 @@ def pinned_state(y: np.ndarray, stance: int):
 
 @dataclasses.dataclass
 class SwingDynamics:
-    """D q̈ + C_v + G = B u for the stance foot pinned (eq. 1)."""
+    """D q̈ + C_v + G = B u for the stance foot pinned (eq. 1).
+
+    D (5, 5) in kg·m², C_v = C(q, v) v and G (5) in N·m, B (5, 4)
+    dimensionless, all in the role order of q_s; `acceleration(u)` returns q̈
+    (5, rad/s²) under torques u (4, N·m).
+    """
 
     D: np.ndarray  # (5, 5) kg·m²
     C_v: np.ndarray  # (5,) N·m, the term C(q, v) v
@@ -277,20 +282,42 @@ def pinned_model(parameters: ModelParameters | None = None) -> PinnedDynamics:
 
 
 def swing_dynamics(q_s, v_s, parameters=None) -> SwingDynamics:
+    """Returns the SwingDynamics (D, C_v, G, B of eq. 1) at q_s (5, rad), v_s (5, rad/s).
+
+    q_s = [h_stance, h_swing, k_stance, k_swing, q_T]; `parameters` is a
+    ModelParameters variant (the nominal robot by default), as for every
+    function here.
+    """
     return pinned_model(parameters).swing_dynamics(q_s, v_s)
 
 
 def impact_map(q_s, v_s, parameters=None):
+    """Δ of eq. (8) at the pre-impact q_s (5, rad), v_s (5, rad/s).
+
+    Returns (q_s_plus (5, rad), v_s_plus (5, rad/s), impulse (2, N·s)): the
+    state after the plastic impact and the relabelling of the legs, and the
+    impulse [horizontal, vertical] on the new stance foot.
+    """
     return pinned_model(parameters).impact_map(q_s, v_s)
 
 
 def theta(q_s, parameters=None) -> float:
+    """Returns Θ(q_s) (rad): the angle from the ground to the stance foot-hip line.
+
+    It decreases through a forward step; π/2 is the hip straight above the foot.
+    """
     return pinned_model(parameters).theta(q_s)
 
 
 def swing_foot_position(q_s, parameters=None) -> np.ndarray:
+    """Returns the swing foot relative to the stance foot, [x, z] (m), at q_s (5, rad)."""
     return pinned_model(parameters).swing_foot_position(q_s)
 
 
 def stance_foot_force(q_s, v_s, u, parameters=None) -> np.ndarray:
+    """Returns the ground reaction on the pinned stance foot, [F_h, F_v] (N).
+
+    At q_s (5, rad), v_s (5, rad/s) under the torques u (4, N·m, role order
+    [u_h_stance, u_h_swing, u_k_stance, u_k_swing]); F_v > 0 pushes the foot up.
+    """
     return pinned_model(parameters).stance_foot_force(q_s, v_s, u)

@@ -40,7 +40,11 @@ class LinkScale:
 
 @dataclasses.dataclass
 class ModelParameters:
-    """A parameter variant of the robot; both legs are scaled alike."""
+    """A parameter variant of the robot; both legs are scaled alike.
+
+    Each link's LinkScale holds dimensionless factors on its Table 1 mass
+    (kg) and rotational inertia (kg·m²); the default is the nominal robot.
+    """
 
     torso: LinkScale = dataclasses.field(default_factory=LinkScale)
     thigh: LinkScale = dataclasses.field(default_factory=LinkScale)

@@ -183,7 +183,12 @@ class FallLimits:
 
 @dataclasses.dataclass
 class Scenario:
-    """One experiment."""
+    """One experiment: what `load_scenario` returns.
+
+    Every field has a default (the nominal robot walking 20 steps on level
+    ground), so a file names only what differs; units are SI, named in each
+    field's name or comment.
+    """
 
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
     terrain: Terrain = dataclasses.field(default_factory=Flat)
@@ -350,7 +355,10 @@ def check_schema(schema, raw, path: str) -> None:
 def load_scenario(filename=None, *, data=None, schema=Scenario):
     """Loads a scenario file, then applies the optional `data` override.
 
-    Raises ScenarioError naming the file and the field on any bad input.
+    Returns an instance of `schema` (a Scenario by default; SI units, as its
+    fields name them). Either argument may be omitted: without both it is
+    the defaults. Raises ScenarioError naming the file and the field on any
+    bad input.
     """
     sources = []
     if filename is not None:

@@ -129,7 +129,14 @@ def _assign_robot_contact(plant, scene_graph, instance, properties):
 
 
 def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardware: bool = False):
-    """Builds the simulated station (see the module docstring for ports).
+    """Builds the simulated station; returns it as a Diagram named "saurian_station".
+
+    Ports (the module docstring has the full list): `actuation` in (4: [h_l,
+    h_r, k_l, k_r], N·m); `measured_state` out (14: [hip_x, hip_z, q_T, h_l,
+    h_r, k_l, k_r] in m and rad, then their rates in m/s and rad/s). The
+    simulated branch also has `hip_force` in (2: [F_x, F_z], N; it must be
+    connected or fixed) and `contact_forces` (4, N), `nonfoot_contact` (1) and
+    `contact_results` out. With a `meshcat`, the robot is drawn there.
 
     With `hardware`, the robot over CAN instead (`hardware.station`), with
     the ports `actuation` and `measured_state` only. With
@@ -187,7 +194,11 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
 
 
 def set_station_state(station, station_context, q_station, v_station, stance=0) -> None:
-    """Sets the simulated robot from station-order q (7) and v (7).
+    """Sets the simulated robot from station-order q (7) and v (7); returns None.
+
+    q is [hip_x, hip_z, q_T, h_l, h_r, k_l, k_r] (m, m, then rad) and v its
+    rates (m/s, rad/s); `station_context` is the station's own context
+    (`station.GetMyMutableContextFromRoot(root_context)`).
 
     `stance` (0 left, 1 right) only matters for the rigid model, whose state
     is pinned at that foot.

@@ -29,7 +29,11 @@ _FRAME_PERIOD_S = 1 / 32
 
 
 def make_meshcat() -> Meshcat:
-    """A Meshcat server bound to localhost (nothing leaves the machine)."""
+    """Returns a Meshcat server bound to localhost (nothing leaves the machine).
+
+    Its page is at `web_url()`; `StaticHtml()` gives a standalone page of the
+    scene (with a recording, if one was published) that plays offline.
+    """
     return Meshcat(MeshcatParams(host="localhost"))
 
 

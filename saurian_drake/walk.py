@@ -57,6 +57,16 @@ def initial_walking_state(scenario: Scenario, library):
 
 @dataclasses.dataclass
 class WalkingDiagram:
+    """What build_walking_diagram returns.
+
+    `diagram` is the Diagram to simulate; `station` its "station" subsystem
+    (for `set_station_state` and its ports); `loggers` the VectorLogSinks by
+    name (state, torques, references, ...), sampled at the controller's
+    period; `initial_q` (7: m, rad) and `initial_v` (7: m/s, rad/s) the
+    station-order state that starts the walk on the initial gait's orbit, the
+    left foot at x = 0 on the ground.
+    """
+
     diagram: object
     station: object
     loggers: dict
@@ -73,6 +83,9 @@ def build_walking_diagram(
     hardware: bool = False,
 ) -> WalkingDiagram:
     """The station and the compound controller, wired as in Fig. 12.
+
+    Returns a WalkingDiagram; the robot's state is not set yet (use
+    `set_station_state` with its `initial_q`, `initial_v`).
 
     The target step length is the scenario's constant or, with a `meshcat`
     and `live_controls`, the page's slider (which also has push and stop
@@ -188,7 +201,21 @@ def build_walking_diagram(
 
 @dataclasses.dataclass
 class WalkResult:
-    """Logs (arrays, one row per controller sample) and metrics of a walk."""
+    """Logs and metrics of a walk: what `walk` returns.
+
+    `logs` maps names to arrays with one row per controller sample: `t` (s),
+    `hip_xz` (m), `q_T` (rad), `joints` ([h_l, h_r, k_l, k_r], rad),
+    `hip_rates` (m/s), `q_T_rate` and `joint_rates` (rad/s), `torques` (N·m),
+    `references` (the tracked joint positions, rad), `step_length_reference`
+    (m), `stance` (0 left, 1 right), `step_count`, `last_step` ([t (s), η₁⁻
+    (kg·m²/s), Θ⁻ (rad), step length (m), duration (s)] of the latest
+    exchange), `foot_forces` ((n, 2, 2): [F_x, F_z] on [left, right], N; NaN
+    on hardware) and `nonfoot_contact` (count). `metrics` is a JSON-ready dict
+    whose keys carry their units: `steps`, `fell`, `fall_reason`,
+    `distance_m`, `mean_speed_mps`, `mean_step_length_m`,
+    `max_abs_torque_Nm`, `min_normal_force_N`, `max_friction_ratio`,
+    `cost_of_transport`, `poincare_eigenvalues_abs`, `realtime_factor`, ...
+    """
 
     logs: dict
     metrics: dict
@@ -242,7 +269,11 @@ def walk(
     realtime_rate: float = 0.0,
     hardware: bool = False,
 ) -> WalkResult:
-    """Walks the scenario; never raises for a fall (see `metrics['fell']`).
+    """Walks the scenario; returns a WalkResult (logs and metrics).
+
+    It starts on the initial gait's orbit and ends after `steps` support-leg
+    exchanges (default: the scenario's), at a fall or at a stall; it never
+    raises for a fall (see `metrics['fell']` and `metrics['fall_reason']`).
 
     With a `meshcat`, the walk is shown there (with the page's controls if
     `live_controls`) and, with `record_html`, recorded into a standalone page.

@@ -3,7 +3,7 @@ optimization with the zero dynamics as the behavioural constraint, the
 q_d_aux(Θ, sl) surfaces, and the Poincaré analysis of the hybrid zero
 dynamics (Sec. 4, Appendix A).
 
-A walking controller needs only `load_library()` (no Drake, no optimizer):
+A walking controller needs only `load_library()` (no optimizer):
 
     lib = load_library()
     s = lib.surfaces.phase(theta, sl)

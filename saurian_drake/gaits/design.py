@@ -89,7 +89,11 @@ PAPER_RANGE_M = (0.13, 0.20)
 
 @dataclasses.dataclass
 class DesignSettings:
-    """The requirements and numerics of one gait design."""
+    """The requirements and numerics of one gait design (SI units, as named).
+
+    The defaults are the settings of the shipped library (`settings` of
+    `load_library()`).
+    """
 
     # Bézier degree M. 4: each gait is then exactly a degree-4 polynomial in
     # Θ, what the 5x5 surfaces (degree 4 in Θ) represent, so their fit error
@@ -553,7 +557,14 @@ def design_gait(
     x0: np.ndarray | None = None,
     model: PinnedDynamics | None = None,
 ):
-    """Optimizes one gait; returns (x, problem). Raises InfeasibleGaitError."""
+    """Optimizes one gait of `step_length_m` (m); returns (x, problem).
+
+    x is the optimum [Θ⁻ (rad), then the free Bézier coefficients β₂..β_M of
+    the four joints (rad)] and problem its GaitProblem; `analyse_gait(problem,
+    x)` turns them into a Gait. `x0` warm-starts the optimizer, `model` is
+    the robot (the nominal one by default). Raises InfeasibleGaitError naming
+    the constraints no candidate met.
+    """
     settings = settings or DesignSettings()
     if settings.degree < 3:
         raise InfeasibleGaitError(f"Bézier degree {settings.degree} < 3 leaves no free shape")
@@ -600,7 +611,15 @@ def design_gait(
 
 
 def analyse_gait(problem: GaitProblem, x) -> Gait:
-    """Re-analyses a designed gait with the ODE zero dynamics and checks it densely."""
+    """Re-analyses a designed gait with the ODE zero dynamics and checks it densely.
+
+    Returns the Gait: its virtual constraints (rad), fixed point z⁻* = [η₁
+    (kg·m²/s), Θ (rad)], Poincaré Jacobian and |λ|, period (s), speed (m/s),
+    peak torque (N·m) and joint rate (rad/s), minimum normal force (N),
+    friction ratio, cost of transport, swing-foot heights (m) and the margin
+    of each constraint (SI units, ≥ 0 is met). Raises InfeasibleGaitError if
+    the dense re-check fails a constraint.
+    """
     st, model = problem.settings, problem.model
     theta_minus, free = problem.unpack(x)
     closure = close_by_impact(problem.geometry, model, free, theta_minus)

@@ -333,5 +333,13 @@ def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
 
 @functools.lru_cache(maxsize=4)
 def load_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
-    """The (cached) library; the shipped one by default."""
+    """Returns the (cached) GaitLibrary; the shipped one by default.
+
+    `gaits` holds one Gait per step length (`gait(step_length_m)` picks the
+    nearest), each with its Bézier virtual constraints (rad), fixed point
+    z⁻* = [η₁ (kg·m²/s), Θ (rad)], period (s), speed (m/s), peak torque (N·m),
+    forces (N) and the margin of every design constraint (SI); `surfaces` the
+    q_d(Θ, sl) fits (rad, for Θ in rad and sl in m). Raises GaitLibraryError
+    if the file is missing or of another format.
+    """
     return read_library(path)
