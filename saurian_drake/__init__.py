@@ -31,6 +31,10 @@ from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.visualization import make_meshcat
 from saurian_drake.walk import WalkingDiagram, WalkResult, build_walking_diagram, walk
 
+# As an attribute of the package, `walk` is this function, not the module of
+# the same name (so `import saurian_drake.walk as m` binds the function too);
+# reach the module with `from saurian_drake.walk import ...` or importlib.
+
 # ---- the controller (Fig. 12) ------------------------------------------------
 # MERGE: `CompoundController` and its config, from saurian_drake.control, are
 # imported here and named in __all__ below. Until then the controller is
