@@ -29,8 +29,10 @@ _FRAME_PERIOD_S = 1 / 32
 
 
 def make_meshcat(announce: bool = True) -> Meshcat:
-    """A Meshcat server bound to localhost (nothing leaves the machine).
+    """Returns a Meshcat server bound to localhost (nothing leaves the machine).
 
+    Its page is at `web_url()`; `StaticHtml()` gives a standalone page of the
+    scene (with a recording, if one was published) that plays offline.
     Without `announce` Drake does not log its URL: a server that only
     records a walk (`saurian walk --record`) is no live view to open.
     """

@@ -2,6 +2,7 @@
 and exit code 2 before anything runs, with nothing written; outputs are
 whole, strict and in the folder the user names; the help texts are true."""
 
+import importlib
 import json
 import logging
 import re
@@ -13,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import saurian_drake.walk as walk_module
 from saurian_drake.analysis import step_records
 from saurian_drake.cli import main
 from saurian_drake.gaits import commands as gait_commands
@@ -21,6 +21,9 @@ from saurian_drake.gaits.library import LIBRARY_PATH, read_library
 from saurian_drake.scenario import load_scenario
 from saurian_drake.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
 from tests.test_scenario import DIAGRAMS
+
+# The package's `walk` is the function; the module is reached by name.
+walk_module = importlib.import_module("saurian_drake.walk")
 
 REPO = DIAGRAMS.parent
 
