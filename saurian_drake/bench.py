@@ -1,26 +1,24 @@
 """`saurian bench`: what our systems cost, measured in one run.
 
-Figures (JSON keys):
-  walk_realtime_factor     the full walking diagram (station, compound
-                           controller, monitor, loggers) over a walk
-  plant_only_realtime_factor
-                           the bare station with zero torque over the same
-                           simulated time, from the same initial state
-  overhead_ratio           their ratio, the cost of our systems (goal <= 1.5)
-  plant_step_us            the bare station's µs per 1 ms step
-  tick_us_median, tick_us_p99
-                           one control tick (the controller's whole discrete
-                           update, as the simulator calls it) replayed on
-                           states recorded during the walk
-  tick_per_plant_step      tick median / plant_step_us (goal <= 0.5)
-  tick_us_parts            the compiled parts of a tick, each timed alone
-                           (with the ~0.3 µs of a call from Python):
-                           kernels, detector, generator, controller
-  compile_s                generating and compiling the kernels and the tick
-                           in a fresh process: cold (empty caches) and cached
+- `walk_realtime_factor`: the full walking diagram (station, compound
+  controller, monitor, loggers) over a walk of the given steps;
+- `plant_only_realtime_factor`: the bare station with zero torque over the
+  same simulated time, from the same initial state;
+- `overhead_ratio`: their ratio, the cost of our systems (goal <= 1.5);
+- `plant_step_us`: the bare station's µs per 1 ms step;
+- `tick_us_median`, `tick_us_p99`: one control tick (the controller's whole
+  discrete update, as the simulator calls it) replayed on states recorded
+  during the walk;
+- `tick_per_plant_step`: tick median / plant_step_us (goal <= 0.5);
+- `tick_us_parts`: the compiled parts of a tick, each timed alone from
+  Python (so with the ~0.3 µs of a call): kernels, detector, generator,
+  controller;
+- `compile_s`: generating and compiling the kernels and the tick in a fresh
+  process, cold (empty caches) and cached.
+
+The ratios are the figures to compare across machines.
 """
 
-import argparse
 import json
 import logging
 import os
@@ -36,6 +34,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from saurian_drake import kernels
 from saurian_drake.analysis import station_states
+from saurian_drake.arguments import positive_int
 from saurian_drake.control.gpi import gpi_gains, gpi_torques
 from saurian_drake.control.impact import landed
 from saurian_drake.control.trajectory import SurfaceArrays, references
@@ -163,7 +162,7 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
 def _compile_seconds() -> dict:
     """First construction and tick in a fresh process, cold then cached (s)."""
     with tempfile.TemporaryDirectory() as folder:
-        env = dict(os.environ, SAURIAN_CACHE_DIR=folder, NUMBA_CACHE_DIR=folder)
+        env = dict(os.environ, SAURIAN_CACHE_DIR=folder)
         figures = {}
         for name in ("cold", "cached"):
             run = subprocess.run(
@@ -220,8 +219,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "bench",
         help="measure the cost of the walking diagram against the bare plant",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=__doc__.split("\n\n", 1)[1],
     )
     parser.add_argument(
         "scenario",
@@ -229,6 +227,8 @@ def register(subparsers) -> None:
         default=str(DEFAULT_SCENARIO),
         help="walking scenario (default: diagrams/walk.yaml)",
     )
-    parser.add_argument("--steps", type=int, default=10, help="steps of the measured walk")
+    parser.add_argument(
+        "--steps", type=positive_int, default=10, help="steps of the measured walk"
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.set_defaults(func=_run)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from saurian_drake.cli import positive_int
+from saurian_drake.arguments import positive_int
 from saurian_drake.errors import ScenarioError
 from saurian_drake.outputs import check_output_folder, strict_json
 from saurian_drake.scenario import load_scenario

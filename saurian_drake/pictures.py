@@ -9,7 +9,7 @@ import re
 
 import pydot
 
-from saurian_drake.cli import non_negative_int
+from saurian_drake.arguments import non_negative_int
 from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.outputs import check_output_file, write_file_atomically
 from saurian_drake.scenario import load_scenario

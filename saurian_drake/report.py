@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from saurian_drake.arguments import positive_int
 from saurian_drake.campaign import PASS_CRITERION, Engine, passed
-from saurian_drake.cli import positive_int
 from saurian_drake.errors import ScenarioError
 from saurian_drake.outputs import check_output_folder
 

@@ -21,7 +21,7 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from saurian_drake.cli import positive_float
+from saurian_drake.arguments import positive_float
 from saurian_drake.dynamics import pinned_model
 from saurian_drake.model import TORQUE_LIMIT_NM
 from saurian_drake.scenario import Scenario, load_scenario

@@ -23,7 +23,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
 
 from saurian_drake.analysis import walk_metrics
-from saurian_drake.cli import non_negative_float, positive_int
+from saurian_drake.arguments import non_negative_float, positive_int
 from saurian_drake.control import compound
 from saurian_drake.control.compound import CompoundController
 from saurian_drake.disturbances import DisturbanceSource

@@ -120,7 +120,9 @@ def test_hil_walks_like_the_direct_simulation(direct, tmp_path, capsys):
             dbc.decode_message(msg.arbitration_id, msg.data)
     ticks = len(hil.logs["t"])
     commands = sent_by_host(capture)[drive_of(scenario.hardware, "k_r").drive_id]
-    assert ticks <= len(commands) <= ticks + 4
+    # The logs end at the last step's tick; the walk's monitor, checking
+    # every 10 ms, ends the run up to 10 ticks later.
+    assert ticks <= len(commands) <= ticks + 4 + 10
 
 
 # (fault, reason, longest emulated time from the fault's start to the stop, s)

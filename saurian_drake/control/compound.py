@@ -70,7 +70,7 @@ OUTPUT_PORTS = (
 INTEGRATORS = slice(0, 20)  # GPI: 5 x 4, row-major (see gpi.gpi_command)
 Q_PLUS = slice(20, 24)  # generator: joints after the exchange (role order)
 V_PLUS = slice(24, 28)  # ... and their rates, from the impact map
-T0 = 28  # ... time of the exchange (s)
+T0 = 28  # ... time of the exchange (s); NaN before the first tick
 PREVIOUS_STATE = slice(29, 43)  # the measured state one sample ago
 PREVIOUS_TERMS = slice(43, 43 + kernels.TERMS_SIZE)  # the kernels' there
 MEMORY_SIZE = PREVIOUS_TERMS.stop
@@ -128,7 +128,16 @@ def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales,
 
     # 1. The impact detector.
     exchange, step = landed(parameters[_DETECTOR], t, out[1], stance, terms, y, forces, has_forces)
-    if exchange:
+    if np.isnan(memory[T0]):
+        # The first tick starts the first step from what it measures: the
+        # trend from the measured joints and rates, zero tracking error, so
+        # nothing kicks. (The robot starts just after an exchange.)
+        q_s = role_values(y[:7], stance)
+        memory[Q_PLUS] = q_s[:4]
+        memory[V_PLUS] = role_values(y[7:], stance)[:4]
+        memory[T0] = t
+        integrators[:, :] = 0.0
+    elif exchange:
         old = stance
         v_minus = previous_y[7:]
         theta_minus, _ = theta_rate(previous_terms, old, v_minus)
@@ -227,18 +236,23 @@ class ControlTick(LeafSystem):
         state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
         outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
         outputs[SL_R] = initial_step_length_m
-        outputs[REFERENCES.start : REFERENCES.start + 4] = y0[3:7]
-        memory[Q_PLUS] = y0[3:7]  # left stance: role order is station order
-        memory[V_PLUS] = y0[10:14]
         memory[PREVIOUS_STATE] = y0
         memory[PREVIOUS_TERMS] = terms0
-        # Compile (or load from numba's cache) now, not in the first tick.
+        memory[T0] = np.nan
+        # A tick at the initial state gives the outputs held until the first
+        # tick (torques that hold the robot as it starts, the references at
+        # its posture); it also compiles, or loads from the cache, the tick.
         warm = np.concatenate([y0, np.zeros(7), [initial_step_length_m]])
         control_tick(
-            0.0, warm, self._has_forces, self._lagged, terms0, state.copy(), parameters,
+            0.0, warm, self._has_forces, self._lagged, terms0, state, parameters,
             self._surfaces.coefficients, self._surfaces.scales, self._surfaces.theta_range,
             self._segments,
         )  # fmt: skip
+        outputs[FOOT_FORCES] = np.nan  # nothing measured yet
+        memory[INTEGRATORS] = 0.0
+        memory[PREVIOUS_STATE] = y0
+        memory[PREVIOUS_TERMS] = terms0
+        memory[T0] = np.nan  # the first tick starts the step
         self._state = self.DeclareDiscreteState(state)
         self._inputs = self.DeclareVectorInputPort("inputs", 22)
         self.DeclareStateOutputPort("state", self._state)

@@ -22,7 +22,8 @@ from saurian_drake.pinned import feet
 
 @dataclasses.dataclass
 class ImpactDetectorConfig:
-    """Thresholds of the support-leg exchange detector."""
+    """Thresholds of the support-leg exchange detector (s, m, N), under a
+    scenario's `gait.detector`."""
 
     # Shortest swing phase that can end in an exchange (s).
     min_swing_time_s: float = 0.12

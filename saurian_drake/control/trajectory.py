@@ -34,7 +34,8 @@ from saurian_drake.jit import jit
 
 @dataclasses.dataclass
 class TrajectoryConfig:
-    """Parameters of the adaptive trajectory generator."""
+    """Parameters of the adaptive trajectory generator (s, 1/s, rad), under a
+    scenario's `gait.trajectory`."""
 
     # Time constant of the step-length transition (56) (s).
     tau_sl_s: float = 0.05

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from saurian_drake.cli import positive_float, positive_int
+from saurian_drake.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.library import (
     LIBRARY_PATH,
