@@ -6,9 +6,10 @@
   same simulated time, from the same initial state;
 - `overhead_ratio`: their ratio, the cost of our systems (goal <= 1.5);
 - `plant_step_us`: the bare station's µs per 1 ms step;
-- `tick_us_median`, `tick_us_p99`: one control tick (the controller's whole
-  discrete update, as the simulator calls it) replayed on states recorded
-  during the walk;
+- `tick_us_median`, `tick_us_p99`, `tick_us_max`: one control tick (the
+  controller's whole discrete update), timed where the simulator calls it,
+  over every tick of a second walk; `tick_us_exchange_max` the slowest tick
+  of a support-leg exchange (impact map and reset law);
 - `tick_per_plant_step`: tick median / plant_step_us (goal <= 0.5);
 - `tick_us_parts`: the compiled parts of a tick, each timed alone from
   Python (so with the ~0.3 µs of a call): kernels, detector, generator,
@@ -35,6 +36,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 from saurian_drake import kernels
 from saurian_drake.analysis import station_states
 from saurian_drake.arguments import positive_int
+from saurian_drake.control import compound
+from saurian_drake.control.compound import ControlTick
 from saurian_drake.control.gpi import gpi_gains, gpi_torques
 from saurian_drake.control.impact import landed
 from saurian_drake.control.trajectory import SurfaceArrays, references
@@ -83,25 +86,26 @@ def _replayed_rows(logs, samples: int) -> np.ndarray:
     return np.linspace(0, len(logs["t"]) - 1, min(samples, len(logs["t"]))).astype(int)
 
 
-def _tick_times_us(scenario, library, logs, samples: int) -> np.ndarray:
-    """The controller's discrete update, replayed on recorded states (µs)."""
-    walking = build_walking_diagram(scenario, library=library)
-    diagram = walking.diagram
-    tick = walking.controller.GetSubsystemByName("detector_generator_gpi")
-    context = diagram.CreateDefaultContext()
-    station = walking.station
-    tick_context = tick.GetMyMutableContextFromRoot(context)
-    states = station_states(logs)
-    times = []
-    for i in _replayed_rows(logs, samples):
-        context.SetTime(logs["t"][i])
-        set_station_state(
-            station, station.GetMyMutableContextFromRoot(context), states[i, :7], states[i, 7:]
-        )
+def _tick_times_us(scenario, library, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every control tick of a walk, timed where the simulator calls it (µs),
+    and whether each was a support-leg exchange (the reset law's tick)."""
+    times, exchanges = [], []
+    update = ControlTick._update
+
+    def timed(self, context, discrete_state):
+        before = context.get_discrete_state(0).get_value()[compound.PHASE][2]
         start = time.perf_counter()
-        tick.EvalUniquePeriodicDiscreteUpdate(tick_context)
+        status = update(self, context, discrete_state)
         times.append(time.perf_counter() - start)
-    return 1e6 * np.array(times)
+        exchanges.append(discrete_state.get_value(0)[compound.PHASE][2] != before)
+        return status
+
+    ControlTick._update = timed  # before the walk's systems bind it
+    try:
+        walk(scenario=scenario, steps=steps, library=library)
+    finally:
+        ControlTick._update = update
+    return 1e6 * np.array(times), np.array(exchanges)
 
 
 def _median_us(function, arguments, rows) -> float:
@@ -183,7 +187,7 @@ def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) 
     m = result.metrics
     walking = build_walking_diagram(scenario, library=library)
     plant_rtf = _plant_only_rtf(scenario, walking.initial_q, walking.initial_v, m["sim_time_s"])
-    ticks = _tick_times_us(scenario, library, result.logs, samples)
+    ticks, exchanges = _tick_times_us(scenario, library, steps)
     plant_step_us = 1e6 * scenario.plant.time_step_s / plant_rtf
     return {
         "scenario": str(scenario_path),
@@ -195,6 +199,8 @@ def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) 
         "plant_step_us": plant_step_us,
         "tick_us_median": float(np.median(ticks)),
         "tick_us_p99": float(np.percentile(ticks, 99)),
+        "tick_us_max": float(ticks.max()),
+        "tick_us_exchange_max": float(ticks[exchanges].max()),
         "tick_per_plant_step": float(np.median(ticks)) / plant_step_us,
         "tick_us_parts": _tick_parts_us(scenario, library, result.logs, samples),
         "compile_s": _compile_seconds(),
@@ -227,8 +233,6 @@ def register(subparsers) -> None:
         default=str(DEFAULT_SCENARIO),
         help="walking scenario (default: diagrams/walk.yaml)",
     )
-    parser.add_argument(
-        "--steps", type=positive_int, default=10, help="steps of the measured walk"
-    )
+    parser.add_argument("--steps", type=positive_int, default=10, help="steps of the measured walk")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.set_defaults(func=_run)

@@ -213,7 +213,6 @@ def test_one_tick_at_an_exchange_swaps_the_legs_and_starts_on_the_measurement():
     dut = CompoundController(library, contact_sensing=ContactSensing(), initial_state=y,
                              initial_step_length_m=0.15)  # fmt: skip
     context = dut.CreateDefaultContext()
-    context.SetTime(0.3)
     # The swing (right) foot carries 20 N, the stance foot the rest of the
     # weight, as generalized forces through the two feet's Jacobians.
     terms = _terms(y)
@@ -221,11 +220,19 @@ def test_one_tick_at_an_exchange_swaps_the_legs_and_starts_on_the_measurement():
 
     f = np.array([1.0, 30.0, -0.5, 20.0])
     tau = foot_jacobian(terms, 0).T @ f[:2] + foot_jacobian(terms, 1).T @ f[2:]
-    dut.GetInputPort("measured_state").FixValue(context, y)
-    dut.GetInputPort("generalized_contact_forces").FixValue(context, tau)
-    dut.GetInputPort("step_length").FixValue(context, [0.15])
     tick = dut.GetSubsystemByName("detector_generator_gpi")
     tick_context = tick.GetMyMutableContextFromRoot(context)
+    dut.GetInputPort("measured_state").FixValue(context, y)
+    dut.GetInputPort("step_length").FixValue(context, [0.15])
+    # The first tick starts the walk (the swing foot still in the air), ...
+    no_touchdown = foot_jacobian(terms, 0).T @ (f[:2] + f[2:])
+    dut.GetInputPort("generalized_contact_forces").FixValue(context, no_touchdown)
+    context.SetTime(0.299)
+    tick_context.SetDiscreteState(tick.EvalUniquePeriodicDiscreteUpdate(tick_context))
+    assert dut.GetOutputPort("gait_phase").Eval(context)[2] == 0.0
+    # ... the next one has it land.
+    context.SetTime(0.3)
+    dut.GetInputPort("generalized_contact_forces").FixValue(context, tau)
     tick_context.SetDiscreteState(tick.EvalUniquePeriodicDiscreteUpdate(tick_context))
     # Point feet, forces of this configuration: the split is exact.
     np.testing.assert_allclose(dut.GetOutputPort("foot_forces").Eval(context), f, atol=1e-9)

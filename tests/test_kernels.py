@@ -12,7 +12,6 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
 from saurian_drake import kernels, pinned
-from saurian_drake.control import compound
 from saurian_drake.dynamics import PinnedDynamics, pinned_state
 from saurian_drake.model import (
     FOOT_BODIES,

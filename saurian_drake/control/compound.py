@@ -253,6 +253,12 @@ class ControlTick(LeafSystem):
         memory[PREVIOUS_STATE] = y0
         memory[PREVIOUS_TERMS] = terms0
         memory[T0] = np.nan  # the first tick starts the step
+        self._mass_terms = self._kernels.mass_terms
+        self._constants = (
+            parameters, self._surfaces.coefficients, self._surfaces.scales,
+            self._surfaces.theta_range, self._segments,
+        )  # fmt: skip
+        self._succeeded = EventStatus.Succeeded()
         self._state = self.DeclareDiscreteState(state)
         self._inputs = self.DeclareVectorInputPort("inputs", 22)
         self.DeclareStateOutputPort("state", self._state)
@@ -261,16 +267,15 @@ class ControlTick(LeafSystem):
         )
 
     def _update(self, context, discrete_state):
+        # Every Python call here costs about 0.3-1 µs: this is all of them.
         inputs = self._inputs.Eval(context)
         terms = np.empty(kernels.TERMS_SIZE)
-        self._kernels.mass_terms(inputs, self._p, terms)
-        s = self._surfaces
+        self._mass_terms(inputs, self._p, terms)
         control_tick(
             context.get_time(), inputs, self._has_forces, self._lagged, terms,
-            discrete_state.get_mutable_value(0), self._parameters, s.coefficients, s.scales,
-            s.theta_range, self._segments,
+            discrete_state.get_mutable_value(0), *self._constants,
         )  # fmt: skip
-        return EventStatus.Succeeded()
+        return self._succeeded
 
 
 class CompoundController(Diagram):
