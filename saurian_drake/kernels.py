@@ -222,18 +222,6 @@ def generate_source(urdf: str | None = None) -> str:
     )
 
 
-@dataclasses.dataclass
-class CompileCost:
-    """What loading the kernels cost in this process (s)."""
-
-    generate_s: float = 0.0
-    compile_s: float = 0.0
-    cached: bool = True
-
-
-COMPILE_COST = CompileCost()
-
-
 def _warm(module) -> None:
     q = np.zeros(NUM_V)
     p = parameter_vector()
@@ -253,8 +241,8 @@ def load_kernels(urdf: str | None = None):
     folder = kernels_dir()
     path = folder / f"saurian_kernels_{key}.py"
     start = time.perf_counter()
-    if not path.exists():
-        COMPILE_COST.cached = False
+    generated = not path.exists()
+    if generated:
         log.info("generating the model's kernels into %s", path)
         source = generate_source(urdf)
         folder.mkdir(parents=True, exist_ok=True)
@@ -263,7 +251,7 @@ def load_kernels(urdf: str | None = None):
             f.write(source)
         os.chmod(f.name, 0o644)
         os.replace(f.name, path)
-    COMPILE_COST.generate_s = time.perf_counter() - start
+    generate_s = time.perf_counter() - start
     name = f"saurian_kernels_{key}"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
@@ -271,5 +259,10 @@ def load_kernels(urdf: str | None = None):
     spec.loader.exec_module(module)
     start = time.perf_counter()
     _warm(module)
-    COMPILE_COST.compile_s = time.perf_counter() - start
+    if generated:
+        log.info(
+            "generated the model's kernels in %.1f s and compiled them in %.1f s",
+            generate_s,
+            time.perf_counter() - start,
+        )
     return module

@@ -18,6 +18,8 @@ note, item 11): the blocks are functions, not systems.
 """
 
 import dataclasses
+import logging
+import time
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
@@ -32,7 +34,7 @@ from saurian_drake.control.trajectory import (
     references,
     reset_step_length,
 )
-from saurian_drake.jit import jit
+from saurian_drake.jit import cache_dir, jit
 from saurian_drake.pinned import (
     angular_momentum,
     foot_forces,
@@ -42,6 +44,8 @@ from saurian_drake.pinned import (
     theta_rate,
 )
 from saurian_drake.scenario import ControllerConfig
+
+log = logging.getLogger(__name__)
 
 # The blocks of Fig. 12 that one tick runs, in order, for the diagram's picture.
 STAGES = (
@@ -243,11 +247,18 @@ class ControlTick(LeafSystem):
         # tick (torques that hold the robot as it starts, the references at
         # its posture); it also compiles, or loads from the cache, the tick.
         warm = np.concatenate([y0, np.zeros(7), [initial_step_length_m]])
+        start = time.perf_counter()
         control_tick(
             0.0, warm, self._has_forces, self._lagged, terms0, state, parameters,
             self._surfaces.coefficients, self._surfaces.scales, self._surfaces.theta_range,
             self._segments,
         )  # fmt: skip
+        if time.perf_counter() - start > 1.0:  # compiled, not loaded from the cache
+            log.info(
+                "compiled the control tick in %.1f s (cached for later runs in %s)",
+                time.perf_counter() - start,
+                cache_dir() / "numba",
+            )
         outputs[FOOT_FORCES] = np.nan  # nothing measured yet
         memory[INTEGRATORS] = 0.0
         memory[PREVIOUS_STATE] = y0
