@@ -4,7 +4,9 @@
   controller, monitor, loggers) over a walk of the given steps;
 - `plant_only_realtime_factor`: the bare station with zero torque over the
   same simulated time, from the same initial state;
-- `overhead_ratio`: their ratio, the cost of our systems (goal <= 1.5);
+- `overhead_ratio`: their ratio, the cost of our systems (goal <= 1.5); the
+  walk and the bare station alternate `--repeats` times and each keeps its
+  fastest run (`overhead_ratio_each_run` has every pair);
 - `plant_step_us`: the bare station's µs per 1 ms step;
 - `tick_us_median`, `tick_us_p99`, `tick_us_max`: one control tick (the
   controller's whole discrete update), timed where the simulator calls it,
@@ -180,22 +182,33 @@ def _compile_seconds() -> dict:
     return figures
 
 
-def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) -> dict:
+def bench(
+    scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000, repeats: int = 3
+) -> dict:
     scenario = load_scenario(scenario_path)
     library = load_library()
-    result = walk(scenario=scenario, steps=steps, library=library)
-    m = result.metrics
     walking = build_walking_diagram(scenario, library=library)
-    plant_rtf = _plant_only_rtf(scenario, walking.initial_q, walking.initial_v, m["sim_time_s"])
+    # The walk and the bare station alternate, and each keeps its fastest
+    # run: what a shared machine's load adds is noise, not cost.
+    walk_rtf, plant_rtf = [], []
+    for _ in range(repeats):
+        result = walk(scenario=scenario, steps=steps, library=library)
+        m = result.metrics
+        walk_rtf.append(m["realtime_factor"])
+        plant_rtf.append(
+            _plant_only_rtf(scenario, walking.initial_q, walking.initial_v, m["sim_time_s"])
+        )
     ticks, exchanges = _tick_times_us(scenario, library, steps)
-    plant_step_us = 1e6 * scenario.plant.time_step_s / plant_rtf
+    plant_step_us = 1e6 * scenario.plant.time_step_s / max(plant_rtf)
     return {
         "scenario": str(scenario_path),
         "steps": m["steps"],
         "sim_time_s": m["sim_time_s"],
-        "walk_realtime_factor": m["realtime_factor"],
-        "plant_only_realtime_factor": plant_rtf,
-        "overhead_ratio": plant_rtf / m["realtime_factor"],
+        "repeats": repeats,
+        "walk_realtime_factor": max(walk_rtf),
+        "plant_only_realtime_factor": max(plant_rtf),
+        "overhead_ratio": max(plant_rtf) / max(walk_rtf),
+        "overhead_ratio_each_run": [p / w for p, w in zip(plant_rtf, walk_rtf)],
         "plant_step_us": plant_step_us,
         "tick_us_median": float(np.median(ticks)),
         "tick_us_p99": float(np.percentile(ticks, 99)),
@@ -208,13 +221,15 @@ def bench(scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000) 
 
 
 def _run(args) -> int:
-    figures = bench(args.scenario, args.steps)
+    figures = bench(args.scenario, args.steps, repeats=args.repeats)
     if args.json:
         print(json.dumps(figures, indent=2))
         return 0
     for key, value in figures.items():
         if isinstance(value, dict):
             value = ", ".join(f"{k} {v:.3f}" for k, v in value.items())
+        elif isinstance(value, list):
+            value = ", ".join(f"{v:.3f}" for v in value)
         elif isinstance(value, float):
             value = f"{value:.3f}"
         print(f"{key:28s} {value}")
@@ -234,5 +249,8 @@ def register(subparsers) -> None:
         help="walking scenario (default: diagrams/walk.yaml)",
     )
     parser.add_argument("--steps", type=positive_int, default=10, help="steps of the measured walk")
+    parser.add_argument(
+        "--repeats", type=positive_int, default=3, help="runs of the walk and of the bare station"
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.set_defaults(func=_run)

@@ -223,10 +223,9 @@ def generate_source(urdf: str | None = None) -> str:
 
 
 def _warm(module) -> None:
-    q = np.zeros(NUM_V)
-    p = parameter_vector()
-    module.mass_terms(q, p, np.empty(TERMS_SIZE))
-    module.bias_terms(q, q, p, np.empty(BIAS_SIZE))
+    """Compiles (or loads) what a control tick calls; `bias_terms`, which no
+    tick needs, compiles at its first use."""
+    module.mass_terms(np.zeros(NUM_V), parameter_vector(), np.empty(TERMS_SIZE))
 
 
 @functools.lru_cache(maxsize=None)

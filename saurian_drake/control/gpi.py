@@ -42,20 +42,25 @@ def gpi_command(gains, integrators, e):
 
     `integrators` (5 x 4, one column per joint): [ê̇, ∫e, ∫∫e, ∫∫∫e, ∫∫∫∫e].
     """
-    out = -(gains[0] * integrators[0] + gains[1] * e)
-    for i in range(1, 5):
-        out -= gains[i + 1] * integrators[i]
+    n = e.shape[0]
+    out = np.empty(n)
+    for j in range(n):
+        s = gains[0] * integrators[0, j] + gains[1] * e[j]
+        for i in range(1, 5):
+            s += gains[i + 1] * integrators[i, j]
+        out[j] = -s
     return out
 
 
 @jit
 def gpi_advance(integrators, e, e_u_realised, integrate_errors, period_s):
     """The compensator's state one period later, in place (forward Euler)."""
-    if integrate_errors:
-        for i in range(4, 1, -1):
-            integrators[i] += period_s * integrators[i - 1]
-        integrators[1] += period_s * e
-    integrators[0] += period_s * e_u_realised
+    for j in range(e.shape[0]):
+        if integrate_errors:
+            for i in range(4, 1, -1):
+                integrators[i, j] += period_s * integrators[i - 1, j]
+            integrators[1, j] += period_s * e[j]
+        integrators[0, j] += period_s * e_u_realised[j]
 
 
 @jit
@@ -86,14 +91,19 @@ def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, D, G):
     e_u = gpi_command(gains, integrators, e)
     kappa_1, w = feedback_linearization(D, G)
     u = w.copy()
+    finite = True
     for i in range(4):
         for j in range(4):
             u[i] += kappa_1[i, j] * (a_d[j] + e_u[j])
-    if not np.all(np.isfinite(u)):
-        u[:] = 0.0
-    u_sat = np.minimum(np.maximum(u, -limit), limit)
-    saturated = np.any(u_sat != u)
-    if saturated:
-        e_u = solve(kappa_1, u_sat - w) - a_d
+        finite = finite and np.isfinite(u[i])
+    saturated = False
+    for i in range(4):
+        if not finite:
+            u[i] = 0.0
+        elif u[i] > limit or u[i] < -limit:
+            u[i] = min(max(u[i], -limit), limit)
+            saturated = True
+    if saturated:  # the input the clamped torques realise
+        e_u = solve(kappa_1, u - w) - a_d
     gpi_advance(integrators, e, e_u, not saturated, period_s)
-    return u_sat
+    return u

@@ -87,17 +87,15 @@ class SurfaceArrays:
 
 @jit
 def _powers(u, n, scale):
-    """[u^k], d/dx [u^k] and d²/dx² [u^k] for x = x0 + scale·u, k < n."""
-    p = np.ones(n)
+    """Rows [u^k], d/dx [u^k] and d²/dx² [u^k] (3 x n) for x = x0 + scale·u."""
+    p = np.zeros((3, n))
+    p[0, 0] = 1.0
     for k in range(1, n):
-        p[k] = p[k - 1] * u
-    dp = np.zeros(n)
-    ddp = np.zeros(n)
-    for k in range(1, n):
-        dp[k] = k * p[k - 1] / scale
-    for k in range(2, n):
-        ddp[k] = k * (k - 1) * p[k - 2] / (scale * scale)
-    return p, dp, ddp
+        p[0, k] = p[0, k - 1] * u
+        p[1, k] = k * p[0, k - 1] / scale
+        if k >= 2:
+            p[2, k] = k * (k - 1) * p[0, k - 2] / (scale * scale)
+    return p
 
 
 @jit
@@ -116,8 +114,8 @@ def theta_range(theta_poly, scales, sl):
 def surface_value(c, scales, theta, sl):
     """q_d_aux(Θ, sl) (4, role order, rad)."""
     n = c.shape[1]
-    px, _, _ = _powers((theta - scales[0]) / scales[1], n, scales[1])
-    py, _, _ = _powers((sl - scales[2]) / scales[3], n, scales[3])
+    px = _powers((theta - scales[0]) / scales[1], n, scales[1])[0]
+    py = _powers((sl - scales[2]) / scales[3], n, scales[3])[0]
     q = np.zeros(4)
     for j in range(4):
         for a in range(n):
@@ -132,8 +130,9 @@ def surface_value(c, scales, theta, sl):
 def surface_jet(c, scales, theta, sl):
     """q and ∂q/∂Θ, ∂²q/∂Θ², ∂q/∂sl, ∂²q/∂sl², ∂²q/∂Θ∂sl, each (4,)."""
     n = c.shape[1]
-    px, dpx, ddpx = _powers((theta - scales[0]) / scales[1], n, scales[1])
-    py, dpy, ddpy = _powers((sl - scales[2]) / scales[3], n, scales[3])
+    x = _powers((theta - scales[0]) / scales[1], n, scales[1])
+    y = _powers((sl - scales[2]) / scales[3], n, scales[3])
+    px, dpx, ddpx, py, dpy, ddpy = x[0], x[1], x[2], y[0], y[1], y[2]
     jet = np.zeros((6, 4))
     for j in range(4):
         for a in range(n):
