@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from saurian_drake.arguments import positive_int
 from saurian_drake.errors import ScenarioError
-from saurian_drake.outputs import check_output_folder, strict_json
+from saurian_drake.outputs import check_output_folder, staged_folder, strict_json
 from saurian_drake.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -332,6 +332,10 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
     }
 
 
+# What `write_campaign` writes (an earlier run's are replaced as a whole).
+CAMPAIGN_FILES = ("results.json", "results.csv", "envelope.png")
+
+
 def write_campaign(results: dict, output: Path) -> None:
     """results.json, results.csv (one row per run) and the envelope plot."""
     output.mkdir(parents=True, exist_ok=True)
@@ -385,7 +389,8 @@ def _run(args) -> int:
     finally:
         engine.close()
     output = Path(args.output)
-    write_campaign(results, output)
+    with staged_folder(output, CAMPAIGN_FILES) as staging:
+        write_campaign(results, staging)
     for limit in results["limits"]:
         bound = (
             "beyond the search"

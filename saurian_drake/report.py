@@ -20,7 +20,7 @@ import numpy as np
 from saurian_drake.arguments import positive_int
 from saurian_drake.campaign import PASS_CRITERION, Engine, passed
 from saurian_drake.errors import ScenarioError
-from saurian_drake.outputs import check_output_folder
+from saurian_drake.outputs import check_output_folder, staged_folder
 
 log = logging.getLogger(__name__)
 
@@ -265,7 +265,10 @@ def _run(args) -> int:
     finally:
         engine.close()
     runs = {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
-    page = write_report(runs, Path(args.output), time.perf_counter() - start, campaigns)
+    output = Path(args.output)
+    with staged_folder(output, ("report.md", "report.html")) as staging:
+        write_report(runs, staging, time.perf_counter() - start, campaigns)
+    page = output / "report.html"
     failed = [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]
     print(
         f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass"
