@@ -132,7 +132,7 @@ def _symbolic_plant(urdf: str):
         spatial = body.CalcSpatialInertiaInBodyFrame(nominal)
         com = spatial.get_com()
         central = spatial.Shift(com).CalcRotationalInertia().CopyToFullMatrix3()
-        scaled = central * Expression(1.0) * s_inertia
+        scaled = np.array([[Expression(value) * s_inertia for value in row] for row in central])
         inertia = RotationalInertia_[Expression](
             scaled[0, 0], scaled[1, 1], scaled[2, 2], scaled[0, 1], scaled[0, 2], scaled[1, 2]
         )
