@@ -20,7 +20,7 @@ from pydrake.systems.analysis import (
     SimulatorStatus,
 )
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
+from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
 
 from saurian_drake.analysis import walk_metrics
 from saurian_drake.arguments import non_negative_float, positive_int
@@ -65,9 +65,11 @@ class WalkingDiagram:
     """What build_walking_diagram returns.
 
     `diagram` is the Diagram to simulate; `station` its "station" subsystem
-    (for `set_station_state` and its ports); `loggers` the VectorLogSinks by
-    name (state, torques, references, ...), sampled at the controller's
-    period; `initial_q` (7: m, rad) and `initial_v` (7: m/s, rad/s) the
+    (for `set_station_state` and its ports); `controller` the
+    CompoundController and `monitor` the WalkMonitor; `loggers["walk"]` the
+    VectorLogSink of the station's measured state (14) then the controller's
+    `outputs` (`compound.OUTPUT_PORTS`), sampled at the controller's period;
+    `initial_q` (7: m, rad) and `initial_v` (7: m/s, rad/s) the
     station-order state that starts the walk on the initial gait's orbit, the
     left foot at x = 0 on the ground.
     """
@@ -99,8 +101,11 @@ class WalkMonitor(LeafSystem):
     """
 
     FALL_PREFIX = "fall: "
+    # Falls take hundreds of ms; checking every tick would cost a Python
+    # callback per tick (the non-foot check sorts the contact results).
+    PERIOD_S = 0.02
 
-    def __init__(self, *, steps: int, limits, profile, period_s: float = 0.01):
+    def __init__(self, *, steps: int, limits, profile, period_s: float = PERIOD_S):
         super().__init__()
         self._steps = steps
         self._limits = limits
@@ -241,15 +246,13 @@ def build_walking_diagram(
         builder.Connect(
             station.GetOutputPort("nonfoot_contact"), monitor.GetInputPort("nonfoot_contact")
         )
-    # Two loggers: the plant's state and everything the controller's tick
-    # computed (`compound.OUTPUT_PORTS`), both sampled with the controller.
-    period = control.period_s
-    loggers = {
-        "state": LogVectorOutput(state, builder, period),
-        "controller": LogVectorOutput(controller.GetOutputPort("outputs"), builder, period),
-    }
-    for name, logger in loggers.items():
-        logger.set_name(f"log_{name}")
+    # One logger, sampled with the controller: the plant's state (14), then
+    # everything the controller's tick computed (`compound.OUTPUT_PORTS`).
+    logged = builder.AddNamedSystem("logged", Multiplexer([14, compound.OUTPUTS_SIZE]))
+    builder.Connect(state, logged.get_input_port(0))
+    builder.Connect(controller.GetOutputPort("outputs"), logged.get_input_port(1))
+    loggers = {"walk": LogVectorOutput(logged.get_output_port(), builder, control.period_s)}
+    loggers["walk"].set_name("log_walk")
     diagram = builder.Build()
     diagram.set_name("saurian_walking")
     return WalkingDiagram(diagram, station, controller, monitor, loggers, q0, v0)
@@ -348,11 +351,8 @@ def walk(
         meshcat.PublishRecording()
         record_html.parent.mkdir(parents=True, exist_ok=True)
         record_html.write_text(meshcat.StaticHtml())
-    arrays = _arrays(
-        {k: (v.FindLog(context).sample_times(), v.FindLog(context).data().T)
-         for k, v in walking.loggers.items()},
-        steps,
-    )  # fmt: skip
+    log = walking.loggers["walk"].FindLog(context)
+    arrays = _arrays(log.sample_times(), log.data().T, steps)
     completed = int(arrays["step_count"][-1]) if len(arrays["t"]) else 0
     terminated = (
         status is not None
@@ -382,10 +382,9 @@ def walk(
     return WalkResult(logs=arrays, metrics=metrics)
 
 
-def _arrays(logs, steps: int) -> dict:
-    """The logs as named arrays, up to the sample of the `steps`-th exchange."""
-    t, y = logs["state"]
-    c = logs["controller"][1][: len(t)]
+def _arrays(t, data, steps: int) -> dict:
+    """The log as named arrays, up to the sample of the `steps`-th exchange."""
+    y, c = data[:, :14], data[:, 14:]
     count = c[:, compound.PHASE][:, 2]
     reached = np.flatnonzero(count >= steps)
     n = reached[0] + 1 if len(reached) else len(t)

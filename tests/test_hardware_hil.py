@@ -32,7 +32,7 @@ from saurian_drake.hardware.emulator import CanRobotEmulator
 from saurian_drake.hardware.protocol import EXIT_MOTOR_MODE
 from saurian_drake.hardware.station import hardware_session
 from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import walk
+from saurian_drake.walk import WalkMonitor, walk
 from tests.test_hardware_protocol import DBC
 from tests.test_scenario import DIAGRAMS
 
@@ -120,9 +120,10 @@ def test_hil_walks_like_the_direct_simulation(direct, tmp_path, capsys):
             dbc.decode_message(msg.arbitration_id, msg.data)
     ticks = len(hil.logs["t"])
     commands = sent_by_host(capture)[drive_of(scenario.hardware, "k_r").drive_id]
-    # The logs end at the last step's tick; the walk's monitor, checking
-    # every 10 ms, ends the run up to 10 ticks later.
-    assert ticks <= len(commands) <= ticks + 4 + 10
+    # The logs end at the last step's tick; the walk's monitor ends the run
+    # up to one of its periods later.
+    late = round(WalkMonitor.PERIOD_S / scenario.controller.period_s)
+    assert ticks <= len(commands) <= ticks + 4 + late
 
 
 # (fault, reason, longest emulated time from the fault's start to the stop, s)
@@ -146,7 +147,9 @@ FAULTS = [
     ),
     (
         PositionOutOfRange(joint="k_l", drift_rad_per_s=20.0, start_s=0.3),
-        r"drive k_l .*: position 2\.4\d* rad beyond its limits \[-0\.1, 2\.4\] rad",
+        # The drifting reading, or a knee the controller drove past its limit
+        # while it chased that reading: either is the joint-limit stop.
+        r"drive k_[lr] .*: position -?\d\.\d+ rad beyond its limits \[-0\.1, 2\.4\] rad",
         0.2,
     ),
     (StopBoom(start_s=0.3), r"boom node: no frame for 11\.0 ms", 0.013),

@@ -108,9 +108,9 @@ def test_the_slider_changes_the_walked_step_length():
     simulator.AdvanceTo(4.0)
     meshcat.SetSliderValue(MeshcatControls.STEP_LENGTH, 0.17)
     simulator.AdvanceTo(9.0)
-    log = walking.loggers["controller"].FindLog(context)
+    log = walking.loggers["walk"].FindLog(context)
     t, last = log.sample_times(), None
-    outputs = log.data().T
+    outputs = log.data().T[:, 14:]
     records = step_records(
         {"step_count": outputs[:, PHASE][:, 2], "last_step": outputs[:, LAST_STEP]}
     )
