@@ -12,6 +12,8 @@ role order q_s = [h_stance, h_swing, k_stance, k_swing, q_T] where it says so.
 `stance` is 0 for the left leg, 1 for the right.
 """
 
+import math
+
 import numpy as np
 
 from saurian_drake.jit import jit
@@ -139,7 +141,7 @@ def theta_rate(terms, stance, v):
     for k in range(2, 7):  # the joints' part: the hip is where the foot is not
         xd -= J[0, k] * v[k]
         zd -= J[1, k] * v[k]
-    return np.arctan2(z, x), (x * zd - z * xd) / (x * x + z * z)
+    return math.atan2(z, x), (x * zd - z * xd) / (x * x + z * z)
 
 
 @jit
@@ -213,9 +215,15 @@ def angular_momentum(terms, stance, v):
 
 @jit
 def _segment(segments, x):
-    n = segments.shape[0]
-    i = np.searchsorted(segments[:, 0], x, side="right") - 1
-    return min(max(i, 0), n - 1)
+    """The index of the segment under x (the first or last beyond the ends)."""
+    lo, hi = 0, segments.shape[0] - 1
+    while lo < hi:  # the last segment starting at or before x
+        mid = (lo + hi + 1) // 2
+        if segments[mid, 0] <= x:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
 
 
 @jit
@@ -246,7 +254,7 @@ def foot_forces(terms, hip, tau_c, radius, center, segments):
         sx = hip[0] + rel[0] + center * axis[0]
         sz = hip[1] + rel[1] + center * axis[1]
         x0, z0, x1, z1 = segments[_segment(segments, sx)]
-        length = np.hypot(x1 - x0, z1 - z0)
+        length = math.hypot(x1 - x0, z1 - z0)
         nx, nz = -(z1 - z0) / length, (x1 - x0) / length
         d = (sx - x0) * nx + (sz - z0) * nz  # the centre's height over the plane
         reach = 0.5 * (radius + d) if 0.0 < radius and d < radius else radius

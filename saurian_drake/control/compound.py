@@ -19,6 +19,7 @@ note, item 11): the blocks are functions, not systems.
 
 import dataclasses
 import logging
+import math
 import time
 
 import numpy as np
@@ -126,13 +127,14 @@ def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales,
                 terms, y[:2], tau_c, parameters[_RADIUS], parameters[_CENTER], segments
             )
     else:
-        forces = np.full(4, np.nan)
+        forces = np.empty(4)
+        forces[:] = np.nan
     out[FOOT_FORCES] = forces
     integrators = memory[INTEGRATORS].reshape(5, 4)
 
     # 1. The impact detector.
     exchange, step = landed(parameters[_DETECTOR], t, out[1], stance, terms, y, forces, has_forces)
-    if np.isnan(memory[T0]):
+    if math.isnan(memory[T0]):
         # The first tick starts the first step from what it measures: the
         # trend from the measured joints and rates, zero tracking error, so
         # nothing kicks. (The robot starts just after an exchange.)
@@ -146,7 +148,10 @@ def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales,
         v_minus = previous_y[7:]
         theta_minus, _ = theta_rate(previous_terms, old, v_minus)
         eta_minus = angular_momentum(previous_terms, old, v_minus)
-        out[LAST_STEP] = np.array([t, eta_minus, theta_minus, step, t - out[1]])
+        record = out[LAST_STEP]
+        record[0], record[1], record[2], record[3], record[4] = (
+            t, eta_minus, theta_minus, step, t - out[1]
+        )
         stance = 1 - old
         out[0] = stance
         out[1] = t
@@ -180,12 +185,12 @@ def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales,
     )  # fmt: skip
 
     # Role order -> station order ([h_l, h_r, k_l, k_r]).
-    order = np.array([0, 1, 2, 3]) if stance == 0 else np.array([1, 0, 3, 2])
     for i in range(4):
-        out[ACTUATION.start + order[i]] = u[i]
-        out[REFERENCES.start + order[i]] = q_d[i]
-        out[REFERENCES.start + 4 + order[i]] = v_d[i]
-        out[REFERENCES.start + 8 + order[i]] = a_d[i]
+        j = i ^ stance  # the right leg in support swaps the legs' pairs
+        out[ACTUATION.start + j] = u[i]
+        out[REFERENCES.start + j] = q_d[i]
+        out[REFERENCES.start + 4 + j] = v_d[i]
+        out[REFERENCES.start + 8 + j] = a_d[i]
     # The step-length transition (56), exact over the period.
     if t > memory[T0]:
         out[SL_R] = sl_target + (out[SL_R] - sl_target) * parameters[_DECAY]

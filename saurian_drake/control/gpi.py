@@ -16,6 +16,8 @@ These are compiled functions over arrays; `control.compound.CompoundController`
 runs them once per control tick after the detector and the generator.
 """
 
+import math
+
 import numpy as np
 
 from saurian_drake.jit import jit
@@ -95,7 +97,7 @@ def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, D, G):
     for i in range(4):
         for j in range(4):
             u[i] += kappa_1[i, j] * (a_d[j] + e_u[j])
-        finite = finite and np.isfinite(u[i])
+        finite = finite and math.isfinite(u[i])
     saturated = False
     for i in range(4):
         if not finite:

@@ -165,8 +165,11 @@ def blend(t_aux):
 def _fit_error(c, scales, theta_poly, theta_plus, q_b_plus, sl):
     lo, hi = theta_range(theta_poly, scales, sl)
     theta = min(max(theta_plus, lo), hi)
-    d = surface_value(c, scales, theta, sl) - q_b_plus
-    return np.sum(d * d)
+    q = surface_value(c, scales, theta, sl)
+    error = 0.0
+    for j in range(4):
+        error += (q[j] - q_b_plus[j]) ** 2
+    return error
 
 
 @jit
@@ -210,14 +213,14 @@ def reset_step_length(c, scales, theta_poly, theta_plus, q_b_plus):
                 rat = (p + 0.0) / q
                 x = xf + rat
                 if ((x - a) < tol2) or ((b - x) < tol2):
-                    si = np.sign(xm - xf) + ((xm - xf) == 0)
+                    si = 1.0 if xm - xf >= 0 else -1.0  # sign, 1 at 0
                     rat = tol1 * si
             else:
                 golden = True
         if golden:
             e = a - xf if xf >= xm else b - xf
             rat = golden_mean * e
-        si = np.sign(rat) + (rat == 0)
+        si = 1.0 if rat >= 0 else -1.0  # sign, 1 at 0
         x = xf + si * max(abs(rat), tol1)
         fu = _fit_error(c, scales, theta_poly, theta_plus, q_b_plus, x)
         num += 1
