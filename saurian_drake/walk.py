@@ -290,6 +290,10 @@ def walk(
             raise
         status, solver_failure = None, str(e).split(".")[0]
     wall = time.perf_counter() - start
+    if hardware:  # the robot stops with the loop, before the results are computed
+        from saurian_drake.hardware.station import stop_robot
+
+        stop_robot(walking.station, monitor.fall_reason)
     if record_html is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()

@@ -61,58 +61,96 @@ def scenario_with(config: CanHardware) -> Scenario:
 
 
 class ScriptedRobot(can.Listener):
-    """Drives with fixed joint readings, and a boom node.
+    """Drives with scripted joint readings, and a boom node.
 
-    Like the emulator, once every drive has a frame it answers them all, the
-    boom node's frame first (on a bus with drives, so the host has it once
-    their replies are in).
+    A special frame is answered at once (except by the drives in `deaf`),
+    after a boom frame.
+    Like the lockstep emulator, once every drive has a torque command it
+    answers them all, the boom node's frame first (on a bus with drives, so
+    the host has it once their replies are in); with `moving` the joints
+    then advance one millisecond at their rates. `on_tick(robot, n)`, if
+    set, runs before the n-th set of answers (counting from 1) and may
+    return False to send none.
     """
 
     def __init__(self, config: CanHardware, *, silent=()):
         self._config = config
-        self._silent = set(silent)
+        self.silent = set(silent)
+        self.deaf = set()
+        self.moving = False
+        self.on_tick = None
+        self.angles = dict(JOINT_ANGLES)
+        self.rates = dict(JOINT_RATES)
+        self.torques = {j: 0.0 for j in JOINTS}
+        self.ticks = 0
         self._scales = {j: JointScale(drive_of(config, j)) for j in JOINTS}
+        self._ids = {drive_of(config, j).drive_id: j for j in JOINTS}
         self._waiting = set(JOINTS)
         self._lock = threading.Lock()
         self.received = {j: [] for j in JOINTS}
+        # time.time() of each frame received, per drive.
+        self.received_at = {j: [] for j in JOINTS}
         self.buses = [can.Bus(interface="virtual", channel=b.channel) for b in config.buses]
         self._notifiers = [can.Notifier(bus, [self], timeout=0.05) for bus in self.buses]
 
     def on_message_received(self, msg):
-        ids = {drive_of(self._config, j).drive_id: j for j in JOINTS}
-        if msg.arbitration_id not in ids:
+        if msg.arbitration_id not in self._ids:
             return
         with self._lock:
-            joint = ids[msg.arbitration_id]
-            self.received[joint].append(bytes(msg.data))
+            joint = self._ids[msg.arbitration_id]
+            data = bytes(msg.data)
+            self.received[joint].append(data)
+            self.received_at[joint].append(time.time())
+            if special_frame(data):
+                self.send_boom(POSE)
+                if joint not in self.deaf and joint not in self.silent:
+                    self._answer(joint)
+                return
             self._waiting.discard(joint)
             if self._waiting:
                 return
             self._waiting = set(JOINTS)
-            self.buses[self._config.boom.bus].send(
-                can.Message(arbitration_id=0x0B0, is_extended_id=False, data=encode_boom(POSE))
-            )
-            for joint in JOINTS:
-                if joint not in self._silent:
-                    self._answer(joint)
+            self.ticks += 1
+            if self.on_tick is not None and self.on_tick(self, self.ticks) is False:
+                return
+            self.send_boom(POSE)
+            if self.moving:
+                for j in JOINTS:
+                    self.angles[j] += 1e-3 * self.rates[j]
+            for j in JOINTS:
+                if j not in self.silent:
+                    self._answer(j)
+
+    def send(self, bus: int, **frame):
+        self.buses[bus].send(can.Message(is_extended_id=False, **frame))
+
+    def send_boom(self, pose: BoomPose):
+        self.send(self._config.boom.bus, arbitration_id=0x0B0, data=encode_boom(pose))
 
     def _answer(self, joint):
         scale = self._scales[joint]
         reply = MitReply(
             scale.drive.drive_id,
-            scale.motor_position(JOINT_ANGLES[joint]),
-            scale.motor_velocity(JOINT_RATES[joint]),
-            0.0,
+            scale.motor_position(self.angles[joint]),
+            scale.motor_velocity(self.rates[joint]),
+            scale.motor_torque(self.torques[joint]),
         )
         data = encode_reply(reply, scale.drive.ranges)
-        self.buses[bus_of(self._config, joint)].send(
-            can.Message(arbitration_id=0, is_extended_id=False, data=data)
-        )
+        self.send(bus_of(self._config, joint), arbitration_id=0, data=data)
 
     def commands(self, joint):
         """The torque commands a drive received (special frames left out)."""
         ranges = self._scales[joint].drive.ranges
         return [decode_command(d, ranges) for d in self.received[joint] if not special_frame(d)]
+
+    def last_exit_at(self) -> float:
+        """When the last drive got its last "exit motor mode" (time.time())."""
+        return max(
+            at
+            for j in JOINTS
+            for at, data in zip(self.received_at[j], self.received[j])
+            if data == EXIT_MOTOR_MODE
+        )
 
     def close(self):
         for notifier in self._notifiers:
@@ -154,12 +192,12 @@ def test_both_branches_have_the_contract_ports(config):
 def test_transport_starts_then_sends_all_and_collects(config, robot):
     with CanTransport(config) as dut:
         start = dut.start()
-        assert sorted(msg.data[0] for _, msg in start.replies) == [1, 2, 3, 4]
+        assert sorted(msg.data[0] for _, _, msg in start.replies) == [1, 2, 3, 4]
         assert start.boom is not None
         commands = {j: JointScale(drive_of(config, j)).torque_command(0.5) for j in JOINTS}
         for _ in range(3):
             received = dut.exchange(commands)
-            assert sorted((bus, msg.data[0]) for bus, msg in received.replies) == [
+            assert sorted((bus, msg.data[0]) for bus, _, msg in received.replies) == [
                 (0, 1),
                 (0, 3),
                 (1, 2),
@@ -251,21 +289,26 @@ def test_a_non_finite_command_is_never_sent(config, robot, tmp_path):
     assert sum(not r.is_rx for r in records) == 3 * 4
 
 
-def test_a_failed_send_ends_in_the_safe_stop(config, robot, monkeypatch):
+def test_a_send_refused_past_the_tick_deadline_ends_in_the_safe_stop(config, robot, monkeypatch):
+    """A transmit buffer full for 30 ms from the 30th frame: longer than a tick's
+    20 ms deadline (a fault), then free again within the stop's 20 ms."""
     real = can.interfaces.virtual.VirtualBus.send
-    calls = {"n": 0}
+    calls = {"n": 0, "full_until": None}
 
     def flaky(self, msg, timeout=None):
         if self not in robot.buses:  # the host's sends only
             calls["n"] += 1
-            if calls["n"] in (30, 31):  # a send and its retry, during the ticks
+            if calls["n"] == 30:
+                calls["full_until"] = time.monotonic() + 0.03
+            if calls["full_until"] and time.monotonic() < calls["full_until"]:
                 raise can.CanOperationError("transmit buffer full")
         return real(self, msg, timeout)
 
     monkeypatch.setattr(can.interfaces.virtual.VirtualBus, "send", flaky)
     message, _, session = _run(config, np.zeros(4))
     assert "send failed: transmit buffer full" in message
-    assert "send failed" in session.fault
+    assert session.fault.startswith("bus ") and "send failed" in session.fault
+    assert "still in motor mode" not in session.fault
     _last_frames_are_the_safe_stop(robot, config)
 
 

@@ -294,4 +294,4 @@ def test_inconsistent_configurations_name_their_field(change, field):
     config = CanHardware()
     change(config)
     with pytest.raises(ScenarioError, match=re.escape(f"field '{field}'")):
-        check_hardware(config)
+        check_hardware(config, period_s=1e-3)

@@ -5,13 +5,31 @@ import dataclasses
 import logging
 import sys
 import time
+import traceback
 from pathlib import Path
 
+import yaml
+
+from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.hardware.budget import bus_loads, overloaded
 from saurian_drake.hardware.config import JOINTS, bus_of, check_hardware, drive_of
+from saurian_drake.hardware.signals import Interrupted
 from saurian_drake.hardware.transport import CanFault
 
 log = logging.getLogger(__name__)
+
+
+class _AnyTagLoader(yaml.SafeLoader):
+    """Reads a scenario's YAML with its `!Tag`s as nulls: for its top-level keys."""
+
+
+_AnyTagLoader.add_multi_constructor("!", lambda loader, suffix, node: None)
+
+
+def has_hardware_section(path) -> bool:
+    """Whether a scenario file has a top-level `hardware:` key."""
+    raw = yaml.load(Path(path).read_text(), Loader=_AnyTagLoader)
+    return isinstance(raw, dict) and "hardware" in raw
 
 
 def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
@@ -56,6 +74,13 @@ def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
         f"  watchdog: replies within {w.reply_deadline_s * 1e3:g} ms of sending, a "
         f"drive silent > {w.reply_timeout_s * 1e3:g} ms or a boom frame older than "
         f"{w.boom_timeout_s * 1e3:g} ms stops the run"
+        + (
+            f"; more than {w.max_missed_ticks} deadline misses in a row or a tick "
+            f"{w.max_lateness_s * 1e3:g} ms late is a loop overrun"
+            if config.realtime_rate > 0
+            else ""
+        )
+        + f"; the stop retries for {w.stop_deadline_s * 1e3:g} ms"
     )
     capture = output / config.capture_file if output and config.capture_file else None
     lines.append(f"  capture: {capture or 'none'}")
@@ -63,14 +88,18 @@ def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
 
 
 def _run_hardware(args) -> int:
-    from saurian_drake.hardware.emulator import CanRobotEmulator
-    from saurian_drake.hardware.station import hardware_session
     from saurian_drake.scenario import load_scenario
-    from saurian_drake.walk import walk, write_outputs
 
+    if args.steps is not None and args.steps < 1:
+        raise SaurianError(f"--steps must be positive, got {args.steps}")
     scenario = load_scenario(args.scenario)
+    if not has_hardware_section(args.scenario):
+        raise ScenarioError(
+            f"{args.scenario}: no `hardware:` section; a run on hardware needs the robot's "
+            "buses, drives and watchdog described there (see diagrams/hil_virtual_can.yaml)"
+        )
     config = scenario.hardware
-    check_hardware(config)
+    check_hardware(config, period_s=scenario.controller.period_s)
     output = Path(args.output)
     loads = bus_loads(config, 1.0 / scenario.controller.period_s)
     for load in overloaded(config, loads):
@@ -87,34 +116,77 @@ def _run_hardware(args) -> int:
         return 0
     for line in plan:
         log.info("%s", line)
-    with contextlib.ExitStack() as stack:
-        if args.emulate:
-            stack.enter_context(CanRobotEmulator(scenario))
-        session = stack.enter_context(hardware_session(output))
-        try:
-            result = walk(
-                scenario=scenario,
-                steps=args.steps,
-                hardware=True,
-                realtime_rate=config.realtime_rate,
-            )
-        except (RuntimeError, CanFault) as e:  # the start failed
-            print(f"saurian hardware: safe stop: {session.fault or e}", file=sys.stderr)
-            return 1
+    return _walk_on_hardware(args, scenario, output, loads)
+
+
+def _fault_of(session) -> str | None:
+    return session.fault if session is not None else None
+
+
+def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
+    """The run; every way it ends is one line on stderr and an exit code."""
+    from saurian_drake.hardware.emulator import CanRobotEmulator
+    from saurian_drake.hardware.station import hardware_session
+    from saurian_drake.walk import walk, write_outputs
+
+    session = None
+    try:
+        with contextlib.ExitStack() as stack:
+            if args.emulate:
+                stack.enter_context(CanRobotEmulator(scenario))
+            session = stack.enter_context(hardware_session(output))
+            # Paced by the interface's own schedule, not by the simulator.
+            result = walk(scenario=scenario, steps=args.steps, hardware=True)
+    except Interrupted as e:
+        fault = _fault_of(session)
+        after = f" (after the safe stop: {fault})" if fault and e.reason not in fault else ""
+        print(f"saurian hardware: safe stop: {fault or e.reason}{after}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:  # before the session's handlers were in place
+        print("saurian hardware: interrupted (SIGINT)", file=sys.stderr)
+        return 130
+    except SaurianError:
+        raise
+    except (RuntimeError, CanFault) as e:  # the start failed
+        print(f"saurian hardware: safe stop: {_fault_of(session) or e}", file=sys.stderr)
+        return 1
+    except Exception as e:  # a bug: the drives are stopped, the details go to a file
+        output.mkdir(parents=True, exist_ok=True)
+        details = output / "traceback.txt"
+        details.write_text(traceback.format_exc())
+        print(
+            f"saurian hardware: safe stop: {_fault_of(session) or 'internal error'} "
+            f"({type(e).__name__}: {e}; traceback in {details})",
+            file=sys.stderr,
+        )
+        return 1
     fault = session.fault
     capture = next((t.capture_path for t in session.transports if t.capture_path), None)
+    timing = session.interfaces[0].timing
+    stop = session.transports[0].stop_record
     result.metrics["hardware"] = {
         "safe_stop_reason": fault,
         "capture": str(capture) if capture else None,
         "emulated": bool(args.emulate),
         "bus_load": [dataclasses.asdict(load) for load in loads],
+        "timing": timing.summary(),
+        "stop": dataclasses.asdict(stop) if stop else None,
     }
     write_outputs(result, output)
+    timing.plot(output / "tick_times.png")
     m = result.metrics
+    t = m["hardware"]["timing"]
+    misses = (
+        f", {t['deadline_misses']} deadline misses ({100 * t['deadline_miss_share']:.2f} %)"
+        if t["deadline_misses"] is not None
+        else " (lockstep)"
+    )
     print(
         f"{m['steps']} steps over CAN{' (emulated)' if args.emulate else ''}, "
         f"{m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s ({m['mean_speed_mps']:.3f} m/s, "
         f"step {m['mean_step_length_m']:.3f} m), {m['realtime_factor']:.1f}x real time; "
+        f"ticks median {t['tick_us']['median']:.0f} µs, p99 {t['tick_us']['p99']:.0f} µs"
+        f"{misses}; "
         + (f"safe stop: {fault}" if fault else "stopped cleanly")
         + f". Results in {output}/"
         + (f", bus capture {capture}" if capture else "")
@@ -130,7 +202,7 @@ def _run_emulate(args) -> int:
 
     scenario = load_scenario(args.scenario)
     config = scenario.hardware
-    check_hardware(config)
+    check_hardware(config, period_s=scenario.controller.period_s)
     if any(bus.interface == "virtual" for bus in config.buses):
         log.warning(
             "python-can's virtual interface reaches this process only: "
@@ -163,20 +235,26 @@ def register(subparsers) -> None:
         help="walk the robot over CAN (or its emulator): the hardware branch",
         description=(
             "Run the unchanged walking controller on the CAN hardware branch of "
-            "the station: every drive enters motor mode, each tick sends all "
-            "torque commands and collects the replies and the boom frame, and "
-            "any fault (a silent drive, a stale boom frame, a joint beyond its "
-            "limits, a bad reply, a non-finite command, a bus error) ends in the "
-            "safe stop: zero torque and exit motor mode to every drive, as at "
-            "every other end. Writes metrics.json, log.npz and plots like "
-            "`saurian walk`, plus the bus capture, into the output folder; exits "
-            "with 1 after a safe stop or a fall. Without --emulate nothing but "
+            "the station, as described by the scenario's `hardware:` section "
+            "(buses, drives, boom node, watchdog, real-time rate, capture); a "
+            "scenario without one is refused. Every drive enters motor mode; each "
+            "tick, on its slot of the wall clock, sends all torque commands and "
+            "collects the replies and the boom frame. Any fault (a loop overrun, a "
+            "silent drive, a stale or frozen boom node, a joint beyond its limits, "
+            "a bad reply, a non-finite or out-of-bound command, a bus error, a "
+            "fall, SIGINT, SIGTERM or SIGHUP) ends in the safe stop: zero torque "
+            "and exit motor mode to every drive, as at every other end. Writes "
+            "metrics.json (with hardware.timing), log.npz, tick_times.png and the "
+            "plots of `saurian walk`, plus the bus capture, into the output "
+            "folder. Exits with 1 after a safe stop or a fall, 128 + the signal's "
+            "number after a signal (130, 143, 129). Without --emulate nothing but "
             "this interface is put on the bus."
         ),
     )
     hardware.add_argument(
         "scenario",
-        help="scenario YAML with a `hardware:` section (e.g. diagrams/hil_virtual_can.yaml)",
+        help="scenario YAML with a `hardware:` section (required; e.g. "
+        "diagrams/hil_virtual_can.yaml, diagrams/hil_realtime.yaml)",
     )
     hardware.add_argument(
         "--output",
@@ -189,7 +267,7 @@ def register(subparsers) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="support-leg exchanges to take (default: the scenario's)",
+        help="support-leg exchanges to take, at least 1 (default: the scenario's)",
     )
     hardware.add_argument(
         "--dry-run",
@@ -201,7 +279,8 @@ def register(subparsers) -> None:
         action="store_true",
         help="also run the emulated drives and boom node in this "
         "process, on the scenario's buses (with the virtual "
-        "interface: the whole robot over CAN without hardware)",
+        "interface: the whole robot over CAN without hardware); free running "
+        "on its own wall clock in real time, in lockstep at realtime_rate 0",
     )
     hardware.set_defaults(func=_run_hardware)
 
@@ -210,8 +289,9 @@ def register(subparsers) -> None:
         help="be the robot on the CAN bus: emulated drives and boom node",
         description=(
             "Answer on the scenario's buses as the four MIT-mode drives and the "
-            "boom sensor node do, backed by the Drake contact plant in lockstep "
-            "(one control period per command set), with the scenario's "
+            "boom sensor node do, backed by the Drake contact plant, free running "
+            "on its own wall clock (realtime_rate > 0) or in lockstep (one "
+            "control period per command set, realtime_rate 0), with the scenario's "
             "`hardware.emulator.faults`. For another process's host use a bus "
             "both can reach (socketcan vcan0); never on a bus with real drives."
         ),

@@ -64,6 +64,8 @@ class Drive:
     limits_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [-1.8, 1.8])
     # Largest joint torque ever sent (N·m); commands are clamped to it.
     max_torque_Nm: float = 5.0
+    # Largest plausible joint rate (rad/s); a reply reporting more is a fault.
+    max_rate_rad_per_s: float = 20.0
 
 
 def _default_drives() -> typing.List[Drive]:
@@ -103,20 +105,45 @@ class BoomNode:
 
 @dataclasses.dataclass
 class Watchdog:
-    """What ends a run in the safe stop, and how long the host waits."""
+    """What ends a run in the safe stop, and how long the host waits.
+
+    Every time here is wall-clock time (`time.monotonic`).
+    """
 
     # Replies are collected for at most this long after a tick's commands
-    # are sent (s, wall clock); a late reply counts as missed.
+    # are sent (s); a late reply counts as missed. In real time it must be
+    # shorter than the control period.
     reply_deadline_s: float = 0.8e-3
     # A drive that has not answered for longer than this stops the run (s).
     reply_timeout_s: float = 5.0e-3
     # A boom frame older than this stops the run (s).
     boom_timeout_s: float = 10.0e-3
-    # The start waits this long for every drive and the boom node (s, wall).
+    # The boom node is frozen (a fault) when its frames stay bit-identical
+    # for longer than this (s) while a joint moves more than
+    # `boom_frozen_motion_rad`: a walking robot's hip never stands that still.
+    boom_frozen_s: float = 10.0e-3
+    boom_frozen_motion_rad: float = 5.0e-3
+    # The start waits this long for every drive and the boom node (s).
     startup_timeout_s: float = 0.5
     # Largest change of a joint angle between replies beyond what the
     # velocity range allows; more is an implausible (corrupt) reply (rad).
     position_jump_rad: float = 0.05
+    # A reply whose joint torque exceeds this multiple of the drive's
+    # max_torque_Nm (never commanded) is a fault.
+    max_reply_torque_ratio: float = 1.5
+    # A torque command beyond this multiple of the drive's max_torque_Nm is
+    # a controller fault (the run stops, it is not sent); below, commands are
+    # clamped to max_torque_Nm.
+    max_command_ratio: float = 2.0
+    # More deadline misses than this in a row (a tick that ends after the
+    # next one's slot) is a loop overrun (real time only).
+    max_missed_ticks: int = 3
+    # A tick that starts later than this after its slot is a loop overrun
+    # (s, real time only).
+    max_lateness_s: float = 5.0e-3
+    # The safe stop retries its frames and waits for the drives to confirm
+    # "exit motor mode" this long (s); drives unconfirmed then are named.
+    stop_deadline_s: float = 20.0e-3
 
 
 @dataclasses.dataclass
@@ -152,11 +179,14 @@ class StopDrive:
 
 @dataclasses.dataclass
 class CorruptBytes:
-    """Random data bytes (position, velocity, torque) in the drive's replies."""
+    """Random data bytes in the drive's replies."""
 
     joint: str = "k_l"
     # Share of the replies corrupted (0 to 1).
     share: float = 1.0
+    # The first byte corrupted, to the last: 1 (position, velocity and
+    # torque) or 3 (velocity and torque only).
+    first_byte: int = 1
     # Emulated time the fault starts (s).
     start_s: float = 0.0
 
@@ -192,6 +222,14 @@ class StopBoom:
 
 
 @dataclasses.dataclass
+class FreezeBoom:
+    """The boom node repeats its last frame."""
+
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
 class ErrorFrame:
     """An error frame on the bus (a controller error, as socketcan reports it)."""
 
@@ -219,6 +257,7 @@ Fault = typing.Union[
     WrongId,
     PositionOutOfRange,
     StopBoom,
+    FreezeBoom,
     ErrorFrame,
     BusOff,
 ]
@@ -246,8 +285,10 @@ class CanHardware:
     # The host's CAN id (the drives' replies carry it).
     host_id: int = 0
     watchdog: Watchdog = dataclasses.field(default_factory=Watchdog)
-    # Pacing of the run against the wall clock: 1 on a robot, 0 as fast as
-    # the replies come (against the lockstep emulator).
+    # Pacing of the run against the wall clock: 1 on a robot (tick k starts
+    # at t0 + k period / rate; the emulator steps its plant by the wall
+    # clock), 0 as fast as the replies come (lockstep: the emulator steps
+    # once per command set; for tests and slow machines).
     realtime_rate: float = 1.0
     # File name of the bus capture in the run's folder: .log (candump) or
     # .blf (Vector); empty writes none.
@@ -261,8 +302,11 @@ def _range_ok(values) -> bool:
     return len(values) == 2 and values[0] < values[1]
 
 
-def check_hardware(config: CanHardware) -> None:
-    """Raises ScenarioError naming the first inconsistent `hardware` field."""
+def check_hardware(config: CanHardware, *, period_s: float) -> None:
+    """Raises ScenarioError naming the first inconsistent `hardware` field.
+
+    `period_s` is the control period (`controller.period_s`).
+    """
 
     def bad(field, why):
         raise ScenarioError(f"field 'hardware.{field}': {why}")
@@ -288,6 +332,8 @@ def check_hardware(config: CanHardware) -> None:
             bad(f"{where}.gear_ratio", f"must be positive, got {drive.gear_ratio}")
         if drive.max_torque_Nm <= 0:
             bad(f"{where}.max_torque_Nm", f"must be positive, got {drive.max_torque_Nm}")
+        if drive.max_rate_rad_per_s <= 0:
+            bad(f"{where}.max_rate_rad_per_s", "must be positive")
         if not _range_ok(drive.limits_rad):
             bad(f"{where}.limits_rad", f"needs [lo, hi] with lo < hi, got {drive.limits_rad}")
         for f in dataclasses.fields(DriveRanges):
@@ -305,11 +351,22 @@ def check_hardware(config: CanHardware) -> None:
         bad("boom.bus", f"no bus {config.boom.bus} (there are {len(config.buses)})")
     if config.boom.rate_cutoff_Hz <= 0:
         bad("boom.rate_cutoff_Hz", "must be positive")
+    watchdog = config.watchdog
     for f in dataclasses.fields(Watchdog):
-        if getattr(config.watchdog, f.name) <= 0:
+        if getattr(watchdog, f.name) <= 0:
             bad(f"watchdog.{f.name}", "must be positive")
+    for name in ("max_command_ratio", "max_reply_torque_ratio"):
+        if getattr(watchdog, name) < 1:
+            bad(f"watchdog.{name}", f"must be at least 1, got {getattr(watchdog, name)}")
     if config.realtime_rate < 0:
         bad("realtime_rate", "must not be negative")
+    if config.realtime_rate > 0 and watchdog.reply_deadline_s >= period_s / config.realtime_rate:
+        bad(
+            "watchdog.reply_deadline_s",
+            f"{watchdog.reply_deadline_s * 1e3:g} ms is not shorter than the control period "
+            f"({period_s / config.realtime_rate * 1e3:g} ms of wall time at real-time rate "
+            f"{config.realtime_rate:g}): a tick could not fit its own slot",
+        )
     if config.capture_file and not config.capture_file.endswith((".log", ".blf")):
         bad("capture_file", f"{config.capture_file!r}: use a .log or .blf name")
     for i, fault in enumerate(config.emulator.faults):
@@ -318,6 +375,8 @@ def check_hardware(config: CanHardware) -> None:
             bad(f"emulator.faults[{i}].joint", f"{joint!r} is not one of {', '.join(JOINTS)}")
         if not 0 <= getattr(fault, "bus", 0) < len(config.buses):
             bad(f"emulator.faults[{i}].bus", f"no bus {fault.bus}")
+        if getattr(fault, "first_byte", 1) not in (1, 3):
+            bad(f"emulator.faults[{i}].first_byte", "must be 1 or 3")
 
 
 def drive_of(config: CanHardware, joint: str) -> Drive:

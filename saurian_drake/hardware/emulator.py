@@ -2,21 +2,33 @@
 
 `CanRobotEmulator(scenario)` sits on the far end of the scenario's buses and
 answers as the protocol says, backed by the simulated station (the Drake
-contact plant). It runs in lockstep: once a command has come for every drive,
-the plant advances one control period with the commanded torques, then the
-boom node broadcasts the new pose and each drive answers with its new
-position, velocity and torque. So a run is deterministic and as fast as the
-CPU allows, and the host-emulator loop has the delay of the simulated
-station (the measurement a command is computed from is one period old when
-it is applied). The special frames are answered at once with the current
-state; while the plant waits for commands the boom node repeats its frame
-every 20 ms of wall time.
+contact plant). It has two clocks, chosen by `hardware.realtime_rate`:
+
+- free running (rate r > 0), like the real robot: a thread of its own steps
+  the plant one control period at each slot of its own wall-clock schedule
+  (t0 + k·period/r, 1 kHz at the shipped period), under the torques the
+  drives hold (their latest commands), and the boom node broadcasts after
+  each step at its own period; each drive answers each frame at once with
+  its state after the latest step. The plant holds still (the robot is
+  held) until every drive has had a torque command in motor mode.
+- lockstep (r = 0), for tests and slow machines: once a command has come for
+  every drive, the plant advances one control period, then the boom node
+  broadcasts the new pose and each drive answers with its new state. A run
+  is then deterministic and as fast as the CPU allows; the host-emulator
+  loop has the delay of the simulated station (the measurement a command is
+  computed from is one period old when it is applied).
+
+Special frames are answered at once with the current state; while the plant
+waits the boom node repeats its frame every 20 ms of wall time.
 
 A drive applies t = kp (p - p_m) + kd (v - v_m) + t_ff (motor side, clamped
 to its torque range) in motor mode, nothing otherwise. The faults of
 `scenario.hardware.emulator.faults` start at their emulated time; after a
 bus-off, nothing the emulator sends on that bus gets through (what the host
-sends still arrives, as after the host's bus-off recovery).
+sends still arrives, as after the host's bus-off recovery). For measuring
+the stop, the emulator keeps the wall-clock time (time.time()) each fault
+first acted (`fault_started_at`; a drifting position: when it left the
+joint's limits) and each drive's last "exit motor mode" (`exit_received_at`).
 """
 
 import heapq
@@ -36,6 +48,7 @@ from saurian_drake.hardware.config import (
     DelayReplies,
     DropReplies,
     ErrorFrame,
+    FreezeBoom,
     PositionOutOfRange,
     StopBoom,
     StopDrive,
@@ -57,12 +70,16 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
-from saurian_drake.hardware.transport import BusCapture, sent_copy
+from saurian_drake.hardware.transport import BusCapture
 
 log = logging.getLogger(__name__)
 
 # Boom frames repeat this often (s, wall clock) while the plant waits.
 _IDLE_BROADCAST_S = 0.02
+# The emulator's thread wakes at least this often (s): a reply may be due.
+_MAX_NAP_S = 0.005
+# A free-running plant more than this late (s) gives up catching up.
+_MAX_CATCH_UP_S = 0.05
 
 
 class _EmulatedDrive:
@@ -75,6 +92,7 @@ class _EmulatedDrive:
         self.drive_id = self.scale.drive.drive_id
         self.bus = bus_of(config, joint)
         self.motor_mode = False
+        self.commanded = False  # a torque command came in motor mode
         self.zero_rad = 0.0  # motor position taken as zero by "set zero"
         self.command = MitCommand()
         self.torque_Nm = 0.0  # motor side, applied over the last step
@@ -115,8 +133,11 @@ class CanRobotEmulator:
         from saurian_drake.walk import initial_walking_state
 
         self._config = config = scenario.hardware
-        check_hardware(config)
         self._period = scenario.controller.period_s
+        check_hardware(config, period_s=self._period)
+        self.free_running = config.realtime_rate > 0
+        self._slot = self._period / config.realtime_rate if self.free_running else 0.0
+        self._boom_every = max(1, round(config.boom.period_s / self._period))
         self._station = MakeSaurianStation(scenario)
         self._simulator = Simulator(self._station)
         self._context = self._simulator.get_mutable_context()
@@ -133,6 +154,8 @@ class CanRobotEmulator:
         self._actuation.FixValue(self._context, np.zeros(4))
         self._state = self._station.GetOutputPort("measured_state")
         self._simulator.Initialize()
+        # The measured state after the latest step (replies read only this).
+        self._x = self._state.Eval(self._context).copy()
         self._drives = {j: _EmulatedDrive(j, config) for j in JOINTS}
         self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
         self._faults = list(config.emulator.faults)
@@ -143,19 +166,23 @@ class CanRobotEmulator:
         self._delayed: list = []  # heap of (due, sequence, bus, frame)
         self._sequence = 0
         self._bus_off: set[int] = set()
-        self._errors_sent: set[int] = set()  # ids of ErrorFrame/BusOff faults done
         self._last_broadcast = 0.0
+        self._last_boom: bytes | None = None
+        self._released = False
         self._buses: list[can.BusABC] = []
         self._notifiers: list[can.Notifier] = []
         self._capture: BusCapture | None = None
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         # For tests and summaries: the last frame each drive received, the
-        # plant steps taken, frames received and sent.
+        # plant steps taken, frames received and sent, and the stop's times
+        # (see the module docstring).
         self.last_received: dict[str, bytes] = {}
         self.steps = 0
         self.frames_in = 0
         self.frames_out = 0
+        self.fault_started_at: dict[int, float] = {}
+        self.exit_received_at: dict[str, float] = {}
 
     # ---- lifecycle ------------------------------------------------------
 
@@ -173,9 +200,10 @@ class CanRobotEmulator:
         self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
         self._thread.start()
         log.info(
-            "emulating drives %s and the boom node on %s",
+            "emulating drives %s and the boom node on %s, %s",
             ", ".join(JOINTS),
             ", ".join(f"{b.interface}:{b.channel}" for b in self._config.buses),
+            f"free running at {1 / self._slot:g} Hz" if self.free_running else "in lockstep",
         )
         return self
 
@@ -196,6 +224,11 @@ class CanRobotEmulator:
         """Emulated time (s)."""
         return self._context.get_time()
 
+    @property
+    def fault_time(self) -> float | None:
+        """When the first fault acted (time.time()), if one did."""
+        return min(self.fault_started_at.values(), default=None)
+
     # ---- the wire -------------------------------------------------------
 
     def _send(self, bus: int, msg: can.Message) -> None:
@@ -204,13 +237,15 @@ class CanRobotEmulator:
         self._buses[bus].send(msg)
         self.frames_out += 1
         if self._capture is not None:
-            self._capture.write(sent_copy(msg, self._config.buses[bus].channel))
+            self._capture.record_sent(
+                self._config.buses[bus].channel, msg.arbitration_id, bytes(msg.data)
+            )
 
     def _on_frame(self, bus: int, msg: can.Message) -> None:
         with self._lock:
             self.frames_in += 1
             if self._capture is not None:
-                self._capture.write(msg)
+                self._capture.record(msg)
             drive = self._by_address.get((bus, msg.arbitration_id))
             if drive is None or msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
                 return
@@ -222,12 +257,17 @@ class CanRobotEmulator:
                 self._answer([drive])
             elif len(data) == COMMAND_LENGTH:
                 drive.command = decode_command(data, drive.scale.drive.ranges)
+                if self.free_running:
+                    drive.commanded = drive.commanded or drive.motor_mode
+                    self._released = self._released or all(
+                        d.commanded for d in self._drives.values()
+                    )
+                    self._answer([drive])
+                    return
                 self._pending.add(drive.joint)
                 if len(self._pending) == len(self._drives):
                     self._pending.clear()
-                    self._step()
-                    self._bus_errors()
-                    self._broadcast()
+                    self._period_passes()
                     self._answer(self._drives.values())
 
     def _special(self, drive: _EmulatedDrive, what: str) -> None:
@@ -236,14 +276,21 @@ class CanRobotEmulator:
         elif what == "exit":
             drive.motor_mode = False
             drive.command = MitCommand()
+            self.exit_received_at[drive.joint] = time.time()
         else:  # "zero"
             p, _ = self._motor_state(drive)
             drive.zero_rad += p
 
     def _motor_state(self, drive: _EmulatedDrive):
-        x = self._state.Eval(self._context)
-        p = drive.scale.motor_position(x[3 + drive.index]) - drive.zero_rad
-        return p, drive.scale.motor_velocity(x[10 + drive.index])
+        p = drive.scale.motor_position(self._x[3 + drive.index]) - drive.zero_rad
+        return p, drive.scale.motor_velocity(self._x[10 + drive.index])
+
+    def _period_passes(self) -> None:
+        """One control period: the plant's step, due bus errors, the boom's frame."""
+        self._step()
+        self._bus_errors()
+        if self.steps % self._boom_every == 0:
+            self._broadcast()
 
     def _step(self) -> None:
         """One control period of the plant under the drives' torques."""
@@ -254,17 +301,20 @@ class CanRobotEmulator:
             torques[drive.index] = drive.scale.joint_torque(drive.torque_Nm)
         self._actuation.FixValue(self._context, torques)
         self._simulator.AdvanceTo(self._context.get_time() + self._period)
+        self._x = self._state.Eval(self._context).copy()
         self.steps += 1
+
+    def _mark(self, index: int) -> None:
+        self.fault_started_at.setdefault(index, time.time())
 
     def _bus_errors(self) -> None:
         """The error frames of the ErrorFrame and BusOff faults that are due."""
         for i, fault in enumerate(self._faults):
             if (
                 isinstance(fault, (ErrorFrame, BusOff))
-                and i not in self._errors_sent
+                and i not in self.fault_started_at
                 and self.time_s >= fault.start_s
             ):
-                self._errors_sent.add(i)
                 busoff = isinstance(fault, BusOff)
                 self._send(
                     fault.bus,
@@ -274,28 +324,36 @@ class CanRobotEmulator:
                         data=bytes(8),
                     ),
                 )
+                self._mark(i)
                 if busoff:
                     self._bus_off.add(fault.bus)
 
     def _broadcast(self) -> None:
         self._last_broadcast = time.monotonic()
-        if any(isinstance(f, StopBoom) and self.time_s >= f.start_s for f in self._faults):
-            return
-        x = self._state.Eval(self._context)
+        x = self._x
         data = encode_boom(BoomPose(x[0], x[1], x[2]))
+        for i, fault in enumerate(self._faults):
+            if isinstance(fault, (StopBoom, FreezeBoom)) and self.time_s >= fault.start_s:
+                self._mark(i)
+                if isinstance(fault, StopBoom):
+                    return
+                data = self._last_boom or data
+        self._last_boom = data
         self._send(
             self._config.boom.bus,
             can.Message(arbitration_id=self._config.boom.frame_id, data=data, is_extended_id=False),
         )
 
-    def _active(self, kind, drive: _EmulatedDrive):
+    def _active(self, kind, drive: _EmulatedDrive, *, mark: bool = True):
         """The first started fault of this kind on the drive, or None."""
-        for fault in self._faults:
+        for i, fault in enumerate(self._faults):
             if (
                 isinstance(fault, kind)
                 and fault.joint in ("", drive.joint)
                 and self.time_s >= fault.start_s
             ):
+                if mark:
+                    self._mark(i)
                 return fault
         return None
 
@@ -308,11 +366,13 @@ class CanRobotEmulator:
             if drop and self._rng.random() < drop.share:
                 continue
             p, v = self._motor_state(drive)
-            drift = self._active(PositionOutOfRange, drive)
+            drift = self._active(PositionOutOfRange, drive, mark=False)
             if drift:
-                p += drive.scale.motor_position(
-                    drift.drift_rad_per_s * (self.time_s - drift.start_s)
-                ) - drive.scale.motor_position(0.0)
+                offset = drift.drift_rad_per_s * (self.time_s - drift.start_s)
+                lo, hi = drive.scale.drive.limits_rad
+                if not lo <= self._x[3 + drive.index] + offset <= hi:
+                    self._mark(self._faults.index(drift))
+                p += drive.scale.motor_position(offset) - drive.scale.motor_position(0.0)
             data = bytearray(
                 encode_reply(
                     MitReply(drive.drive_id, p, v, drive.torque_Nm), drive.scale.drive.ranges
@@ -320,7 +380,8 @@ class CanRobotEmulator:
             )
             corrupt = self._active(CorruptBytes, drive)
             if corrupt and self._rng.random() < corrupt.share:
-                data[1:] = self._rng.integers(0, 256, len(data) - 1, dtype=np.uint8).tobytes()
+                first = corrupt.first_byte
+                data[first:] = self._rng.integers(0, 256, len(data) - first, dtype=np.uint8)
             wrong = self._active(WrongId, drive)
             if wrong:
                 data[0] = wrong.answer_id & 0xFF
@@ -338,17 +399,28 @@ class CanRobotEmulator:
                 self._send(drive.bus, msg)
 
     def _run(self) -> None:
-        """Sends delayed replies when due and repeats the boom frame when idle."""
+        """The emulator's clock: delayed replies, idle boom frames and, free running, the plant."""
+        next_slot = None
         while not self._stopping.is_set():
             with self._lock:
                 now = time.monotonic()
                 while self._delayed and self._delayed[0][0] <= now:
                     _, _, bus, msg = heapq.heappop(self._delayed)
                     self._send(bus, msg)
-                if now - self._last_broadcast >= _IDLE_BROADCAST_S:
-                    self._broadcast()
-                # Wake at least every 5 ms: a reply may be delayed meanwhile.
-                wake = min(self._last_broadcast + _IDLE_BROADCAST_S, now + 0.005)
+                if self.free_running and self._released:
+                    if next_slot is None or now - next_slot > _MAX_CATCH_UP_S:
+                        next_slot = now
+                    if now >= next_slot:
+                        self._period_passes()
+                        next_slot += self._slot
+                    wake = next_slot
+                else:
+                    if now - self._last_broadcast >= _IDLE_BROADCAST_S:
+                        self._broadcast()
+                    wake = self._last_broadcast + _IDLE_BROADCAST_S
+                wake = min(wake, now + _MAX_NAP_S)
                 if self._delayed:
                     wake = min(wake, self._delayed[0][0])
-            self._stopping.wait(timeout=max(wake - time.monotonic(), 1e-4))
+            pause = wake - time.monotonic()
+            if pause > 0:
+                self._stopping.wait(timeout=pause)

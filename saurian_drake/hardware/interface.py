@@ -2,6 +2,7 @@
 
 import atexit
 import logging
+import time
 
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
@@ -14,19 +15,23 @@ from saurian_drake.hardware.protocol import (
     decode_boom,
     decode_reply,
 )
+from saurian_drake.hardware.timing import LoopTiming
 from saurian_drake.hardware.transport import CanFault, CanTransport
 
 log = logging.getLogger(__name__)
 
-# Layout of the bookkeeping state: when each drive last answered, when the
-# boom last sent a frame (s, the tick clock), and whether the boom rates'
-# filter holds a value yet.
-_REPLY_TIMES = slice(0, 4)
-_BOOM_TIME = 4
-_RATES_STARTED = 5
-# Sums of tick periods carry rounding: a timeout of 5 periods is not yet
-# exceeded after 5 of them.
-_CLOCK_TOLERANCE_S = 1e-9
+# Layout of the bookkeeping state. Wall clock (time.monotonic): when each
+# drive's reply last arrived, when the boom's frame last arrived, when its
+# content last changed. Tick clock: when the boom frame the rates use came.
+# Then whether the rates' filter holds a value yet, and the joint angles
+# when the boom's content last changed.
+_REPLY_ARRIVALS = slice(0, 4)
+_BOOM_ARRIVAL = 4
+_BOOM_CHANGED = 5
+_BOOM_TICK = 6
+_RATES_STARTED = 7
+_JOINTS_AT_CHANGE = slice(8, 12)
+_BOOK_SIZE = 12
 
 
 class CanHardwareInterface(LeafSystem):
@@ -43,23 +48,35 @@ class CanHardwareInterface(LeafSystem):
 
     At initialization every drive enters motor mode and must answer, and a
     boom frame must come (else the start fails naming what is missing).
-    Each tick (`period_s`) it sends every drive a pure torque command (the
-    input, clamped per joint) and collects the replies before the deadline:
-    joint angles and rates come from the drives, the boom pose from its
-    newest frame, the boom rates from its difference quotients through a
-    first-order low-pass filter. The output is what the latest tick measured.
+    Each tick (`period_s`) it waits for its slot of the wall clock (real
+    time; see `hardware.timing`), sends every drive a pure torque command
+    (the input, clamped per joint) and collects the replies before the
+    deadline (`watchdog.reply_deadline_s` after the tick's start): joint
+    angles and rates come from the drives, the boom pose from its newest
+    frame, the boom rates from its difference quotients (tick clock)
+    through a first-order low-pass filter. The output is what the latest
+    tick measured.
 
     Faults end the run in the safe stop (zero torque and "exit motor mode" to
-    every drive) and the tick returns ReachedTermination with the reason: a
-    drive silent for longer than `watchdog.reply_timeout_s`, a boom frame
-    older than `watchdog.boom_timeout_s`, a joint beyond its limits, an
-    implausible (corrupt) reply, a reply from an unknown id, a non-finite
-    command (never sent), a bus error (error frame, bus-off, failed send).
-    Timeouts count in the tick clock (real time on a robot). MIT replies
-    carry no sequence number: a reply that misses its own tick's deadline
-    is dropped when the next tick starts, but one that lands in a later
-    tick's window passes for that tick's; delays longer than the silence
-    timeout end the run, shorter ones show as stale readings.
+    every drive) and the tick returns ReachedTermination with the reason:
+    a loop overrun; a non-finite torque command, or one beyond
+    `watchdog.max_command_ratio` times the drive's `max_torque_Nm` (a
+    controller fault; neither is sent); a bus error (error frame, bus-off,
+    failed send, reader exception) or a frame of an unknown id; a malformed
+    or implausible reply (a position jump, a rate beyond `max_rate_rad_per_s`,
+    a torque beyond `watchdog.max_reply_torque_ratio` times `max_torque_Nm`);
+    a joint beyond its limits; a drive silent for longer than
+    `watchdog.reply_timeout_s`; a boom frame older than
+    `watchdog.boom_timeout_s`; a frozen boom node (its frames bit-identical
+    for longer than `watchdog.boom_frozen_s` while a joint moved more than
+    `watchdog.boom_frozen_motion_rad`). Silences and ages count in wall-clock
+    time. MIT replies carry no sequence number: a reply that misses its own
+    tick's deadline is dropped when the next tick starts, but one that lands
+    in a later tick's window passes for that tick's; delays longer than the
+    silence timeout end the run, shorter ones show as stale readings.
+
+    The wall-clock schedule and its record (`timing`) live outside the
+    context: they are the run's, like the buses.
     """
 
     def __init__(self, config: CanHardware, transport: CanTransport, *, period_s: float):
@@ -70,14 +87,28 @@ class CanHardwareInterface(LeafSystem):
         self._scales = [JointScale(drive_of(config, j)) for j in JOINTS]
         self._joint_of = {address: JOINTS.index(j) for j, address in transport.address.items()}
         self._rate_time_constant = 1.0 / (2.0 * np.pi * config.boom.rate_cutoff_Hz)
+        watchdog = config.watchdog
+        self._command_bounds = [
+            watchdog.max_command_ratio * s.drive.max_torque_Nm for s in self._scales
+        ]
+        self.timing = LoopTiming(
+            period_s=period_s,
+            realtime_rate=config.realtime_rate,
+            max_missed_ticks=watchdog.max_missed_ticks,
+            max_lateness_s=watchdog.max_lateness_s,
+        )
         self._actuation = self.DeclareVectorInputPort("actuation", 4)
         self._measured = self.DeclareDiscreteState(14)
-        self._book = self.DeclareDiscreteState(6)
+        self._book = self.DeclareDiscreteState(_BOOK_SIZE)
         self.DeclareStateOutputPort("measured_state", self._measured)
         self.DeclareInitializationDiscreteUpdateEvent(self._start)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period_s, offset_sec=0.0, update=self._tick
         )
+
+    def stop(self, reason: str | None = None) -> None:
+        """The safe stop now (a normal end without a reason)."""
+        self._transport.safe_stop(reason)
 
     # ---- events ---------------------------------------------------------
 
@@ -98,11 +129,11 @@ class CanHardwareInterface(LeafSystem):
             self._transport.safe_stop(str(e))
             return EventStatus.Failed(self, f"safe stop: {e}")
         measured = np.zeros(14)
-        book = np.zeros(6)
-        # The start's reading counts as taken one tick before the first.
-        t_start = context.get_time() - self._period
-        book[_BOOM_TIME] = t_start
-        reason = self._read_replies(received.replies, t_start, measured, book, check_jumps=False)
+        book = np.zeros(_BOOK_SIZE)
+        # The start's boom reading counts as taken one tick before the first.
+        book[_BOOM_TICK] = context.get_time() - self._period
+        book[_BOOM_ARRIVAL] = book[_BOOM_CHANGED] = received.boom_arrival
+        reason = self._read_replies(received.replies, measured, book, check_jumps=False)
         if reason is None and len(received.boom.data) != BOOM_LENGTH:
             reason = f"malformed boom frame: {received.boom.data.hex(' ')}"
         if reason is not None:
@@ -110,28 +141,34 @@ class CanHardwareInterface(LeafSystem):
             return EventStatus.Failed(self, f"safe stop: {reason}")
         pose = decode_boom(received.boom.data)
         measured[:3] = [pose.hip_travel_m, pose.hip_height_m, pose.torso_pitch_rad]
+        book[_JOINTS_AT_CHANGE] = measured[3:7]
         discrete_state.set_value(self._measured, measured)
         discrete_state.set_value(self._book, book)
         return EventStatus.Succeeded()
 
     def _tick(self, context, discrete_state):
         t = context.get_time()
-        measured = context.get_discrete_state(self._measured).CopyToVector()
-        book = context.get_discrete_state(self._book).CopyToVector()
+        overrun = self.timing.pace(t)
+        if overrun is not None:
+            return self._stop(overrun)
         torques = self._actuation.Eval(context)
-        if not np.all(np.isfinite(torques)):
-            bad = [f"{j} = {u}" for j, u in zip(JOINTS, torques) if not np.isfinite(u)]
-            return self._stop(f"non-finite torque command ({', '.join(bad)}), not sent")
+        reason = self._check_commands(torques)
+        if reason is not None:
+            return self._stop(reason)
         commands = {j: s.torque_command(u) for j, s, u in zip(JOINTS, self._scales, torques)}
+        deadline = self.timing.tick_start + self._config.watchdog.reply_deadline_s
         try:
-            received = self._transport.exchange(commands)
+            received = self._transport.exchange(commands, deadline)
         except CanFault as e:
             return self._stop(str(e))
+        now = time.monotonic()
+        measured = context.get_discrete_state(self._measured).CopyToVector()
+        book = context.get_discrete_state(self._book).CopyToVector()
         reason = (
             (received.errors[0] if received.errors else None)
-            or self._read_replies(received.replies, t, measured, book, check_jumps=True)
-            or self._read_boom(received.boom, t, measured, book)
-            or self._check_silence(t, book)
+            or self._read_replies(received.replies, measured, book, check_jumps=True)
+            or self._read_boom(received, t, now, measured, book)
+            or self._check_silence(now, book)
         )
         if reason is not None:
             return self._stop(reason)
@@ -146,60 +183,104 @@ class CanHardwareInterface(LeafSystem):
         # without holding the GIL). The reason is the status's message.
         return EventStatus.ReachedTermination(self, f"safe stop: {reason}")
 
-    # ---- frames to state ------------------------------------------------
+    # ---- checks ---------------------------------------------------------
+
+    def _check_commands(self, torques) -> str | None:
+        """A controller fault in the torque commands, if any (then none is sent)."""
+        if not np.all(np.isfinite(torques)):
+            bad = [f"{j} = {u}" for j, u in zip(JOINTS, torques) if not np.isfinite(u)]
+            return f"non-finite torque command ({', '.join(bad)}), not sent"
+        bad = [
+            f"{j} = {u:.4g} N·m"
+            for j, u, bound in zip(JOINTS, torques, self._command_bounds)
+            if abs(u) > bound
+        ]
+        if bad:
+            ratio = self._config.watchdog.max_command_ratio
+            return (
+                f"controller fault: torque command {', '.join(bad)} beyond {ratio:g} × the "
+                "drive's max_torque_Nm, not sent"
+            )
+        return None
 
     def _name(self, j: int) -> str:
         bus, drive_id = self._transport.address[JOINTS[j]]
         return f"drive {JOINTS[j]} (id {drive_id}, bus {bus})"
 
-    def _read_replies(self, replies, t, measured, book, *, check_jumps) -> str | None:
+    def _read_replies(self, replies, measured, book, *, check_jumps) -> str | None:
         """Updates the joints from the replies; returns a fault, if any."""
         answered = set()
-        for bus, msg in replies:
+        watchdog = self._config.watchdog
+        for bus, arrival, msg in replies:
             if msg.dlc != REPLY_LENGTH or msg.is_remote_frame:
                 return f"malformed reply on bus {bus}: {msg.dlc} bytes {msg.data.hex(' ')}"
-            j = self._joint_of.get((bus, msg.data[0]))
-            if j is None:
-                return f"reply from unknown drive id {msg.data[0]} on bus {bus}"
+            j = self._joint_of[(bus, msg.data[0])]
             if j in answered:
                 log.warning("%s answered twice in one tick; the newest counts", self._name(j))
             answered.add(j)
             scale = self._scales[j]
-            reply = decode_reply(msg.data, scale.drive.ranges)
+            drive = scale.drive
+            reply = decode_reply(msg.data, drive.ranges)
             angle = scale.joint_angle(reply.position_rad)
+            rate = scale.joint_rate(reply.velocity_rad_per_s)
+            torque = scale.joint_torque(reply.torque_Nm)
             if check_jumps:
-                dt = t - book[_REPLY_TIMES][j]
+                dt = max(arrival - book[_REPLY_ARRIVALS][j], self._period)
                 jump = abs(angle - measured[3 + j])
-                if jump > scale.max_rate_rad_per_s * dt + self._config.watchdog.position_jump_rad:
+                if jump > scale.max_rate_rad_per_s * dt + watchdog.position_jump_rad:
                     return (
                         f"{self._name(j)}: implausible reply, position jumped "
                         f"{jump:.3f} rad in {dt * 1e3:.1f} ms"
                     )
-            lo, hi = scale.drive.limits_rad
+            if abs(rate) > drive.max_rate_rad_per_s:
+                return (
+                    f"{self._name(j)}: implausible reply, rate {rate:.2f} rad/s beyond "
+                    f"{drive.max_rate_rad_per_s:g} rad/s"
+                )
+            if abs(torque) > watchdog.max_reply_torque_ratio * drive.max_torque_Nm:
+                return (
+                    f"{self._name(j)}: implausible reply, torque {torque:.2f} N·m beyond "
+                    f"{watchdog.max_reply_torque_ratio:g} × its {drive.max_torque_Nm:g} N·m"
+                )
+            lo, hi = drive.limits_rad
             if not lo <= angle <= hi:
                 return (
                     f"{self._name(j)}: position {angle:.3f} rad beyond its limits [{lo}, {hi}] rad"
                 )
             measured[3 + j] = angle
-            measured[10 + j] = scale.joint_rate(reply.velocity_rad_per_s)
-            book[j] = t
+            measured[10 + j] = rate
+            book[j] = arrival
         return None
 
-    def _read_boom(self, msg, t, measured, book) -> str | None:
+    def _read_boom(self, received, t, now, measured, book) -> str | None:
         """Updates the boom pose and filtered rates; returns a fault, if any."""
+        watchdog = self._config.watchdog
+        msg = received.boom
         if msg is None:
-            age = t - book[_BOOM_TIME]
-            if age > self._config.watchdog.boom_timeout_s + _CLOCK_TOLERANCE_S:
+            age = now - book[_BOOM_ARRIVAL]
+            if age > watchdog.boom_timeout_s:
                 return (
                     f"boom node: no frame for {age * 1e3:.1f} ms (timeout "
-                    f"{self._config.watchdog.boom_timeout_s * 1e3:g} ms)"
+                    f"{watchdog.boom_timeout_s * 1e3:g} ms)"
                 )
             return None
         if len(msg.data) != BOOM_LENGTH:
             return f"malformed boom frame: {msg.data.hex(' ')}"
         pose = decode_boom(msg.data)
         new = np.array([pose.hip_travel_m, pose.hip_height_m, pose.torso_pitch_rad])
-        dt = t - book[_BOOM_TIME]
+        book[_BOOM_ARRIVAL] = received.boom_arrival
+        if np.array_equal(new, measured[:3]):
+            frozen = received.boom_arrival - book[_BOOM_CHANGED]
+            moved = np.max(np.abs(measured[3:7] - book[_JOINTS_AT_CHANGE]))
+            if frozen > watchdog.boom_frozen_s and moved > watchdog.boom_frozen_motion_rad:
+                return (
+                    f"boom node: frozen, the same frame for {frozen * 1e3:.1f} ms while "
+                    f"the joints moved {moved:.3f} rad"
+                )
+        else:
+            book[_BOOM_CHANGED] = received.boom_arrival
+            book[_JOINTS_AT_CHANGE] = measured[3:7]
+        dt = t - book[_BOOM_TICK]
         raw = (new - measured[:3]) / dt
         if book[_RATES_STARTED]:
             measured[7:10] += dt / (dt + self._rate_time_constant) * (raw - measured[7:10])
@@ -207,14 +288,14 @@ class CanHardwareInterface(LeafSystem):
             measured[7:10] = raw
             book[_RATES_STARTED] = 1.0
         measured[:3] = new
-        book[_BOOM_TIME] = t
+        book[_BOOM_TICK] = t
         return None
 
-    def _check_silence(self, t, book) -> str | None:
+    def _check_silence(self, now, book) -> str | None:
         timeout = self._config.watchdog.reply_timeout_s
         for j in range(4):
-            silent = t - book[_REPLY_TIMES][j]
-            if silent > timeout + _CLOCK_TOLERANCE_S:
+            silent = now - book[_REPLY_ARRIVALS][j]
+            if silent > timeout:
                 return (
                     f"{self._name(j)}: no reply for {silent * 1e3:.1f} ms "
                     f"(timeout {timeout * 1e3:g} ms)"

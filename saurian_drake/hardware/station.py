@@ -16,12 +16,18 @@ ports of the simulated station that controllers use.
 Run it inside `hardware_session()`: the stations built there open their buses
 at once, write their bus capture into the session's folder, and are
 safe-stopped (zero torque, exit motor mode) and closed when the session
-ends, however it ends (normal end, fault, exception, Ctrl-C).
+ends, however it ends (normal end, fault, exception, Ctrl-C, SIGTERM,
+SIGHUP). Within the session SIGINT, SIGTERM and SIGHUP raise
+`hardware.signals.Interrupted`, and every log record is written by a thread
+of its own (never in the control loop: a blocked stderr cannot hold it up).
 """
 
 import contextlib
 import contextvars
 import logging
+import logging.handlers
+import queue
+import threading
 from pathlib import Path
 
 from pydrake.geometry import Meshcat
@@ -29,9 +35,13 @@ from pydrake.systems.framework import DiagramBuilder
 
 from saurian_drake.hardware.config import check_hardware
 from saurian_drake.hardware.interface import CanHardwareInterface
+from saurian_drake.hardware.signals import raise_on_signals
 from saurian_drake.hardware.transport import CanTransport
 
 log = logging.getLogger(__name__)
+
+# Closing a session waits this long for its log records to be written (s).
+_LOG_FLUSH_S = 1.0
 
 _SESSION = contextvars.ContextVar("saurian_hardware_session", default=None)
 
@@ -43,6 +53,7 @@ class HardwareSession:
         self._stack = stack
         self.capture_dir = capture_dir
         self.transports: list[CanTransport] = []
+        self.interfaces: list[CanHardwareInterface] = []
 
     def adopt(self, transport: CanTransport) -> None:
         """Opens the transport now; the session's end closes it."""
@@ -51,14 +62,50 @@ class HardwareSession:
 
     @property
     def fault(self) -> str | None:
-        """The reason of the first safe stop caused by a fault, if any."""
-        return next((t.fault for t in self.transports if t.fault), None)
+        """The first stop's fault, or drives it could not confirm, if any."""
+        return next((t.outcome for t in self.transports if t.outcome), None)
+
+
+class _LogPump:
+    """Writes queued log records to the handlers they were meant for."""
+
+    def __init__(self, handlers: list):
+        self.records: queue.SimpleQueue = queue.SimpleQueue()
+        self._handlers = handlers or [logging.lastResort]
+        self._thread = threading.Thread(target=self._pump, name="saurian-log", daemon=True)
+        self._thread.start()
+
+    def _pump(self) -> None:
+        while (record := self.records.get()) is not None:
+            for handler in self._handlers:
+                if record.levelno >= handler.level:
+                    handler.handle(record)
+
+    def stop(self) -> None:
+        self.records.put(None)
+        self._thread.join(timeout=_LOG_FLUSH_S)
+
+
+@contextlib.contextmanager
+def queued_logging():
+    """Within: the root logger's records are queued, and written by a thread."""
+    root = logging.getLogger()
+    handlers = root.handlers[:]
+    pump = _LogPump(handlers)
+    root.handlers = [logging.handlers.QueueHandler(pump.records)]
+    try:
+        yield
+    finally:
+        root.handlers = handlers
+        pump.stop()
 
 
 @contextlib.contextmanager
 def hardware_session(capture_dir: Path | None = None):
     """The scope of a run on hardware (see the module docstring); yields it."""
     with contextlib.ExitStack() as stack:
+        stack.enter_context(raise_on_signals())
+        stack.enter_context(queued_logging())
         session = HardwareSession(stack, capture_dir)
         token = _SESSION.set(session)
         try:
@@ -67,10 +114,16 @@ def hardware_session(capture_dir: Path | None = None):
             _SESSION.reset(token)
 
 
+def stop_robot(station, fall_reason: str | None = None) -> None:
+    """The safe stop of a CAN station's robot now: a walk's end, or its fall."""
+    interface = station.GetSubsystemByName("can_hardware_interface")
+    interface.stop(f"fall: {fall_reason}" if fall_reason else None)
+
+
 def MakeCanHardwareStation(scenario, meshcat: Meshcat | None = None):
     """The station over CAN for `scenario.hardware` (meshcat is not used)."""
     config = scenario.hardware
-    check_hardware(config)
+    check_hardware(config, period_s=scenario.controller.period_s)
     session = _SESSION.get()
     capture = None
     if session is not None and session.capture_dir is not None and config.capture_file:
@@ -83,6 +136,8 @@ def MakeCanHardwareStation(scenario, meshcat: Meshcat | None = None):
         "can_hardware_interface",
         CanHardwareInterface(config, transport, period_s=scenario.controller.period_s),
     )
+    if session is not None:
+        session.interfaces.append(interface)
     builder.ExportInput(interface.GetInputPort("actuation"), "actuation")
     builder.ExportOutput(interface.GetOutputPort("measured_state"), "measured_state")
     station = builder.Build()

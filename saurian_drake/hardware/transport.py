@@ -1,13 +1,17 @@
 """The host's end of the robot's CAN buses: python-can I/O and the safe stop.
 
 `CanTransport` owns one python-can Bus per configured bus, each read by a
-Notifier thread into one queue. Per tick it sends every drive its command,
-then collects the replies until each drive has answered or a wall-clock
-deadline passes (no request-response round trips, never `send_periodic`).
-It is a context manager: leaving it, however that happens, sends every
-drive zero torque and "exit motor mode" (the safe stop, idempotent) and
-closes the buses. Every frame sent or received is written to the capture
-(python-can's Logger: candump .log or Vector .blf).
+Notifier thread into one queue, every frame stamped with its arrival
+(`time.monotonic`). Per tick it sends every drive its command, then collects
+the replies until each drive has answered, or a bus error (an error frame,
+bus-off, a reader exception) or a frame of an unknown id has come (either
+ends the wait at once), or the tick's deadline passes. No request-response
+round trips, never `send_periodic`.
+
+It is a context manager: leaving it, however that happens, is the safe stop
+(see `safe_stop`; idempotent) and closes the buses. The bus capture
+(python-can's Logger: candump .log or Vector .blf) is written by a thread of
+its own, best effort: it never blocks nor breaks a tick or the stop.
 
 Frames are bytes here; their meaning is `hardware.protocol`'s, their checks
 the interface's.
@@ -29,16 +33,16 @@ from saurian_drake.hardware.protocol import (
     EXIT_MOTOR_MODE,
     JointScale,
 )
+from saurian_drake.hardware.signals import deferred_signals
 
 log = logging.getLogger(__name__)
 
-# How long the safe stop waits for the drives to confirm (s, wall clock).
-_STOP_CONFIRM_S = 0.05
-# A failed send is retried once after this pause (s): the transmit buffer
-# may have been full.
-_SEND_RETRY_PAUSE_S = 2e-4
+# A refused send is tried again after this pause (s), until its deadline.
+_SEND_RETRY_PAUSE_S = 1e-4
 # Reader threads poll their bus with this timeout (s); closing waits for it.
 _READER_POLL_S = 0.05
+# Closing waits this long for the capture's writer (s).
+_CAPTURE_CLOSE_S = 1.0
 
 
 class CanFault(Exception):
@@ -49,43 +53,107 @@ class CanFault(Exception):
 class Received:
     """What arrived on the buses during one exchange."""
 
-    # (bus index, frame) of every frame sent to the host, in arrival order.
+    # (bus index, arrival, frame) of every reply of a configured drive, in
+    # arrival order (arrival: time.monotonic() in the reader thread).
     replies: list = dataclasses.field(default_factory=list)
-    # The newest boom frame, if one came.
+    # The newest boom frame, if one came, and its arrival.
     boom: can.Message | None = None
-    # Bus errors (error frames, reader exceptions), each a reason.
+    boom_arrival: float = 0.0
+    # Faults seen on the buses (error frames, bus-off, reader exceptions,
+    # frames of unknown ids, failed sends), each a reason.
     errors: list = dataclasses.field(default_factory=list)
 
 
+@dataclasses.dataclass
+class StopRecord:
+    """How the safe stop went."""
+
+    # The fault that caused it (None: a normal end).
+    reason: str | None
+    # Wall-clock times (time.time()): the stop began; the last "exit motor
+    # mode" frame went out (None: none did).
+    began_at: float
+    last_exit_at: float | None
+    # Drives whose exit frame never went out, and those that did not answer
+    # after it within the stop deadline.
+    not_sent: list
+    not_confirmed: list
+
+    @property
+    def unconfirmed(self) -> list:
+        return [j for j in JOINTS if j in self.not_sent or j in self.not_confirmed]
+
+
 class BusCapture:
-    """Every frame of a run, written with python-can's Logger (thread safe)."""
+    """Every frame of a run, written by a thread of its own, best effort.
+
+    `record` and `record_sent` only queue: they never block nor raise. A
+    capture that cannot be opened, or whose write fails (a full disk, ...),
+    keeps the reason in `error` (logged once); later frames are counted in
+    `lost`.
+    """
 
     def __init__(self, path: Path):
-        path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self._writer = can.Logger(str(path))
-        self._lock = threading.Lock()
+        self.error: str | None = None
+        self.lost = 0
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._writer = None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = can.Logger(str(path))
+        except (OSError, ValueError) as e:
+            self.error = f"cannot be opened: {e}"
+            log.error("bus capture %s %s; the run goes on without it", path, self.error)
+        self._thread = threading.Thread(target=self._write_all, name="saurian-capture", daemon=True)
+        self._thread.start()
 
-    def write(self, msg: can.Message) -> None:
-        with self._lock:
-            self._writer.on_message_received(msg)
+    def record(self, msg: can.Message) -> None:
+        """Queues a frame received."""
+        self._queue.put(msg)
+
+    def record_sent(self, channel, arbitration_id: int, data: bytes) -> None:
+        """Queues a frame this end sent, stamped now."""
+        self._queue.put((time.time(), channel, arbitration_id, data))
+
+    def _write_all(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                break
+            if self._writer is None or self.error is not None:
+                self.lost += 1
+                continue
+            if isinstance(item, tuple):
+                stamp, channel, arbitration_id, data = item
+                item = can.Message(
+                    timestamp=stamp,
+                    arbitration_id=arbitration_id,
+                    is_extended_id=False,
+                    data=data,
+                    is_rx=False,
+                    channel=channel,
+                )
+            try:
+                self._writer.on_message_received(item)
+            except Exception as e:  # best effort: whatever the writer raises
+                self.error = f"write failed: {e}"
+                self.lost += 1
+                log.error("bus capture %s: %s; later frames are lost", self.path, e)
+        if self._writer is not None:
+            try:
+                self._writer.stop()
+            except Exception as e:  # best effort, as above
+                log.error("bus capture %s: closing failed: %s", self.path, e)
 
     def stop(self) -> None:
-        with self._lock:
-            self._writer.stop()
-
-
-def sent_copy(msg: can.Message, channel) -> can.Message:
-    """The capture's record of a frame this end sent."""
-    return can.Message(
-        timestamp=time.time(),
-        arbitration_id=msg.arbitration_id,
-        is_extended_id=msg.is_extended_id,
-        is_error_frame=msg.is_error_frame,
-        data=msg.data,
-        is_rx=False,
-        channel=channel,
-    )
+        """Writes what is queued (waiting at most a second), then closes."""
+        self._queue.put(None)
+        self._thread.join(timeout=_CAPTURE_CLOSE_S)
+        if self._thread.is_alive():
+            log.warning("bus capture %s: its writer is stuck; its end may be missing", self.path)
+        elif self.lost:
+            log.warning("bus capture %s: %d frames lost (%s)", self.path, self.lost, self.error)
 
 
 def describe_error_frame(msg: can.Message) -> str:
@@ -103,12 +171,12 @@ class _Inbox(can.Listener):
         self._capture = capture
 
     def on_message_received(self, msg: can.Message) -> None:
+        self._sink.put((self._index, time.monotonic(), msg))
         if self._capture is not None:
-            self._capture.write(msg)
-        self._sink.put((self._index, msg))
+            self._capture.record(msg)
 
     def on_error(self, exc: Exception) -> None:
-        self._sink.put((self._index, exc))
+        self._sink.put((self._index, time.monotonic(), exc))
 
 
 class CanTransport:
@@ -120,14 +188,15 @@ class CanTransport:
         self._names = [f"{b.interface}:{b.channel}" for b in config.buses]
         # joint -> (bus index, drive id), in the station's actuation order.
         self.address = {j: (bus_of(config, j), drive_of(config, j).drive_id) for j in JOINTS}
-        self._scales = {j: JointScale(drive_of(config, j)) for j in JOINTS}
+        self._drives = set(self.address.values())
+        self._zero_torque = {j: JointScale(drive_of(config, j)).torque_command(0.0) for j in JOINTS}
         self._buses: list[can.BusABC] = []
         self._notifiers: list[can.Notifier] = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._capture: BusCapture | None = None
         self._stopped = False
-        # The reason of the safe stop after a fault; None otherwise.
-        self.fault: str | None = None
+        # How the last safe stop went (None before one).
+        self.stop_record: StopRecord | None = None
 
     # ---- lifecycle ------------------------------------------------------
 
@@ -139,6 +208,31 @@ class CanTransport:
     def capture_path(self) -> Path | None:
         """Where the bus capture is written (None: no capture)."""
         return self._capture_path
+
+    @property
+    def fault(self) -> str | None:
+        """The fault that caused the safe stop, if any."""
+        return self.stop_record.reason if self.stop_record else None
+
+    @property
+    def outcome(self) -> str | None:
+        """The fault, and the drives the stop could not confirm; None if all went well."""
+        record = self.stop_record
+        if record is None:
+            return None
+        parts = [record.reason] if record.reason else []
+        stop_ms = f"{self._config.watchdog.stop_deadline_s * 1e3:g} ms"
+        if record.unconfirmed:
+            why = []
+            if record.not_sent:
+                why.append(f"exit frame not sent to {', '.join(record.not_sent)}")
+            if record.not_confirmed:
+                why.append(f"no answer after it from {', '.join(record.not_confirmed)}")
+            parts.append(
+                f"still in motor mode: {', '.join(record.unconfirmed)} "
+                f"({'; '.join(why)} within {stop_ms})"
+            )
+        return "; ".join(parts) or None
 
     def open(self) -> None:
         """Opens every bus (no frame is sent)."""
@@ -160,15 +254,16 @@ class CanTransport:
             for i, bus in enumerate(self._buses)
         ]
         self._stopped = False
-        self.fault = None
+        self.stop_record = None
         log.info("opened %s", ", ".join(self._names))
 
     def close(self) -> None:
         """The safe stop (if not done yet), then closes the buses and capture."""
-        if not self._buses:
-            return
-        self.safe_stop()
-        self._shutdown()
+        with deferred_signals():
+            if not self._buses:
+                return
+            self.safe_stop()
+            self._shutdown()
 
     def _shutdown(self) -> None:
         for notifier in self._notifiers:
@@ -185,49 +280,68 @@ class CanTransport:
         return self
 
     def __exit__(self, exc_type, exc, traceback) -> None:
-        if exc_type is not None and not self._stopped:
-            self.safe_stop(f"{exc_type.__name__}: {exc}" if str(exc) else exc_type.__name__)
-        self.close()
+        with deferred_signals() as signals:
+            if exc_type is not None and not self._stopped:
+                self.safe_stop(_reason_of(exc))
+            self.close()
+            if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+                signals.drop()  # an interrupt is already unwinding
 
     # ---- frames ---------------------------------------------------------
 
-    def _send(self, bus_index: int, arbitration_id: int, data: bytes) -> None:
-        """Sends one frame; raises CanFault if the bus refuses it twice."""
+    def _transmit(self, bus_index: int, arbitration_id: int, data: bytes, timeout: float) -> None:
+        """Sends one frame (raises what python-can raises), then records it."""
         msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
-        bus = self._buses[bus_index]
-        try:
-            try:
-                bus.send(msg, timeout=self._config.watchdog.reply_deadline_s)
-            except can.CanOperationError:
-                time.sleep(_SEND_RETRY_PAUSE_S)
-                bus.send(msg, timeout=self._config.watchdog.reply_deadline_s)
-        except can.CanError as e:
-            raise CanFault(f"bus {bus_index} ({self._names[bus_index]}): send failed: {e}") from e
+        self._buses[bus_index].send(msg, timeout=timeout)
         if self._capture is not None:
-            self._capture.write(sent_copy(msg, self._config.buses[bus_index].channel))
+            self._capture.record_sent(self._config.buses[bus_index].channel, arbitration_id, data)
+
+    def _send_by(self, bus_index: int, arbitration_id: int, data: bytes, deadline: float) -> None:
+        """Sends one frame, retrying until the deadline (monotonic); else CanFault."""
+        while True:
+            try:
+                self._transmit(
+                    bus_index, arbitration_id, data, max(deadline - time.monotonic(), 0.0)
+                )
+                return
+            except (can.CanError, OSError) as e:
+                if time.monotonic() + _SEND_RETRY_PAUSE_S >= deadline:
+                    raise CanFault(
+                        f"bus {bus_index} ({self._names[bus_index]}): send failed: {e}"
+                    ) from e
+                time.sleep(_SEND_RETRY_PAUSE_S)
 
     def _sort(self, item, received: Received, pending: set | None) -> None:
-        """Files one queue item into `received`; drops it from `pending`."""
-        index, msg = item
+        """Files one queue item into `received`; drops it from `pending`.
+
+        With `pending` None (a drain at a tick's start) replies are stale and
+        dropped, but unknown ids and errors still count.
+        """
+        index, arrival, msg = item
+        where = f"bus {index} ({self._names[index]})"
         if isinstance(msg, Exception):
-            received.errors.append(f"bus {index} ({self._names[index]}): {msg}")
+            received.errors.append(f"{where}: {msg}")
         elif msg.is_error_frame:
-            received.errors.append(
-                f"bus {index} ({self._names[index]}): {describe_error_frame(msg)}"
-            )
+            received.errors.append(f"{where}: {describe_error_frame(msg)}")
         elif msg.arbitration_id == self._config.host_id and not msg.is_extended_id:
-            if pending is None:
-                log.debug("late reply on bus %d dropped: %s", index, msg.data.hex(" "))
-                return
-            received.replies.append((index, msg))
-            if msg.data:
-                pending.discard((index, msg.data[0]))
-        elif index == self._config.boom.bus and msg.arbitration_id == self._config.boom.frame_id:
-            received.boom = msg
+            drive = (index, msg.data[0]) if msg.data else None
+            if drive is not None and drive not in self._drives:
+                received.errors.append(f"reply from unknown drive id {msg.data[0]} on bus {index}")
+            elif pending is not None:
+                received.replies.append((index, arrival, msg))
+                pending.discard(drive)
+        elif (
+            index == self._config.boom.bus
+            and msg.arbitration_id == self._config.boom.frame_id
+            and not msg.is_extended_id
+        ):
+            received.boom, received.boom_arrival = msg, arrival
+        else:
+            received.errors.append(f"{where}: frame from unknown id 0x{msg.arbitration_id:03X}")
 
     def _collect(self, received: Received, pending: set, deadline: float, done) -> None:
-        """Sorts arrivals until `done()` or the deadline (monotonic), then drains."""
-        while not done():
+        """Sorts arrivals until `done()`, an error or the deadline, then drains."""
+        while not done() and not received.errors:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
@@ -261,13 +375,13 @@ class CanTransport:
         if not self._buses:
             raise CanFault("the buses are not open")
         self._stopped = False
-        self.fault = None
+        self.stop_record = None
         received = Received()
         self._drain(received, None)
-        for joint, (bus, drive_id) in self.address.items():
-            self._send(bus, drive_id, ENTER_MOTOR_MODE)
         timeout = self._config.watchdog.startup_timeout_s
         deadline = time.monotonic() + timeout
+        for bus, drive_id in self.address.values():
+            self._send_by(bus, drive_id, ENTER_MOTOR_MODE, deadline)
         pending = set(self.address.values())
         self._collect(received, pending, deadline, lambda: not pending)
         if received.errors:
@@ -283,6 +397,8 @@ class CanTransport:
                 + f" did not answer 'enter motor mode' within {timeout:g} s"
             )
         self._collect(received, pending, deadline, lambda: received.boom is not None)
+        if received.errors:
+            raise CanFault(received.errors[0])
         if received.boom is None:
             boom = self._config.boom
             raise CanFault(
@@ -292,24 +408,27 @@ class CanTransport:
         log.info("every drive in motor mode")
         return received
 
-    def exchange(self, commands: dict) -> Received:
+    def exchange(self, commands: dict, deadline: float | None = None) -> Received:
         """Sends each joint's 8-byte command, then collects the replies.
 
-        Replies still queued from earlier ticks are dropped first (they are
-        stale); boom frames and errors are kept. A failed send is an error of
-        the result.
+        `deadline` (monotonic) bounds the sends and the wait; by default
+        `watchdog.reply_deadline_s` from now. Replies still queued from
+        earlier ticks are dropped first (they are stale); boom frames and
+        errors are kept. A send refused until the deadline is an error of
+        the result (the remaining commands are not sent).
         """
         self._require_active()
+        if deadline is None:
+            deadline = time.monotonic() + self._config.watchdog.reply_deadline_s
         received = Received()
         self._drain(received, None)
         try:
             for joint, data in commands.items():
                 bus, drive_id = self.address[joint]
-                self._send(bus, drive_id, data)
+                self._send_by(bus, drive_id, data, deadline)
         except CanFault as e:
             received.errors.append(str(e))
             return received
-        deadline = time.monotonic() + self._config.watchdog.reply_deadline_s
         pending = {self.address[j] for j in commands}
         self._collect(received, pending, deadline, lambda: not pending)
         return received
@@ -317,39 +436,100 @@ class CanTransport:
     def safe_stop(self, reason: str | None = None) -> None:
         """Zero torque, then "exit motor mode", to every drive (once).
 
-        `reason` is the fault that caused it (None for a normal end). Send
-        failures are logged and do not stop the others from being sent; a
-        Ctrl-C meanwhile is raised once every frame is out.
+        `reason` is the fault that caused it (None for a normal end). Frames
+        first: each is retried (a full transmit buffer, a failed send) until
+        `watchdog.stop_deadline_s` after the stop began, the drives taken in
+        turn so that one bus's trouble does not hold up the other's. Then
+        only a reply that arrives after a drive's exit frame confirms it,
+        until the same deadline. Drives unconfirmed are named in `outcome`.
+        Nothing is logged before every frame is out, and SIGINT, SIGTERM and
+        SIGHUP wait until the stop is done (`hardware.signals`).
         """
-        if self._stopped or not self._buses:
-            return
-        self._stopped = True
-        self.fault = reason
-        if reason:
-            log.error("safe stop: %s", reason)
-        else:
-            log.info("stop: zero torque and exit motor mode to every drive")
-        frames = [(j, self._scales[j].torque_command(0.0)) for j in JOINTS]
-        frames += [(j, EXIT_MOTOR_MODE) for j in JOINTS]
-        interrupted = None
-        for joint, data in frames:
-            bus, drive_id = self.address[joint]
-            while True:
-                try:
-                    self._send(bus, drive_id, data)
-                except CanFault as e:
-                    log.error("safe stop of drive %s: %s", joint, e)
-                except KeyboardInterrupt as e:  # send it again (twice is harmless)
-                    interrupted = e
-                    continue
-                break
-        if interrupted is not None:
-            raise interrupted
-        received = Received()
-        pending = set(self.address.values())
-        self._collect(received, pending, time.monotonic() + _STOP_CONFIRM_S, lambda: not pending)
-        if pending:
-            log.warning(
-                "no answer to 'exit motor mode' from %s",
-                ", ".join(j for j, a in self.address.items() if a in pending),
+        with deferred_signals():
+            if self._stopped or not self._buses:
+                return
+            began = time.monotonic()
+            began_at = time.time()
+            deadline = began + self._config.watchdog.stop_deadline_s
+            queued = {j: [self._zero_torque[j], EXIT_MOTOR_MODE] for j in JOINTS}
+            exit_sent: dict[str, float] = {}
+            last_exit_at = None
+            failures: dict[str, str] = {}
+            while queued:
+                progress = False
+                for joint in list(queued):
+                    frames = queued[joint]
+                    bus, drive_id = self.address[joint]
+                    before = time.monotonic()
+                    try:
+                        self._transmit(bus, drive_id, frames[0], timeout=0.0)
+                    except (can.CanError, OSError) as e:
+                        failures[joint] = str(e)
+                        continue
+                    progress = True
+                    frames.pop(0)
+                    if not frames:  # that was the exit frame
+                        exit_sent[joint] = before
+                        last_exit_at = time.time()
+                        del queued[joint]
+                if not queued or time.monotonic() >= deadline:
+                    break
+                if not progress:
+                    time.sleep(_SEND_RETRY_PAUSE_S)
+            confirmed = self._confirm(exit_sent, deadline)
+            self._stopped = True
+            self.stop_record = record = StopRecord(
+                reason=reason,
+                began_at=began_at,
+                last_exit_at=last_exit_at,
+                not_sent=[j for j in JOINTS if j in queued],
+                not_confirmed=[j for j in exit_sent if j not in confirmed],
             )
+            # Every frame is out: now the log.
+            if reason:
+                log.error("safe stop: %s", reason)
+            else:
+                log.info("stop: zero torque and exit motor mode to every drive")
+            for joint in record.not_sent:
+                log.error("safe stop of drive %s: %s", joint, failures.get(joint))
+            if record.unconfirmed:
+                log.error("%s", self.outcome)
+
+    def _confirm(self, exit_sent: dict, deadline: float) -> set:
+        """The joints that answered after their exit frame, by the deadline."""
+        waiting = {self.address[j]: j for j in exit_sent}
+        confirmed = set()
+        while waiting:
+            remaining = deadline - time.monotonic()
+            try:
+                item = self._queue.get(timeout=remaining) if remaining > 0 else None
+            except queue.Empty:
+                item = None
+            if item is None:
+                try:  # what had arrived by the deadline still counts
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+            index, arrival, msg = item
+            if (
+                isinstance(msg, can.Message)
+                and not msg.is_error_frame
+                and msg.arbitration_id == self._config.host_id
+                and msg.data
+            ):
+                joint = waiting.get((index, msg.data[0]))
+                if joint is not None and arrival >= exit_sent[joint]:
+                    confirmed.add(joint)
+                    del waiting[(index, msg.data[0])]
+        return confirmed
+
+
+def _reason_of(exc: BaseException) -> str:
+    """The stop reason of an exception leaving the transport."""
+    describe = getattr(exc, "reason", None)
+    if isinstance(describe, str):
+        return describe
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (SIGINT)"
+    name = type(exc).__name__
+    return f"{name}: {exc}" if str(exc) else name

@@ -1,0 +1,108 @@
+"""SIGINT, SIGTERM and SIGHUP during a run on hardware, and the stop they cannot cancel.
+
+- `raise_on_signals()` (the scope of a hardware session) makes each of the
+  three signals raise `Interrupted`, a KeyboardInterrupt that names its
+  signal: the run unwinds through the transports' safe stop exactly as on
+  Ctrl-C, and the command exits with 128 + the signal's number (130, 143,
+  129) and its name.
+- `deferred_signals()` (the scope of a safe stop) only records them: no
+  burst of interrupts can cut the stop short. When the outermost deferral
+  ends the previous handlers are back, and the first signal that came is
+  delivered to them again (so it still ends the program), unless the caller
+  asks to drop it because an interrupt is already unwinding.
+
+Signal handlers belong to the main thread: elsewhere both do nothing (the
+main thread's handlers then stay in force). The handlers are process-wide by
+nature, so the deferral's state is this module's.
+"""
+
+import contextlib
+import signal
+import threading
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was ended by a signal (Ctrl-C, SIGTERM, SIGHUP)."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def reason(self) -> str:
+        name = signal.Signals(self.signum).name
+        return "interrupted (SIGINT)" if self.signum == signal.SIGINT else f"terminated by {name}"
+
+
+def _raise(signum, frame):
+    raise Interrupted(signum)
+
+
+class _Deferral:
+    """Nesting depth, the handlers it replaced and the signals it recorded."""
+
+    def __init__(self):
+        self.depth = 0
+        self.previous: dict = {}
+        self.pending: list[int] = []
+
+    def record(self, signum, frame) -> None:
+        self.pending.append(signum)
+
+    def drop(self) -> None:
+        """Forgets the signals recorded so far."""
+        self.pending = []
+
+
+_DEFERRAL = _Deferral()
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@contextlib.contextmanager
+def raise_on_signals():
+    """Within: SIGINT, SIGTERM and SIGHUP raise Interrupted (main thread only)."""
+    if not _in_main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _raise) for s in SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """Within: the three signals are recorded, then delivered at the end.
+
+    The context's value has `drop()`: call it to discard what was recorded
+    (an interrupt is already on its way up).
+    """
+    state = _DEFERRAL
+    if not _in_main_thread():
+        yield state
+        return
+    if state.depth == 0:
+        state.pending = []
+        state.previous = {s: signal.signal(s, state.record) for s in SIGNALS}
+    state.depth += 1
+    try:
+        yield state
+    finally:
+        state.depth -= 1
+        if state.depth == 0:
+            for s, handler in state.previous.items():
+                signal.signal(s, handler)
+            pending, state.pending = state.pending, []
+            if pending:
+                signal.raise_signal(pending[0])
