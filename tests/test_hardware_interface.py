@@ -63,8 +63,8 @@ def scenario_with(config: CanHardware) -> Scenario:
 class ScriptedRobot(can.Listener):
     """Drives with scripted joint readings, and a boom node.
 
-    A special frame is answered at once (except by the drives in `deaf`),
-    after a boom frame.
+    A special frame is answered at once, after a boom frame ("exit motor
+    mode" not by the drives in `deaf_to_exit`).
     Like the lockstep emulator, once every drive has a torque command it
     answers them all, the boom node's frame first (on a bus with drives, so
     the host has it once their replies are in); with `moving` the joints
@@ -76,7 +76,7 @@ class ScriptedRobot(can.Listener):
     def __init__(self, config: CanHardware, *, silent=()):
         self._config = config
         self.silent = set(silent)
-        self.deaf = set()
+        self.deaf_to_exit = set()
         self.moving = False
         self.on_tick = None
         self.angles = dict(JOINT_ANGLES)
@@ -103,7 +103,8 @@ class ScriptedRobot(can.Listener):
             self.received_at[joint].append(time.time())
             if special_frame(data):
                 self.send_boom(POSE)
-                if joint not in self.deaf and joint not in self.silent:
+                deaf = joint in self.deaf_to_exit and special_frame(data) == "exit"
+                if not deaf and joint not in self.silent:
                     self._answer(joint)
                 return
             self._waiting.discard(joint)

@@ -161,14 +161,17 @@ class CanHardwareInterface(LeafSystem):
             received = self._transport.exchange(commands, deadline)
         except CanFault as e:
             return self._stop(str(e))
-        now = time.monotonic()
+        # Silences and ages are judged at the end of the wait: a stall of this
+        # thread after the replies came (the OS, another thread) is not a
+        # drive's silence, but the next tick's lateness.
+        now = min(time.monotonic(), deadline)
         measured = context.get_discrete_state(self._measured).CopyToVector()
         book = context.get_discrete_state(self._book).CopyToVector()
         reason = (
             (received.errors[0] if received.errors else None)
             or self._read_replies(received.replies, measured, book, check_jumps=True)
             or self._read_boom(received, t, now, measured, book)
-            or self._check_silence(now, book)
+            or self._check_silence(now, book, self.timing.tick_start)
         )
         if reason is not None:
             return self._stop(reason)
@@ -291,11 +294,12 @@ class CanHardwareInterface(LeafSystem):
         book[_BOOM_TICK] = t
         return None
 
-    def _check_silence(self, now, book) -> str | None:
+    def _check_silence(self, now, book, tick_start) -> str | None:
         timeout = self._config.watchdog.reply_timeout_s
         for j in range(4):
-            silent = now - book[_REPLY_ARRIVALS][j]
-            if silent > timeout:
+            last = book[_REPLY_ARRIVALS][j]
+            silent = now - last
+            if last < tick_start and silent > timeout:  # it did not answer this tick
                 return (
                     f"{self._name(j)}: no reply for {silent * 1e3:.1f} ms "
                     f"(timeout {timeout * 1e3:g} ms)"

@@ -10,11 +10,13 @@ add up) and measures, per tick,
 - its duration (the whole loop's work in the cycle: exchange, controller,
   loggers, Drake): the next tick's arrival - its start.
 
-A tick whose cycle runs past the next slot is a deadline miss. More than
-`watchdog.max_missed_ticks` misses in a row, or a lateness beyond
-`watchdog.max_lateness_s`, is a loop overrun: `pace` returns its reason and
-the interface stops the run. In lockstep (r = 0) ticks follow one another at
-once: durations are measured, slots and misses do not exist.
+A tick whose duration is longer than a slot is a deadline miss (its work
+did not fit; a tick that starts late after one long tick but is itself short
+is catching up, and its lateness tells). More than `watchdog.max_missed_ticks`
+misses in a row, or a lateness beyond `watchdog.max_lateness_s`, is a loop
+overrun: `pace` returns its reason and the interface stops the run. In
+lockstep (r = 0) ticks follow one another at once: durations are measured,
+slots and misses do not exist.
 """
 
 import array
@@ -55,18 +57,20 @@ class LoopTiming:
         now = time.monotonic()
         k = round(t / self.period_s)
         if self._starts:
-            self._durations.append(now - self._starts[-1])
+            duration = now - self._starts[-1]
+            self._durations.append(duration)
+            if self.realtime and duration > self.slot_s:
+                self.misses += 1
+                self._in_a_row += 1
+            else:
+                self._in_a_row = 0
         if not self.realtime:
             self._start(now, 0.0)
             return None
         if self._t0 is None:
             self._t0 = now - k * self.slot_s
         slot = self._t0 + k * self.slot_s
-        if now > slot:  # the previous tick ran into this one's slot
-            self.misses += 1
-            self._in_a_row += 1
-        else:
-            self._in_a_row = 0
+        if now < slot:
             time.sleep(slot - now)
             now = time.monotonic()
         lateness = now - slot

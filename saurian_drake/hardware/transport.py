@@ -41,6 +41,9 @@ log = logging.getLogger(__name__)
 _SEND_RETRY_PAUSE_S = 1e-4
 # Reader threads poll their bus with this timeout (s); closing waits for it.
 _READER_POLL_S = 0.05
+# An exit frame waits at most this long for the answer to the zero torque
+# sent before it (s), so that a later reply answers the exit frame.
+_ZERO_REPLY_WAIT_S = 1e-3
 # Closing waits this long for the capture's writer (s).
 _CAPTURE_CLOSE_S = 1.0
 
@@ -189,6 +192,7 @@ class CanTransport:
         # joint -> (bus index, drive id), in the station's actuation order.
         self.address = {j: (bus_of(config, j), drive_of(config, j).drive_id) for j in JOINTS}
         self._drives = set(self.address.values())
+        self._joint_at = {a: j for j, a in self.address.items()}
         self._zero_torque = {j: JointScale(drive_of(config, j)).torque_command(0.0) for j in JOINTS}
         self._buses: list[can.BusABC] = []
         self._notifiers: list[can.Notifier] = []
@@ -439,26 +443,30 @@ class CanTransport:
         `reason` is the fault that caused it (None for a normal end). Frames
         first: each is retried (a full transmit buffer, a failed send) until
         `watchdog.stop_deadline_s` after the stop began, the drives taken in
-        turn so that one bus's trouble does not hold up the other's. Then
-        only a reply that arrives after a drive's exit frame confirms it,
-        until the same deadline. Drives unconfirmed are named in `outcome`.
-        Nothing is logged before every frame is out, and SIGINT, SIGTERM and
-        SIGHUP wait until the stop is done (`hardware.signals`).
+        turn so that one bus's trouble does not hold up the other's. A
+        drive's exit frame waits for its answer to the zero torque (at most
+        1 ms), so that only a reply arriving after the exit frame, until the
+        same deadline, confirms it. Drives unconfirmed are named in
+        `outcome`. Nothing is logged before every frame is out, and SIGINT,
+        SIGTERM and SIGHUP wait until the stop is done (`hardware.signals`).
         """
         with deferred_signals():
             if self._stopped or not self._buses:
                 return
-            began = time.monotonic()
             began_at = time.time()
-            deadline = began + self._config.watchdog.stop_deadline_s
+            deadline = time.monotonic() + self._config.watchdog.stop_deadline_s
             queued = {j: [self._zero_torque[j], EXIT_MOTOR_MODE] for j in JOINTS}
-            exit_sent: dict[str, float] = {}
+            book = _StopBook()
             last_exit_at = None
             failures: dict[str, str] = {}
             while queued:
+                self._file_stop_replies(book, wait_s=0.0)
                 progress = False
                 for joint in list(queued):
                     frames = queued[joint]
+                    exit_frame = len(frames) == 1
+                    if exit_frame and not book.may_exit(joint):
+                        continue
                     bus, drive_id = self.address[joint]
                     before = time.monotonic()
                     try:
@@ -466,24 +474,30 @@ class CanTransport:
                     except (can.CanError, OSError) as e:
                         failures[joint] = str(e)
                         continue
-                    progress = True
                     frames.pop(0)
-                    if not frames:  # that was the exit frame
-                        exit_sent[joint] = before
+                    progress = True
+                    if exit_frame:
+                        book.exit_sent[joint] = before
                         last_exit_at = time.time()
                         del queued[joint]
+                    else:
+                        book.zero_sent[joint] = before
                 if not queued or time.monotonic() >= deadline:
                     break
                 if not progress:
                     time.sleep(_SEND_RETRY_PAUSE_S)
-            confirmed = self._confirm(exit_sent, deadline)
+            while len(book.confirmed) < len(book.exit_sent):
+                remaining = deadline - time.monotonic()
+                self._file_stop_replies(book, wait_s=remaining)
+                if remaining <= 0:
+                    break
             self._stopped = True
             self.stop_record = record = StopRecord(
                 reason=reason,
                 began_at=began_at,
                 last_exit_at=last_exit_at,
                 not_sent=[j for j in JOINTS if j in queued],
-                not_confirmed=[j for j in exit_sent if j not in confirmed],
+                not_confirmed=[j for j in book.exit_sent if j not in book.confirmed],
             )
             # Every frame is out: now the log.
             if reason:
@@ -495,21 +509,13 @@ class CanTransport:
             if record.unconfirmed:
                 log.error("%s", self.outcome)
 
-    def _confirm(self, exit_sent: dict, deadline: float) -> set:
-        """The joints that answered after their exit frame, by the deadline."""
-        waiting = {self.address[j]: j for j in exit_sent}
-        confirmed = set()
-        while waiting:
-            remaining = deadline - time.monotonic()
-            try:
-                item = self._queue.get(timeout=remaining) if remaining > 0 else None
-            except queue.Empty:
-                item = None
-            if item is None:
-                try:  # what had arrived by the deadline still counts
-                    item = self._queue.get_nowait()
-                except queue.Empty:
-                    break
+    def _file_stop_replies(self, book: "_StopBook", *, wait_s: float) -> None:
+        """Files the replies queued (waiting up to wait_s for one) into the stop's book."""
+        try:
+            item = self._queue.get(timeout=wait_s) if wait_s > 0 else self._queue.get_nowait()
+        except queue.Empty:
+            return
+        while item is not None:
             index, arrival, msg = item
             if (
                 isinstance(msg, can.Message)
@@ -517,11 +523,36 @@ class CanTransport:
                 and msg.arbitration_id == self._config.host_id
                 and msg.data
             ):
-                joint = waiting.get((index, msg.data[0]))
-                if joint is not None and arrival >= exit_sent[joint]:
-                    confirmed.add(joint)
-                    del waiting[(index, msg.data[0])]
-        return confirmed
+                joint = self._joint_at.get((index, msg.data[0]))
+                if joint is not None:
+                    book.file(joint, arrival)
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                item = None
+
+
+class _StopBook:
+    """When the stop's frames went out to each joint, and which answered after them."""
+
+    def __init__(self):
+        self.zero_sent: dict[str, float] = {}
+        self.exit_sent: dict[str, float] = {}
+        self.zero_answered: set[str] = set()
+        self.confirmed: set[str] = set()
+
+    def file(self, joint: str, arrival: float) -> None:
+        if joint in self.exit_sent:
+            if arrival >= self.exit_sent[joint]:
+                self.confirmed.add(joint)
+        elif joint in self.zero_sent and arrival >= self.zero_sent[joint]:
+            self.zero_answered.add(joint)
+
+    def may_exit(self, joint: str) -> bool:
+        """Whether the joint's exit frame may go: its zero torque answered, or 1 ms passed."""
+        return joint in self.zero_answered or (
+            time.monotonic() >= self.zero_sent[joint] + _ZERO_REPLY_WAIT_S
+        )
 
 
 def _reason_of(exc: BaseException) -> str:
