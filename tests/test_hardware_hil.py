@@ -5,9 +5,15 @@ direct simulation; every injected fault ends in the safe stop with its
 reason, in bounded time, each drive's last frame being "exit motor mode".
 """
 
+import json
+import os
 import re
+import signal
+import subprocess
+import sys
 import time
 import uuid
+from pathlib import Path
 
 import can
 import cantools
@@ -22,6 +28,7 @@ from saurian_drake.hardware.config import (
     DelayReplies,
     DropReplies,
     ErrorFrame,
+    FreezeBoom,
     PositionOutOfRange,
     StopBoom,
     StopDrive,
@@ -123,38 +130,53 @@ def test_hil_walks_like_the_direct_simulation(direct, tmp_path, capsys):
     assert ticks <= len(commands) <= ticks + 4
 
 
-# (fault, reason, longest emulated time from the fault's start to the stop, s)
+# (fault, reason, longest emulated time from the fault's start to the stop, s).
+# Silences and ages count in wall-clock time: in lockstep a silent drive
+# costs one 50 ms reply deadline; a drive that does not answer cannot confirm
+# "exit motor mode" either, and is named as still in motor mode.
 FAULTS = [
     (
         StopDrive(joint="k_l", start_s=0.3),
-        r"drive k_l \(id 3, bus 0\): no reply for 6\.0 ms",
-        0.007,
+        r"^drive k_l \(id 3, bus 0\): no reply for 5\d\.\d ms \(timeout 5 ms\); "
+        r"still in motor mode: k_l \(no answer after it from k_l within 20 ms\)$",
+        0.002,
     ),
-    (DropReplies(share=0.6, start_s=0.3), r"drive .*: no reply for 6\.0 ms", 0.2),
+    (DropReplies(share=0.6, start_s=0.3), r"^drive .*: no reply for 5\d\.\d ms", 0.05),
     (
         DelayReplies(joint="h_r", delay_s=0.5, start_s=0.3),
-        r"drive h_r \(id 2, bus 1\): no reply for 6\.0 ms",
-        0.007,
+        r"^drive h_r \(id 2, bus 1\): no reply for 5\d\.\d ms .*still in motor mode: h_r",
+        0.002,
     ),
-    (CorruptBytes(joint="k_l", start_s=0.3), r"drive k_l .*: implausible reply", 0.003),
+    (CorruptBytes(joint="k_l", start_s=0.3), r"^drive k_l .*: implausible reply", 0.003),
+    (
+        CorruptBytes(joint="k_l", start_s=0.3, first_byte=3),
+        r"^drive k_l .*: implausible reply, (rate|torque) ",
+        0.01,
+    ),
     (
         WrongId(joint="k_r", answer_id=9, start_s=0.3),
-        r"reply from unknown drive id 9 on bus 1",
+        r"^reply from unknown drive id 9 on bus 1",
         0.002,
     ),
     (
         PositionOutOfRange(joint="k_l", drift_rad_per_s=20.0, start_s=0.3),
-        r"drive k_l .*: position 2\.4\d* rad beyond its limits \[-0\.1, 2\.4\] rad",
+        # The controller answers the drift hard: k_r may first move faster
+        # than any plausible rate.
+        r"^drive k_(l .*: position 2\.4\d* rad beyond its limits \[-0\.1, 2\.4\] rad"
+        r"|r .*: implausible reply, rate)",
         0.2,
     ),
-    (StopBoom(start_s=0.3), r"boom node: no frame for 11\.0 ms", 0.013),
-    (ErrorFrame(bus=1, start_s=0.3), r"bus 1 \(virtual:saurian_right-\w+\): error frame", 0.002),
-    (BusOff(bus=0, start_s=0.3), r"bus 0 \(virtual:saurian_left-\w+\): bus-off", 0.002),
+    (StopBoom(start_s=0.3), r"^boom node: no frame for 1\d\.\d ms", 0.1),
+    (FreezeBoom(start_s=0.3), r"^boom node: frozen, the same frame for 1\d\.\d ms", 0.1),
+    (ErrorFrame(bus=1, start_s=0.3), r"^bus 1 \(virtual:saurian_right-\w+\): error frame", 0.002),
+    (BusOff(bus=0, start_s=0.3), r"^bus 0 \(virtual:saurian_left-\w+\): bus-off", 0.002),
 ]
 
 
 @pytest.mark.parametrize(
-    "fault, reason, within_s", FAULTS, ids=[type(f[0]).__name__ for f in FAULTS]
+    "fault, reason, within_s",
+    FAULTS,
+    ids=[f"{type(f[0]).__name__}{i}" for i, f in enumerate(FAULTS)],
 )
 def test_every_fault_ends_in_the_safe_stop(fault, reason, within_s, tmp_path):
     scenario = hil_scenario(fault)
@@ -188,5 +210,79 @@ def test_the_command_line_runs_over_virtual_can(tmp_path, capsys):
     assert main(["hardware", str(HIL), "--emulate", "--steps", "2", "--output", str(output)]) == 0
     summary = capsys.readouterr().out
     assert "2 steps over CAN (emulated)" in summary and "stopped cleanly" in summary
-    for name in ("metrics.json", "log.npz", "can.log"):
+    assert "(lockstep)" in summary
+    for name in ("metrics.json", "log.npz", "can.log", "tick_times.png"):
         assert (output / name).is_file()
+    hardware = json.loads((output / "metrics.json").read_text())["hardware"]
+    timing = hardware["timing"]
+    assert timing["mode"] == "lockstep" and timing["ticks"] > 100
+    assert 0 < timing["tick_us"]["median"] <= timing["tick_us"]["p99"] <= timing["tick_us"]["max"]
+    assert hardware["stop"]["reason"] is None and hardware["stop"]["not_confirmed"] == []
+
+
+@pytest.mark.parametrize(
+    "arguments, error",
+    [
+        (
+            [str(HIL), "--steps", "0"],
+            "saurian hardware: error: --steps must be positive, got 0",
+        ),
+        (
+            [str(DIAGRAMS / "walk.yaml"), "--emulate"],
+            f"saurian hardware: error: {DIAGRAMS / 'walk.yaml'}: no `hardware:` section; a run "
+            "on hardware needs the robot's buses, drives and watchdog described there (see "
+            "diagrams/hil_virtual_can.yaml)",
+        ),
+    ],
+    ids=["steps 0", "no hardware section"],
+)
+def test_the_command_line_refuses_bad_input_in_one_line(arguments, error, capsys):
+    assert main(["hardware", *arguments]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [error] and captured.out == ""
+
+
+def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
+    """The fall limit above the hip: a fall at the first tick."""
+    scenario = tmp_path / "fall.yaml"
+    scenario.write_text(HIL.read_text() + "fall:\n  min_hip_height_m: 2.0\n")
+    output = tmp_path / "run"
+    assert main(["hardware", str(scenario), "--emulate", "--output", str(output)]) == 1
+    captured = capsys.readouterr()
+    assert "stopped cleanly" not in captured.out
+    assert re.search(
+        r"safe stop: fall: hip 0\.\d+ m above the ground, below the limit", captured.out
+    )
+    assert re.fullmatch(
+        r"saurian hardware: safe stop: fall: hip 0\.\d+ m above the ground, below the limit\n",
+        captured.err,
+    )
+    stop = json.loads((output / "metrics.json").read_text())["hardware"]["stop"]
+    assert stop["reason"].startswith("fall: ") and stop["not_confirmed"] == []
+    sent = sent_by_host(output / "can.log")
+    assert all(sent[drive_id][-1] == EXIT_MOTOR_MODE for drive_id in (1, 2, 3, 4))
+
+
+def test_sigterm_ends_the_command_in_the_safe_stop_with_143(tmp_path):
+    """The command in a process of its own, walking in lockstep; SIGTERM once
+    its capture shows it walking."""
+    output = tmp_path / "run"
+    command = [sys.executable, "-m", "saurian_drake.cli", "hardware", str(HIL), "--emulate"]
+    process = subprocess.Popen(
+        [*command, "--steps", "50", "--output", str(output)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)},
+    )
+    capture = output / "can.log"
+    deadline = time.monotonic() + 120
+    while not (capture.is_file() and capture.stat().st_size > 200_000):
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)
+    process.send_signal(signal.SIGTERM)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 143, (out, err)
+    assert err.splitlines()[-1] == "saurian hardware: safe stop: terminated by SIGTERM"
+    sent = sent_by_host(capture)
+    assert all(sent[drive_id][-1] == EXIT_MOTOR_MODE for drive_id in (1, 2, 3, 4))

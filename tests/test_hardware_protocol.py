@@ -12,6 +12,7 @@ from saurian_drake.hardware.budget import bus_loads, frame_bits, overloaded
 from saurian_drake.hardware.config import (
     CanBus,
     CanHardware,
+    CorruptBytes,
     Drive,
     DriveRanges,
     check_hardware,
@@ -288,6 +289,15 @@ def test_two_buses_of_two_drives_fit():
         (lambda c: c.buses.append(CanBus(drives=["h_l"])), "hardware.buses"),
         (lambda c: setattr(c.boom, "bus", 3), "hardware.boom.bus"),
         (lambda c: setattr(c, "capture_file", "run.txt"), "hardware.capture_file"),
+        (
+            lambda c: setattr(c.watchdog, "reply_deadline_s", 1e-3),
+            "hardware.watchdog.reply_deadline_s",
+        ),
+        (lambda c: setattr(c.watchdog, "max_command_ratio", 0.5), "hardware.watchdog"),
+        (
+            lambda c: setattr(c.emulator, "faults", [CorruptBytes(first_byte=2)]),
+            "hardware.emulator",
+        ),
     ],
 )
 def test_inconsistent_configurations_name_their_field(change, field):
@@ -295,3 +305,14 @@ def test_inconsistent_configurations_name_their_field(change, field):
     change(config)
     with pytest.raises(ScenarioError, match=re.escape(f"field '{field}'")):
         check_hardware(config, period_s=1e-3)
+
+
+def test_a_reply_deadline_must_fit_the_wall_clock_period():
+    config = CanHardware()
+    config.watchdog.reply_deadline_s = 1e-3
+    with pytest.raises(ScenarioError, match="1 ms is not shorter than the control period"):
+        check_hardware(config, period_s=1e-3)
+    check_hardware(config, period_s=2e-3)
+    config.realtime_rate = 0.0  # lockstep: no wall-clock period to fit
+    config.watchdog.reply_deadline_s = 0.05
+    check_hardware(config, period_s=1e-3)

@@ -119,6 +119,10 @@ def _run_hardware(args) -> int:
     return _walk_on_hardware(args, scenario, output, loads)
 
 
+def _us(value: float | None) -> str:
+    return "-" if value is None else f"{value:.0f} µs"
+
+
 def _fault_of(session) -> str | None:
     return session.fault if session is not None else None
 
@@ -185,8 +189,7 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         f"{m['steps']} steps over CAN{' (emulated)' if args.emulate else ''}, "
         f"{m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s ({m['mean_speed_mps']:.3f} m/s, "
         f"step {m['mean_step_length_m']:.3f} m), {m['realtime_factor']:.1f}x real time; "
-        f"ticks median {t['tick_us']['median']:.0f} µs, p99 {t['tick_us']['p99']:.0f} µs"
-        f"{misses}; "
+        f"ticks median {_us(t['tick_us']['median'])}, p99 {_us(t['tick_us']['p99'])}{misses}; "
         + (f"safe stop: {fault}" if fault else "stopped cleanly")
         + f". Results in {output}/"
         + (f", bus capture {capture}" if capture else "")

@@ -381,7 +381,9 @@ class CanRobotEmulator:
             corrupt = self._active(CorruptBytes, drive)
             if corrupt and self._rng.random() < corrupt.share:
                 first = corrupt.first_byte
-                data[first:] = self._rng.integers(0, 256, len(data) - first, dtype=np.uint8)
+                data[first:] = self._rng.integers(
+                    0, 256, len(data) - first, dtype=np.uint8
+                ).tobytes()
             wrong = self._active(WrongId, drive)
             if wrong:
                 data[0] = wrong.answer_id & 0xFF
