@@ -293,7 +293,10 @@ def test_two_buses_of_two_drives_fit():
             lambda c: setattr(c.watchdog, "reply_deadline_s", 1e-3),
             "hardware.watchdog.reply_deadline_s",
         ),
-        (lambda c: setattr(c.watchdog, "max_command_ratio", 0.5), "hardware.watchdog"),
+        (
+            lambda c: setattr(c.watchdog, "max_command_ratio", 0.5),
+            "hardware.watchdog.max_command_ratio",
+        ),
         (
             lambda c: setattr(c.emulator, "faults", [CorruptBytes(first_byte=2)]),
             "hardware.emulator",
