@@ -299,7 +299,7 @@ def test_two_buses_of_two_drives_fit():
         ),
         (
             lambda c: setattr(c.emulator, "faults", [CorruptBytes(first_byte=2)]),
-            "hardware.emulator",
+            "hardware.emulator.faults[0].first_byte",
         ),
     ],
 )
