@@ -154,8 +154,6 @@ class CanRobotEmulator:
         self._actuation.FixValue(self._context, np.zeros(4))
         self._state = self._station.GetOutputPort("measured_state")
         self._simulator.Initialize()
-        # The measured state after the latest step (replies read only this).
-        self._x = self._state.Eval(self._context).copy()
         self._drives = {j: _EmulatedDrive(j, config) for j in JOINTS}
         self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
         self._faults = list(config.emulator.faults)
@@ -183,6 +181,12 @@ class CanRobotEmulator:
         self.frames_out = 0
         self.fault_started_at: dict[int, float] = {}
         self.exit_received_at: dict[str, float] = {}
+        # The plant after the latest step: its time, measured state and each
+        # drive's reply (the frames' threads read only these, never Drake).
+        self._time = 0.0
+        self._x = np.zeros(14)
+        self._replies: dict[str, bytes] = {}
+        self._stepped()
 
     # ---- lifecycle ------------------------------------------------------
 
@@ -222,7 +226,7 @@ class CanRobotEmulator:
     @property
     def time_s(self) -> float:
         """Emulated time (s)."""
-        return self._context.get_time()
+        return self._time
 
     @property
     def fault_time(self) -> float | None:
@@ -280,29 +284,49 @@ class CanRobotEmulator:
         else:  # "zero"
             p, _ = self._motor_state(drive)
             drive.zero_rad += p
+            self._replies[drive.joint] = self._reply_data(drive)
 
     def _motor_state(self, drive: _EmulatedDrive):
         p = drive.scale.motor_position(self._x[3 + drive.index]) - drive.zero_rad
         return p, drive.scale.motor_velocity(self._x[10 + drive.index])
 
     def _period_passes(self) -> None:
-        """One control period: the plant's step, due bus errors, the boom's frame."""
-        self._step()
-        self._bus_errors()
-        if self.steps % self._boom_every == 0:
-            self._broadcast()
+        """One control period in lockstep (the lock held throughout)."""
+        self._advance(self._torques())
+        self._after_step()
 
-    def _step(self) -> None:
-        """One control period of the plant under the drives' torques."""
+    def _torques(self) -> np.ndarray:
+        """The joint torques the drives apply over the next step (under the lock)."""
         torques = np.zeros(4)
         for drive in self._drives.values():
             p, v = self._motor_state(drive)
             drive.torque_Nm = 0.0 if self._active(StopDrive, drive) else drive.motor_torque(p, v)
             torques[drive.index] = drive.scale.joint_torque(drive.torque_Nm)
+        return torques
+
+    def _advance(self, torques: np.ndarray) -> None:
+        """One control period of the plant (free running: without the lock)."""
         self._actuation.FixValue(self._context, torques)
         self._simulator.AdvanceTo(self._context.get_time() + self._period)
-        self._x = self._state.Eval(self._context).copy()
+
+    def _after_step(self) -> None:
+        """The new state for the replies, due bus errors, the boom's frame (under the lock)."""
+        self._stepped()
         self.steps += 1
+        self._bus_errors()
+        if self.steps % self._boom_every == 0:
+            self._broadcast()
+
+    def _stepped(self) -> None:
+        self._time = self._context.get_time()
+        self._x = self._state.Eval(self._context).copy()
+        self._replies = {j: self._reply_data(d) for j, d in self._drives.items()}
+
+    def _reply_data(self, drive: _EmulatedDrive, position_offset_rad: float = 0.0) -> bytes:
+        p, v = self._motor_state(drive)
+        p += position_offset_rad
+        reply = MitReply(drive.drive_id, p, v, drive.torque_Nm)
+        return encode_reply(reply, drive.scale.drive.ranges)
 
     def _mark(self, index: int) -> None:
         self.fault_started_at.setdefault(index, time.time())
@@ -365,19 +389,16 @@ class CanRobotEmulator:
             drop = self._active(DropReplies, drive)
             if drop and self._rng.random() < drop.share:
                 continue
-            p, v = self._motor_state(drive)
+            data = self._replies[drive.joint]
             drift = self._active(PositionOutOfRange, drive, mark=False)
             if drift:
                 offset = drift.drift_rad_per_s * (self.time_s - drift.start_s)
                 lo, hi = drive.scale.drive.limits_rad
                 if not lo <= self._x[3 + drive.index] + offset <= hi:
                     self._mark(self._faults.index(drift))
-                p += drive.scale.motor_position(offset) - drive.scale.motor_position(0.0)
-            data = bytearray(
-                encode_reply(
-                    MitReply(drive.drive_id, p, v, drive.torque_Nm), drive.scale.drive.ranges
-                )
-            )
+                motor = drive.scale.motor_position(offset) - drive.scale.motor_position(0.0)
+                data = self._reply_data(drive, motor)
+            data = bytearray(data)
             corrupt = self._active(CorruptBytes, drive)
             if corrupt and self._rng.random() < corrupt.share:
                 first = corrupt.first_byte
@@ -409,11 +430,12 @@ class CanRobotEmulator:
                 while self._delayed and self._delayed[0][0] <= now:
                     _, _, bus, msg = heapq.heappop(self._delayed)
                     self._send(bus, msg)
+                torques = None
                 if self.free_running and self._released:
                     if next_slot is None or now - next_slot > _MAX_CATCH_UP_S:
                         next_slot = now
                     if now >= next_slot:
-                        self._period_passes()
+                        torques = self._torques()
                         next_slot += self._slot
                     wake = next_slot
                 else:
@@ -423,6 +445,10 @@ class CanRobotEmulator:
                 wake = min(wake, now + _MAX_NAP_S)
                 if self._delayed:
                     wake = min(wake, self._delayed[0][0])
+            if torques is not None:  # the drives answer meanwhile
+                self._advance(torques)
+                with self._lock:
+                    self._after_step()
             pause = wake - time.monotonic()
             if pause > 0:
                 self._stopping.wait(timeout=pause)

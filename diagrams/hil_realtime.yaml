@@ -1,0 +1,45 @@
+# Hardware in the loop in real time, without hardware: the walking
+# controller on the CAN hardware branch over python-can's in-process virtual
+# interface, against the free-running emulator (its plant stepped at 1 kHz on
+# its own wall clock, in a thread of its own), with the real-robot watchdog:
+# `saurian hardware diagrams/hil_realtime.yaml --emulate`. Each tick owns its
+# 1 ms slot of the wall clock; replies are awaited 0.8 ms at most; more than
+# 3 deadline misses in a row or a tick 5 ms late is a loop overrun. The buses
+# are those of hil_virtual_can.yaml (two of two drives, boom on the first).
+steps: 20
+terrain: !Flat {}
+gait:
+  step_length_m: 0.15
+  initial_step_length_m: 0.15
+  trajectory:
+    tau_sl_s: 0.05
+    k_tau_per_s: 5.0
+  detector:
+    # No foot sensors on the hardware branch: the exchange is found from
+    # kinematics (see hil_virtual_can.yaml).
+    height_tolerance_m: 0.0001
+controller:
+  roots: [-40, -50, -60, -65, -70, -75]
+  period_s: 0.001
+hardware:
+  buses:
+  - interface: virtual
+    channel: saurian_left
+    bitrate: 1000000
+    drives: [h_l, k_l]
+  - interface: virtual
+    channel: saurian_right
+    bitrate: 1000000
+    drives: [h_r, k_r]
+  boom:
+    bus: 0
+  watchdog:
+    # The real robot's: below the 1 ms period (wall clock).
+    reply_deadline_s: 0.0008
+    reply_timeout_s: 0.005
+    boom_timeout_s: 0.01
+    max_missed_ticks: 3
+    max_lateness_s: 0.005
+    stop_deadline_s: 0.02
+  realtime_rate: 1.0
+  capture_file: can.log

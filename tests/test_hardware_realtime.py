@@ -1,0 +1,181 @@
+"""The hardware loop in real time, against the free-running emulator.
+
+The station runs on its wall-clock schedule (1 kHz) under a joint PD made of
+Drake's compiled primitives (a few µs a tick), over python-can's virtual
+bus, against the emulator stepping its plant on its own wall clock: the
+schedule and the watchdog are measured without the walking controller's
+cost. For each fault the emulator injects, the time from the moment the
+fault acted to the last "exit motor mode" a drive received is measured by
+the wall clock and must be at most 20 ms (the README's table prints these).
+"""
+
+import re
+import time
+import uuid
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Sine
+
+from saurian_drake.hardware.config import (
+    JOINTS,
+    BusOff,
+    CorruptBytes,
+    DelayReplies,
+    DropReplies,
+    ErrorFrame,
+    FreezeBoom,
+    PositionOutOfRange,
+    StopBoom,
+    StopDrive,
+    WrongId,
+    drive_of,
+)
+from saurian_drake.hardware.emulator import CanRobotEmulator
+from saurian_drake.hardware.protocol import EXIT_MOTOR_MODE, JointScale
+from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
+from saurian_drake.hardware.transport import CanTransport
+from saurian_drake.scenario import load_scenario
+from saurian_drake.simulate import initial_state
+from tests.test_scenario import DIAGRAMS
+
+REALTIME = DIAGRAMS / "hil_realtime.yaml"
+# The posture held, and the hips' sway about it (rad, Hz): the joints move,
+# so a frozen boom node can be told from a robot standing still.
+POSTURE = np.array([-0.3, 0.3, 0.1, 0.1])
+SWAY_RAD, SWAY_HZ = 0.1, 2.0
+KP, KD = 15.0, 0.5
+
+
+def realtime_scenario(*faults):
+    """hil_realtime.yaml standing on buses of unique names, with the emulator's faults."""
+    scenario = load_scenario(REALTIME)
+    tag = uuid.uuid4().hex[:8]
+    for bus in scenario.hardware.buses:
+        bus.channel = f"{bus.channel}-{tag}"
+    scenario.initial.joints_rad = list(POSTURE)
+    scenario.hardware.emulator.faults = list(faults)
+    return scenario
+
+
+def held_station(scenario):
+    """The CAN station under u = KP (q_d(t) - q) - KD q̇, q_d swaying the hips."""
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeCanHardwareStation(scenario))
+    gain = np.zeros((4, 14))
+    gain[:, 3:7] = -KP * np.eye(4)
+    gain[:, 10:14] = -KD * np.eye(4)
+    feedback = builder.AddSystem(MatrixGain(gain))
+    posture = builder.AddSystem(ConstantVectorSource(KP * POSTURE))
+    sway = builder.AddSystem(
+        Sine(
+            KP * SWAY_RAD * np.array([1.0, -1.0, 0.0, 0.0]),
+            2 * np.pi * SWAY_HZ * np.ones(4),
+            np.zeros(4),
+        )
+    )
+    torques = builder.AddSystem(Adder(3, 4))
+    builder.Connect(station.GetOutputPort("measured_state"), feedback.get_input_port())
+    builder.Connect(feedback.get_output_port(), torques.get_input_port(0))
+    builder.Connect(posture.get_output_port(), torques.get_input_port(1))
+    builder.Connect(sway.get_output_port(0), torques.get_input_port(2))
+    builder.Connect(torques.get_output_port(), station.GetInputPort("actuation"))
+    return builder.Build()
+
+
+def run_held(scenario, duration_s):
+    """(status message, session, emulator) of a held run in real time."""
+    emulator = CanRobotEmulator(scenario, initial_state=initial_state(scenario))
+    with emulator:
+        with hardware_session() as session:
+            simulator = Simulator(held_station(scenario))
+            simulator.Initialize()
+            status = simulator.AdvanceTo(duration_s)
+    return status.message(), session, emulator
+
+
+def test_the_free_running_emulator_keeps_its_own_clock():
+    """Once every drive has had a torque command, the plant steps at 1 kHz of
+    wall time whether the host sends or not, and the boom node broadcasts."""
+    scenario = realtime_scenario()
+    config = scenario.hardware
+    zero = {j: JointScale(drive_of(config, j)).torque_command(0.0) for j in JOINTS}
+    with CanRobotEmulator(scenario, initial_state=initial_state(scenario)) as dut:
+        with CanTransport(config) as host:
+            host.start()
+            assert dut.steps == 0  # held until the first command set
+            host.exchange(zero)
+            began, steps = time.monotonic(), dut.steps
+            time.sleep(0.3)
+            elapsed, stepped = time.monotonic() - began, dut.steps - steps
+            booms = host.exchange(zero).boom
+    assert stepped == pytest.approx(elapsed / 1e-3, rel=0.1)
+    assert booms is not None
+
+
+def test_the_loop_keeps_its_wall_clock_schedule(capsys):
+    """One second held at 1 kHz: the command period by the tick starts."""
+    message, session, _ = run_held(realtime_scenario(), 1.0)
+    assert message == "" and session.fault is None, message
+    timing = session.interfaces[0].timing.summary()
+    with capsys.disabled():
+        print(
+            f"\nheld station in real time: {timing['ticks']} ticks, command period median "
+            f"{timing['command_period_us']['median']:.0f} µs, p99 "
+            f"{timing['command_period_us']['p99']:.0f} µs; tick median "
+            f"{timing['tick_us']['median']:.0f} µs, {timing['deadline_misses']} misses, worst "
+            f"lateness {timing['worst_lateness_us']:.0f} µs"
+        )
+    assert timing["ticks"] == pytest.approx(1000, abs=2)
+    assert timing["command_period_us"]["median"] == pytest.approx(1000, rel=0.02)
+    assert timing["deadline_miss_share"] < 0.02
+
+
+# (fault, reason); each starts at 0.1 s of emulated time.
+FAULTS = [
+    (StopDrive(joint="k_l", start_s=0.1), r"^drive k_l \(id 3, bus 0\): no reply for 5\.\d ms"),
+    (DropReplies(joint="h_r", share=1.0, start_s=0.1), r"^drive h_r .*: no reply for 5\.\d ms"),
+    (DelayReplies(joint="h_r", delay_s=0.5, start_s=0.1), r"^drive h_r .*: no reply for 5\.\d"),
+    (CorruptBytes(joint="k_l", start_s=0.1), r"^drive k_l .*: implausible reply"),
+    (
+        CorruptBytes(joint="k_l", start_s=0.1, first_byte=3),
+        r"^drive k_l .*: implausible reply, (rate|torque) ",
+    ),
+    (WrongId(joint="k_r", answer_id=9, start_s=0.1), r"^reply from unknown drive id 9 on bus 1$"),
+    (
+        PositionOutOfRange(joint="k_l", drift_rad_per_s=20.0, start_s=0.1),
+        r"^drive k_l .*: position 2\.4\d* rad beyond its limits",
+    ),
+    (StopBoom(start_s=0.1), r"^boom node: no frame for 10\.\d ms"),
+    (FreezeBoom(start_s=0.1), r"^boom node: frozen, the same frame for 1\d\.\d ms"),
+    (ErrorFrame(bus=1, start_s=0.1), r"^bus 1 \(virtual:saurian_right-\w+\): error frame"),
+    (BusOff(bus=0, start_s=0.1), r"^bus 0 \(virtual:saurian_left-\w+\): bus-off"),
+]
+FAULT_IDS = [
+    "StopDrive",
+    "DropReplies",
+    "DelayReplies",
+    "CorruptBytes",
+    "CorruptBytes rate/torque",
+    "WrongId",
+    "PositionOutOfRange",
+    "StopBoom",
+    "FreezeBoom",
+    "ErrorFrame",
+    "BusOff",
+]
+
+
+@pytest.mark.parametrize("fault, reason", FAULTS, ids=FAULT_IDS)
+def test_every_fault_stops_within_20_ms_in_real_time(fault, reason, capsys, request):
+    message, session, emulator = run_held(realtime_scenario(fault), 1.0)
+    assert re.search(reason, session.fault), session.fault
+    assert message == f"safe stop: {session.fault.split('; still in motor mode')[0]}"
+    for joint in JOINTS:
+        assert emulator.last_received[joint] == EXIT_MOTOR_MODE, joint
+    stop_ms = 1e3 * (max(emulator.exit_received_at.values()) - emulator.fault_time)
+    with capsys.disabled():
+        print(f"\n{request.node.callspec.id}: fault to last exit frame {stop_ms:.1f} ms")
+    assert 0 < stop_ms <= 20.0
