@@ -8,6 +8,7 @@ import time
 import traceback
 from pathlib import Path
 
+import can
 import yaml
 
 from saurian_drake.errors import SaurianError, ScenarioError
@@ -173,7 +174,10 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         "capture": str(capture) if capture else None,
         "emulated": bool(args.emulate),
         "bus_load": [dataclasses.asdict(load) for load in loads],
-        "timing": timing.summary(),
+        "timing": {
+            **timing.summary(),
+            "duplicate_replies": session.interfaces[0].duplicate_replies,
+        },
         "stop": dataclasses.asdict(stop) if stop else None,
     }
     write_outputs(result, output)
@@ -213,17 +217,24 @@ def _run_emulate(args) -> int:
             "between two processes"
         )
     capture = Path(args.output) / config.capture_file if config.capture_file else None
-    with CanRobotEmulator(scenario, capture_path=capture) as emulator:
+    emulator = CanRobotEmulator(scenario, capture_path=capture)
+    try:
+        emulator.__enter__()
+    except (can.CanError, OSError, ValueError, ImportError) as e:
+        emulator.__exit__(None, None, None)
+        raise SaurianError(f"the scenario's buses cannot be opened: {e}") from None
+    try:
         log.info(
             "emulating the robot%s; Ctrl-C ends",
             f" for {args.duration:g} s" if args.duration else "",
         )
         end = time.monotonic() + args.duration if args.duration else float("inf")
-        try:
-            while time.monotonic() < end:
-                time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
-        except KeyboardInterrupt:
-            pass
+        while time.monotonic() < end:
+            time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.__exit__(None, None, None)
     print(
         f"emulated {emulator.steps} plant steps ({emulator.time_s:.3f} s), "
         f"{emulator.frames_in} frames in, {emulator.frames_out} out"

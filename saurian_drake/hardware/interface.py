@@ -91,6 +91,8 @@ class CanHardwareInterface(LeafSystem):
         self._command_bounds = [
             watchdog.max_command_ratio * s.drive.max_torque_Nm for s in self._scales
         ]
+        # Replies of a drive that came twice in one tick (one of them late).
+        self.duplicate_replies = 0
         self.timing = LoopTiming(
             period_s=period_s,
             realtime_rate=config.realtime_rate,
@@ -219,7 +221,13 @@ class CanHardwareInterface(LeafSystem):
                 return f"malformed reply on bus {bus}: {msg.dlc} bytes {msg.data.hex(' ')}"
             j = self._joint_of[(bus, msg.data[0])]
             if j in answered:
-                log.warning("%s answered twice in one tick; the newest counts", self._name(j))
+                self.duplicate_replies += 1
+                if self.duplicate_replies == 1:
+                    log.warning(
+                        "%s answered twice in one tick (a late reply); the newest counts, "
+                        "later ones are counted in hardware.timing",
+                        self._name(j),
+                    )
             answered.add(j)
             scale = self._scales[j]
             drive = scale.drive
