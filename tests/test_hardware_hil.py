@@ -67,12 +67,8 @@ def step_lengths(result) -> np.ndarray:
 def run_hil(scenario, capture_dir, steps=STEPS):
     with CanRobotEmulator(scenario) as emulator:
         with hardware_session(capture_dir) as session:
-            result = walk(
-                scenario=scenario,
-                steps=steps,
-                hardware=True,
-                realtime_rate=scenario.hardware.realtime_rate,
-            )
+            # Paced, in real time, by the interface's own schedule.
+            result = walk(scenario=scenario, steps=steps, hardware=True)
     return result, session, emulator
 
 
