@@ -1,11 +1,15 @@
 # Hardware in the loop in real time, without hardware: the walking
-# controller on the CAN hardware branch over python-can's in-process virtual
-# interface, against the free-running emulator (its plant stepped at 1 kHz on
-# its own wall clock, in a thread of its own), with the real-robot watchdog:
-# `saurian hardware diagrams/hil_realtime.yaml --emulate`. Each tick owns its
-# 1 ms slot of the wall clock; replies are awaited 0.8 ms at most; more than
-# 3 deadline misses in a row or a tick 5 ms late is a loop overrun. The buses
-# are those of hil_virtual_can.yaml (two of two drives, boom on the first).
+# controller on the CAN hardware branch against the free-running emulator
+# (its plant stepped at 1 kHz on its own wall clock) with the real-robot
+# watchdog: `saurian hardware diagrams/hil_realtime.yaml --emulate`. Each
+# tick owns its 1 ms slot of the wall clock; replies are awaited 0.8 ms at
+# most; more than 3 deadline misses in a row or a tick 5 ms late is a loop
+# overrun. The two buses (two drives each, the boom on the first) are
+# emulated buses between processes of this machine (UDP on 127.0.0.1 only,
+# ports 47000-47003): --emulate then runs the emulator in a process of its
+# own. On python-can's virtual interface it would have to share the host's
+# process and interpreter lock, which on this machine costs the reply about
+# 0.6 ms of the 1 ms period (see the README).
 steps: 20
 terrain: !Flat {}
 gait:
@@ -23,12 +27,12 @@ controller:
   period_s: 0.001
 hardware:
   buses:
-  - interface: virtual
-    channel: saurian_left
+  - interface: saurian_loopback
+    channel: "47000"
     bitrate: 1000000
     drives: [h_l, k_l]
-  - interface: virtual
-    channel: saurian_right
+  - interface: saurian_loopback
+    channel: "47002"
     bitrate: 1000000
     drives: [h_r, k_r]
   boom:

@@ -1,23 +1,36 @@
 """The hardware loop in real time, against the free-running emulator.
 
 The station runs on its wall-clock schedule (1 kHz) under a joint PD made of
-Drake's compiled primitives (a few µs a tick), over python-can's virtual
-bus, against the emulator stepping its plant on its own wall clock: the
-schedule and the watchdog are measured without the walking controller's
-cost. For each fault the emulator injects, the time from the moment the
-fault acted to the last "exit motor mode" a drive received is measured by
-the wall clock and must be at most 20 ms (the README's table prints these).
+Drake's compiled primitives (a few µs a tick), over loopback buses, against
+the emulator in a process of its own stepping its plant on its own wall
+clock (diagrams/hil_realtime.yaml): the schedule and the watchdog are
+measured without the walking controller's cost. For each fault, the time
+from the moment it acted to the last "exit motor mode" a drive received is
+measured by the wall clock and must be at most 20 ms (the README's table
+prints these).
 """
 
+import os
+import random
 import re
+import signal
+import socket
 import time
 import uuid
 
+import can
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Sine
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    MatrixGain,
+    Sine,
+    TrajectorySource,
+)
+from pydrake.trajectories import PiecewisePolynomial
 
 from saurian_drake.hardware.config import (
     JOINTS,
@@ -33,7 +46,8 @@ from saurian_drake.hardware.config import (
     WrongId,
     drive_of,
 )
-from saurian_drake.hardware.emulator import CanRobotEmulator
+from saurian_drake.hardware.emulator import CanRobotEmulator, EmulatorProcess
+from saurian_drake.hardware.loopback import LoopbackBus
 from saurian_drake.hardware.protocol import EXIT_MOTOR_MODE, JointScale
 from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
 from saurian_drake.hardware.transport import CanTransport
@@ -49,19 +63,37 @@ SWAY_RAD, SWAY_HZ = 0.1, 2.0
 KP, KD = 15.0, 0.5
 
 
+def free_ports(count: int) -> int:
+    """The first of `count` consecutive free UDP ports of 127.0.0.1."""
+    while True:
+        first = random.randrange(20000, 60000)
+        sockets = []
+        try:
+            for port in range(first, first + count):
+                sockets.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
+                sockets[-1].bind(("127.0.0.1", port))
+            return first
+        except OSError:
+            continue
+        finally:
+            for s in sockets:
+                s.close()
+
+
 def realtime_scenario(*faults):
-    """hil_realtime.yaml standing on buses of unique names, with the emulator's faults."""
+    """hil_realtime.yaml standing, on free ports, with the emulator's faults."""
     scenario = load_scenario(REALTIME)
-    tag = uuid.uuid4().hex[:8]
-    for bus in scenario.hardware.buses:
-        bus.channel = f"{bus.channel}-{tag}"
+    first = free_ports(2 * len(scenario.hardware.buses))
+    for i, bus in enumerate(scenario.hardware.buses):
+        bus.channel = str(first + 2 * i)
     scenario.initial.joints_rad = list(POSTURE)
     scenario.hardware.emulator.faults = list(faults)
     return scenario
 
 
-def held_station(scenario):
-    """The CAN station under u = KP (q_d(t) - q) - KD q̇, q_d swaying the hips."""
+def held_station(scenario, kick=None):
+    """The CAN station under u = KP (q_d(t) - q) - KD q̇, q_d swaying the hips,
+    plus the torques of the trajectory `kick`, if any."""
     builder = DiagramBuilder()
     station = builder.AddSystem(MakeCanHardwareStation(scenario))
     gain = np.zeros((4, 14))
@@ -76,19 +108,21 @@ def held_station(scenario):
             np.zeros(4),
         )
     )
-    torques = builder.AddSystem(Adder(3, 4))
+    torques = builder.AddSystem(Adder(3 if kick is None else 4, 4))
     builder.Connect(station.GetOutputPort("measured_state"), feedback.get_input_port())
     builder.Connect(feedback.get_output_port(), torques.get_input_port(0))
     builder.Connect(posture.get_output_port(), torques.get_input_port(1))
     builder.Connect(sway.get_output_port(0), torques.get_input_port(2))
+    if kick is not None:
+        source = builder.AddSystem(TrajectorySource(kick))
+        builder.Connect(source.get_output_port(), torques.get_input_port(3))
     builder.Connect(torques.get_output_port(), station.GetInputPort("actuation"))
     return builder.Build()
 
 
 def run_held(scenario, duration_s):
     """(status message, session, emulator) of a held run in real time."""
-    emulator = CanRobotEmulator(scenario, initial_state=initial_state(scenario))
-    with emulator:
+    with EmulatorProcess(scenario, initial_state=initial_state(scenario)) as emulator:
         with hardware_session() as session:
             simulator = Simulator(held_station(scenario))
             simulator.Initialize()
@@ -98,8 +132,12 @@ def run_held(scenario, duration_s):
 
 def test_the_free_running_emulator_keeps_its_own_clock():
     """Once every drive has had a torque command, the plant steps at 1 kHz of
-    wall time whether the host sends or not, and the boom node broadcasts."""
+    wall time whether the host sends or not, and the boom node broadcasts
+    (in this process, on virtual buses)."""
     scenario = realtime_scenario()
+    tag = uuid.uuid4().hex[:8]
+    for bus in scenario.hardware.buses:
+        bus.interface, bus.channel = "virtual", f"free-{bus.channel}-{tag}"
     config = scenario.hardware
     zero = {j: JointScale(drive_of(config, j)).torque_command(0.0) for j in JOINTS}
     with CanRobotEmulator(scenario, initial_state=initial_state(scenario)) as dut:
@@ -150,8 +188,8 @@ FAULTS = [
     ),
     (StopBoom(start_s=0.1), r"^boom node: no frame for 10\.\d ms"),
     (FreezeBoom(start_s=0.1), r"^boom node: frozen, the same frame for 1\d\.\d ms"),
-    (ErrorFrame(bus=1, start_s=0.1), r"^bus 1 \(virtual:saurian_right-\w+\): error frame"),
-    (BusOff(bus=0, start_s=0.1), r"^bus 0 \(virtual:saurian_left-\w+\): bus-off"),
+    (ErrorFrame(bus=1, start_s=0.1), r"^bus 1 \(saurian_loopback:\d+\): error frame"),
+    (BusOff(bus=0, start_s=0.1), r"^bus 0 \(saurian_loopback:\d+\): bus-off"),
 ]
 FAULT_IDS = [
     "StopDrive",
@@ -178,4 +216,98 @@ def test_every_fault_stops_within_20_ms_in_real_time(fault, reason, capsys, requ
     stop_ms = 1e3 * (max(emulator.exit_received_at.values()) - emulator.fault_time)
     with capsys.disabled():
         print(f"\n{request.node.callspec.id}: fault to last exit frame {stop_ms:.1f} ms")
+    assert 0 < stop_ms <= 20.0
+
+
+def _stall(monkeypatch, n, action):
+    """Runs action() right after the host's n-th exchange; returns when it ran."""
+    real = CanTransport.exchange
+    calls = {"n": 0}
+    at = {}
+
+    def exchange(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == n:
+            at["t"] = time.time()
+            action()
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(CanTransport, "exchange", exchange)
+    return at
+
+
+def _sigterm():
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _ctrl_c_burst():
+    for _ in range(20):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1e-4)
+
+
+def _transmit_buffer_full(monkeypatch):
+    """Every host send refused for 15 ms (the emulator is another process)."""
+    real_send = LoopbackBus.send
+    until = time.monotonic() + 0.015
+
+    def send(self, msg, timeout=None):
+        if time.monotonic() < until:
+            raise can.CanOperationError("Transmit buffer full")
+        return real_send(self, msg, timeout)
+
+    monkeypatch.setattr(LoopbackBus, "send", send)
+
+
+HOST_FAULTS = {
+    "SIGTERM": (lambda mp: _sigterm(), r"^terminated by SIGTERM$"),
+    "Ctrl-C burst": (lambda mp: _ctrl_c_burst(), r"^interrupted \(SIGINT\)$"),
+    "loop stall 8 ms": (lambda mp: time.sleep(0.008), r"^loop overrun: the tick at t = "),
+    "transmit buffer full 15 ms": (
+        _transmit_buffer_full,
+        r"^bus \d \(saurian_loopback:\d+\): send failed: Transmit buffer full$",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(HOST_FAULTS))
+def test_host_faults_stop_within_20_ms_in_real_time(name, monkeypatch, capsys):
+    """At the 300th tick: a signal, a stall of the loop, a full transmit buffer."""
+    inject, reason = HOST_FAULTS[name]
+    at = _stall(monkeypatch, 300, lambda: inject(monkeypatch))
+    scenario = realtime_scenario()
+    with EmulatorProcess(scenario, initial_state=initial_state(scenario)) as emulator:
+        try:
+            with hardware_session() as session:
+                simulator = Simulator(held_station(scenario))
+                simulator.Initialize()
+                simulator.AdvanceTo(1.0)
+        except KeyboardInterrupt:
+            pass
+    assert re.search(reason, session.fault), session.fault
+    for joint in JOINTS:
+        assert emulator.last_received[joint] == EXIT_MOTOR_MODE, joint
+    stop_ms = 1e3 * (max(emulator.exit_received_at.values()) - at["t"])
+    with capsys.disabled():
+        print(f"\n{name}: fault to last exit frame {stop_ms:.1f} ms")
+    assert 0 < stop_ms <= 20.0
+
+
+def test_a_controller_fault_stops_within_20_ms_in_real_time(capsys):
+    """The PD's torque command jumps to 1e6 N·m at 0.3 s."""
+    scenario = realtime_scenario()
+    kick = np.zeros((4, 3))
+    kick[0, 1:] = 1e6
+    kick = PiecewisePolynomial.ZeroOrderHold([0.0, 0.3, 10.0], kick)
+    with EmulatorProcess(scenario, initial_state=initial_state(scenario)) as emulator:
+        with hardware_session() as session:
+            simulator = Simulator(held_station(scenario, kick=kick))
+            simulator.Initialize()
+            status = simulator.AdvanceTo(1.0)
+    assert "controller fault: torque command h_l = 1e+06 N·m" in status.message()
+    # Found in the tick that computed it: from the stop's start.
+    began = session.transports[0].stop_record.began_at
+    stop_ms = 1e3 * (max(emulator.exit_received_at.values()) - began)
+    with capsys.disabled():
+        print(f"\ncontroller fault: detection to last exit frame {stop_ms:.1f} ms")
     assert 0 < stop_ms <= 20.0

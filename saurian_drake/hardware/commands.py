@@ -12,6 +12,7 @@ import can
 import yaml
 
 from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.hardware import loopback
 from saurian_drake.hardware.budget import bus_loads, overloaded
 from saurian_drake.hardware.config import JOINTS, bus_of, check_hardware, drive_of
 from saurian_drake.hardware.signals import Interrupted
@@ -130,7 +131,7 @@ def _fault_of(session) -> str | None:
 
 def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     """The run; every way it ends is one line on stderr and an exit code."""
-    from saurian_drake.hardware.emulator import CanRobotEmulator
+    from saurian_drake.hardware.emulator import CanRobotEmulator, EmulatorProcess
     from saurian_drake.hardware.station import hardware_session
     from saurian_drake.walk import walk, write_outputs
 
@@ -138,7 +139,9 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     try:
         with contextlib.ExitStack() as stack:
             if args.emulate:
-                stack.enter_context(CanRobotEmulator(scenario))
+                # Buses between processes: the emulator gets a process of its own.
+                between = all(b.interface == loopback.INTERFACE for b in scenario.hardware.buses)
+                stack.enter_context((EmulatorProcess if between else CanRobotEmulator)(scenario))
             session = stack.enter_context(hardware_session(output))
             # Paced by the interface's own schedule, not by the simulator.
             result = walk(scenario=scenario, steps=args.steps, hardware=True)
@@ -291,10 +294,10 @@ def register(subparsers) -> None:
     hardware.add_argument(
         "--emulate",
         action="store_true",
-        help="also run the emulated drives and boom node in this "
-        "process, on the scenario's buses (with the virtual "
-        "interface: the whole robot over CAN without hardware); free running "
-        "on its own wall clock in real time, in lockstep at realtime_rate 0",
+        help="also run the emulated drives and boom node, on the scenario's buses: "
+        "in this process on the virtual interface, in a process of its own on "
+        "saurian_loopback buses (the whole robot over CAN without hardware); free "
+        "running on its own wall clock in real time, in lockstep at realtime_rate 0",
     )
     hardware.set_defaults(func=_run_hardware)
 

@@ -19,7 +19,9 @@ contact plant). It has two clocks, chosen by `hardware.realtime_rate`:
   computed from is one period old when it is applied).
 
 Special frames are answered at once with the current state; while the plant
-waits the boom node repeats its frame every 20 ms of wall time.
+waits the boom node repeats its frame at its period (free running) or every
+20 ms of wall time (lockstep). `EmulatorProcess` runs it in a process of its
+own, for buses between processes (`hardware.loopback`).
 
 A drive applies t = kp (p - p_m) + kd (v - v_m) + t_ff (motor side, clamped
 to its torque range) in motor mode, nothing otherwise. The faults of
@@ -33,6 +35,9 @@ joint's limits) and each drive's last "exit motor mode" (`exit_received_at`).
 
 import heapq
 import logging
+import multiprocessing
+import select
+import signal
 import threading
 import time
 from pathlib import Path
@@ -41,6 +46,7 @@ import can
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from saurian_drake.hardware import loopback
 from saurian_drake.hardware.config import (
     JOINTS,
     BusOff,
@@ -74,12 +80,19 @@ from saurian_drake.hardware.transport import BusCapture
 
 log = logging.getLogger(__name__)
 
-# Boom frames repeat this often (s, wall clock) while the plant waits.
+# Boom frames repeat this often (s, wall clock) while the lockstep plant waits.
 _IDLE_BROADCAST_S = 0.02
 # The emulator's thread wakes at least this often (s): a reply may be due.
 _MAX_NAP_S = 0.005
 # A free-running plant more than this late (s) gives up catching up.
 _MAX_CATCH_UP_S = 0.05
+
+
+def _has_fileno(bus: can.BusABC) -> bool:
+    try:
+        return bus.fileno() >= 0
+    except NotImplementedError:
+        return False
 
 
 class _EmulatedDrive:
@@ -138,6 +151,9 @@ class CanRobotEmulator:
         self.free_running = config.realtime_rate > 0
         self._slot = self._period / config.realtime_rate if self.free_running else 0.0
         self._boom_every = max(1, round(config.boom.period_s / self._period))
+        # While the plant waits, the boom node repeats its frame this often
+        # (s, wall clock): at its own period when free running.
+        self._idle_broadcast_s = config.boom.period_s if self.free_running else _IDLE_BROADCAST_S
         self._station = MakeSaurianStation(scenario)
         self._simulator = Simulator(self._station)
         self._context = self._simulator.get_mutable_context()
@@ -192,15 +208,22 @@ class CanRobotEmulator:
 
     def __enter__(self) -> "CanRobotEmulator":
         for bus in self._config.buses:
+            # On a loopback bus the emulator is the robot's end.
+            end = {"node": "robot"} if bus.interface == loopback.INTERFACE else {}
             self._buses.append(
-                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
+                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end)
             )
         if self._capture_path is not None:
             self._capture = BusCapture(self._capture_path)
-        self._notifiers = [
-            can.Notifier(bus, [_BusListener(self, i)], timeout=0.05)
-            for i, bus in enumerate(self._buses)
-        ]
+        # Buses with a file descriptor (loopback, socketcan) are read by the
+        # clock's own thread, waiting on all of them at once: no thread
+        # switch between a frame and its answer. Others get a reader thread.
+        self._selectable = all(_has_fileno(bus) for bus in self._buses)
+        if not self._selectable:
+            self._notifiers = [
+                can.Notifier(bus, [_BusListener(self, i)], timeout=0.05)
+                for i, bus in enumerate(self._buses)
+            ]
         self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
         self._thread.start()
         log.info(
@@ -439,9 +462,9 @@ class CanRobotEmulator:
                         next_slot += self._slot
                     wake = next_slot
                 else:
-                    if now - self._last_broadcast >= _IDLE_BROADCAST_S:
+                    if now - self._last_broadcast >= self._idle_broadcast_s:
                         self._broadcast()
-                    wake = self._last_broadcast + _IDLE_BROADCAST_S
+                    wake = self._last_broadcast + self._idle_broadcast_s
                 wake = min(wake, now + _MAX_NAP_S)
                 if self._delayed:
                     wake = min(wake, self._delayed[0][0])
@@ -449,6 +472,112 @@ class CanRobotEmulator:
                 self._advance(torques)
                 with self._lock:
                     self._after_step()
-            pause = wake - time.monotonic()
+            self._wait(wake)
+
+    def _wait(self, wake: float) -> None:
+        """Until `wake` (monotonic), answering what arrives on selectable buses."""
+        pause = wake - time.monotonic()
+        if not self._selectable:
             if pause > 0:
                 self._stopping.wait(timeout=pause)
+            return
+        readers = {bus.fileno(): i for i, bus in enumerate(self._buses)}
+        ready, _, _ = select.select(list(readers), [], [], max(pause, 0.0))
+        for fd in ready:
+            bus = self._buses[readers[fd]]
+            while (msg := bus.recv(timeout=0.0)) is not None:
+                self._on_frame(readers[fd], msg)
+
+
+# What an emulator in a process of its own reports when it ends.
+_SUMMARY = (
+    "steps",
+    "frames_in",
+    "frames_out",
+    "last_received",
+    "fault_started_at",
+    "exit_received_at",
+    "time_s",
+)
+# The emulator's process gets this long to start, and to end (s).
+_PROCESS_START_S = 120.0
+_PROCESS_END_S = 10.0
+
+
+def _serve(connection, scenario, initial_state, capture_path) -> None:
+    """The emulator's process: runs it until told to stop, then reports."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the host ends it, after its stop
+    try:
+        emulator = CanRobotEmulator(
+            scenario, initial_state=initial_state, capture_path=capture_path
+        ).__enter__()
+    except Exception as e:  # reported to the parent, which raises it
+        connection.send(("error", f"{type(e).__name__}: {e}"))
+        return
+    connection.send(("ready", None))
+    try:
+        connection.recv()
+    except EOFError:  # the parent is gone
+        pass
+    emulator.__exit__(None, None, None)
+    connection.send(("summary", {name: getattr(emulator, name) for name in _SUMMARY}))
+
+
+class EmulatorProcess:
+    """`CanRobotEmulator` in a process of its own (a context manager).
+
+    For loopback buses (`hardware.loopback`): the emulator's Python then does
+    not share the host's interpreter lock. Its summary (`steps`, frames, the
+    last frame each drive received, the stop's times) is this object's once
+    it has ended.
+    """
+
+    def __init__(self, scenario, *, initial_state=None, capture_path: Path | None = None):
+        self._arguments = (scenario, initial_state, capture_path)
+        self._process = None
+        self._connection = None
+        self.steps = self.frames_in = self.frames_out = 0
+        self.time_s = 0.0
+        self.last_received: dict[str, bytes] = {}
+        self.fault_started_at: dict[int, float] = {}
+        self.exit_received_at: dict[str, float] = {}
+
+    @property
+    def fault_time(self) -> float | None:
+        """When the first fault acted (time.time()), if one did."""
+        return min(self.fault_started_at.values(), default=None)
+
+    def __enter__(self) -> "EmulatorProcess":
+        context = multiprocessing.get_context("spawn")
+        self._connection, child = context.Pipe()
+        self._process = context.Process(
+            target=_serve, args=(child, *self._arguments), name="saurian-emulator", daemon=True
+        )
+        self._process.start()
+        child.close()
+        if not self._connection.poll(_PROCESS_START_S):
+            self._end()
+            raise RuntimeError(f"the emulator's process did not start in {_PROCESS_START_S:g} s")
+        what, detail = self._connection.recv()
+        if what == "error":
+            self._end()
+            raise RuntimeError(f"the emulator's process failed to start: {detail}")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self._connection.send("stop")
+            if self._connection.poll(_PROCESS_END_S):
+                _, summary = self._connection.recv()
+                for name, value in summary.items():
+                    setattr(self, name, value)
+        except (BrokenPipeError, EOFError):
+            log.error("the emulator's process ended early (exit code %s)", self._process.exitcode)
+        self._end()
+
+    def _end(self) -> None:
+        self._process.join(timeout=_PROCESS_END_S)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join()
+        self._connection.close()

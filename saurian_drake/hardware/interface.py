@@ -169,6 +169,8 @@ class CanHardwareInterface(LeafSystem):
         now = min(time.monotonic(), deadline)
         measured = context.get_discrete_state(self._measured).CopyToVector()
         book = context.get_discrete_state(self._book).CopyToVector()
+        if self.timing.ticks == 1:  # nothing was asked of the drives since the start
+            book[_REPLY_ARRIVALS] = np.maximum(book[_REPLY_ARRIVALS], self.timing.tick_start)
         reason = (
             (received.errors[0] if received.errors else None)
             or self._read_replies(received.replies, measured, book, check_jumps=True)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import can
 
+from saurian_drake.hardware import loopback
 from saurian_drake.hardware.config import JOINTS, CanHardware, bus_of, drive_of
 from saurian_drake.hardware.protocol import (
     CAN_ERR_BUSOFF,
@@ -36,6 +37,8 @@ from saurian_drake.hardware.protocol import (
 from saurian_drake.hardware.signals import deferred_signals
 
 log = logging.getLogger(__name__)
+
+loopback.register()
 
 # A refused send is tried again after this pause (s), until its deadline.
 _SEND_RETRY_PAUSE_S = 1e-4
