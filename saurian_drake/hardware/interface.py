@@ -167,10 +167,12 @@ class CanHardwareInterface(LeafSystem):
         # thread after the replies came (the OS, another thread) is not a
         # drive's silence, but the next tick's lateness.
         now = min(time.monotonic(), deadline)
-        measured = context.get_discrete_state(self._measured).CopyToVector()
-        book = context.get_discrete_state(self._book).CopyToVector()
+        # Plain lists: a tick's few scalar operations cost less than with numpy.
+        measured = context.get_discrete_state(self._measured).CopyToVector().tolist()
+        book = context.get_discrete_state(self._book).CopyToVector().tolist()
         if self.timing.ticks == 1:  # nothing was asked of the drives since the start
-            book[_REPLY_ARRIVALS] = np.maximum(book[_REPLY_ARRIVALS], self.timing.tick_start)
+            start = self.timing.tick_start
+            book[_REPLY_ARRIVALS] = [max(a, start) for a in book[_REPLY_ARRIVALS]]
         reason = (
             (received.errors[0] if received.errors else None)
             or self._read_replies(received.replies, measured, book, check_jumps=True)
@@ -280,11 +282,12 @@ class CanHardwareInterface(LeafSystem):
         if len(msg.data) != BOOM_LENGTH:
             return f"malformed boom frame: {msg.data.hex(' ')}"
         pose = decode_boom(msg.data)
-        new = np.array([pose.hip_travel_m, pose.hip_height_m, pose.torso_pitch_rad])
+        new = [pose.hip_travel_m, pose.hip_height_m, pose.torso_pitch_rad]
+        old = list(measured[:3])
         book[_BOOM_ARRIVAL] = received.boom_arrival
-        if np.array_equal(new, measured[:3]):
+        if new == old:
             frozen = received.boom_arrival - book[_BOOM_CHANGED]
-            moved = np.max(np.abs(measured[3:7] - book[_JOINTS_AT_CHANGE]))
+            moved = max(abs(a - b) for a, b in zip(measured[3:7], book[_JOINTS_AT_CHANGE]))
             if frozen > watchdog.boom_frozen_s and moved > watchdog.boom_frozen_motion_rad:
                 return (
                     f"boom node: frozen, the same frame for {frozen * 1e3:.1f} ms while "
@@ -294,12 +297,10 @@ class CanHardwareInterface(LeafSystem):
             book[_BOOM_CHANGED] = received.boom_arrival
             book[_JOINTS_AT_CHANGE] = measured[3:7]
         dt = t - book[_BOOM_TICK]
-        raw = (new - measured[:3]) / dt
-        if book[_RATES_STARTED]:
-            measured[7:10] += dt / (dt + self._rate_time_constant) * (raw - measured[7:10])
-        else:
-            measured[7:10] = raw
-            book[_RATES_STARTED] = 1.0
+        gain = dt / (dt + self._rate_time_constant) if book[_RATES_STARTED] else 1.0
+        for i in range(3):
+            measured[7 + i] += gain * ((new[i] - old[i]) / dt - measured[7 + i])
+        book[_RATES_STARTED] = 1.0
         measured[:3] = new
         book[_BOOM_TICK] = t
         return None

@@ -1,8 +1,11 @@
 """The host's end of the robot's CAN buses: python-can I/O and the safe stop.
 
-`CanTransport` owns one python-can Bus per configured bus, each read by a
-Notifier thread into one queue, every frame stamped with its arrival
-(`time.monotonic`). Per tick it sends every drive its command, then collects
+`CanTransport` owns one python-can Bus per configured bus. Buses with a file
+descriptor (socketcan, the loopback buses) are read by the control loop's
+own thread, waiting on all of them at once with select (no thread switch
+between a reply and the loop); others (virtual, pcan, ...) each by a Notifier
+thread into one queue. Every frame is stamped with its arrival
+(`time.monotonic`, when read). Per tick it sends every drive its command, then collects
 the replies until each drive has answered, or a bus error (an error frame,
 bus-off, a reader exception) or a frame of an unknown id has come (either
 ends the wait at once), or the tick's deadline passes. No request-response
@@ -17,9 +20,11 @@ Frames are bytes here; their meaning is `hardware.protocol`'s, their checks
 the interface's.
 """
 
+import collections
 import dataclasses
 import logging
 import queue
+import select
 import threading
 import time
 from pathlib import Path
@@ -162,6 +167,14 @@ class BusCapture:
             log.warning("bus capture %s: %d frames lost (%s)", self.path, self.lost, self.error)
 
 
+def _fileno(bus: can.BusABC) -> int:
+    """The bus's file descriptor, -1 if it has none."""
+    try:
+        return bus.fileno()
+    except NotImplementedError:
+        return -1
+
+
 def describe_error_frame(msg: can.Message) -> str:
     if msg.arbitration_id & CAN_ERR_BUSOFF:
         return "bus-off"
@@ -200,6 +213,10 @@ class CanTransport:
         self._buses: list[can.BusABC] = []
         self._notifiers: list[can.Notifier] = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        # Selectable buses: file descriptor -> bus index, and what was read
+        # but not handed out yet. None: the buses have reader threads.
+        self._readers: dict[int, int] | None = None
+        self._inbox: collections.deque = collections.deque()
         self._capture: BusCapture | None = None
         self._stopped = False
         # How the last safe stop went (None before one).
@@ -256,10 +273,15 @@ class CanTransport:
             raise CanFault(f"bus {len(self._buses)} ({name}) cannot be opened: {e}") from e
         if self._capture_path is not None:
             self._capture = BusCapture(self._capture_path)
-        self._notifiers = [
-            can.Notifier(bus, [_Inbox(i, self._queue, self._capture)], timeout=_READER_POLL_S)
-            for i, bus in enumerate(self._buses)
-        ]
+        descriptors = [_fileno(bus) for bus in self._buses]
+        if all(fd >= 0 for fd in descriptors):
+            self._readers = {fd: i for i, fd in enumerate(descriptors)}
+        else:
+            self._readers = None
+            self._notifiers = [
+                can.Notifier(bus, [_Inbox(i, self._queue, self._capture)], timeout=_READER_POLL_S)
+                for i, bus in enumerate(self._buses)
+            ]
         self._stopped = False
         self.stop_record = None
         log.info("opened %s", ", ".join(self._names))
@@ -281,6 +303,8 @@ class CanTransport:
             self._capture.stop()
             log.info("bus capture in %s", self._capture.path)
         self._notifiers, self._buses, self._capture = [], [], None
+        self._readers = None
+        self._inbox.clear()
 
     def __enter__(self) -> "CanTransport":
         self.open()
@@ -346,26 +370,41 @@ class CanTransport:
         else:
             received.errors.append(f"{where}: frame from unknown id 0x{msg.arbitration_id:03X}")
 
+    def _next(self, timeout: float):
+        """The next arrival, (bus index, arrival, frame or reader exception), waiting
+        at most `timeout` (s); None if none came (possibly sooner)."""
+        if self._readers is None:
+            try:
+                return self._queue.get(timeout=timeout) if timeout > 0 else self._queue.get_nowait()
+            except queue.Empty:
+                return None
+        if not self._inbox:
+            ready, _, _ = select.select(list(self._readers), [], [], max(timeout, 0.0))
+            for fd in ready:
+                index = self._readers[fd]
+                try:
+                    while (msg := self._buses[index].recv(timeout=0.0)) is not None:
+                        self._inbox.append((index, time.monotonic(), msg))
+                        if self._capture is not None:
+                            self._capture.record(msg)
+                except (can.CanError, OSError) as e:
+                    self._inbox.append((index, time.monotonic(), e))
+        return self._inbox.popleft() if self._inbox else None
+
     def _collect(self, received: Received, pending: set, deadline: float, done) -> None:
         """Sorts arrivals until `done()`, an error or the deadline, then drains."""
         while not done() and not received.errors:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
-            try:
-                item = self._queue.get(timeout=remaining)
-            except queue.Empty:
-                break
-            self._sort(item, received, pending)
+            item = self._next(remaining)
+            if item is not None:
+                self._sort(item, received, pending)
         self._drain(received, pending)
 
     def _drain(self, received: Received, pending: set | None) -> None:
         """Sorts what has already arrived, without waiting."""
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                return
+        while (item := self._next(0.0)) is not None:
             self._sort(item, received, pending)
 
     def _require_active(self) -> None:
@@ -471,6 +510,8 @@ class CanTransport:
                     if exit_frame and not book.may_exit(joint):
                         continue
                     bus, drive_id = self.address[joint]
+                    if exit_frame:  # what came before the exit frame answers something else
+                        self._file_stop_replies(book, wait_s=0.0)
                     before = time.monotonic()
                     try:
                         self._transmit(bus, drive_id, frames[0], timeout=0.0)
@@ -513,11 +554,8 @@ class CanTransport:
                 log.error("%s", self.outcome)
 
     def _file_stop_replies(self, book: "_StopBook", *, wait_s: float) -> None:
-        """Files the replies queued (waiting up to wait_s for one) into the stop's book."""
-        try:
-            item = self._queue.get(timeout=wait_s) if wait_s > 0 else self._queue.get_nowait()
-        except queue.Empty:
-            return
+        """Files the replies arrived (waiting up to wait_s for one) into the stop's book."""
+        item = self._next(wait_s)
         while item is not None:
             index, arrival, msg = item
             if (
@@ -529,10 +567,7 @@ class CanTransport:
                 joint = self._joint_at.get((index, msg.data[0]))
                 if joint is not None:
                     book.file(joint, arrival)
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                item = None
+            item = self._next(0.0)
 
 
 class _StopBook:
