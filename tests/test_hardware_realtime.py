@@ -81,15 +81,20 @@ def free_ports(count: int) -> int:
                 s.close()
 
 
-def realtime_scenario(*faults):
+def realtime_scenario(*faults, armed=("reply_timeout_s", "boom_timeout_s")):
     """hil_realtime.yaml standing, on free ports, with the emulator's faults.
 
-    The loop-overrun rule is disarmed (test_hardware_safety tests it): on a
-    shared machine the loop's own hiccups must not end a run before the
-    fault it measures. Every other rule is the real robot's."""
+    Only the rules under test are the real robot's: the loop-overrun rule,
+    and of the silence and age timeouts those not `armed`, are loosened
+    (to a second and to 50 ms), so that on a shared machine the loop's own
+    hiccups cannot end a run before the fault it measures (the overrun rule
+    is test_hardware_safety's)."""
     scenario = load_scenario(REALTIME)
-    scenario.hardware.watchdog.max_missed_ticks = 1_000_000
-    scenario.hardware.watchdog.max_lateness_s = 1.0
+    watchdog = scenario.hardware.watchdog
+    watchdog.max_missed_ticks = 1_000_000
+    watchdog.max_lateness_s = 1.0
+    for name in {"reply_timeout_s", "boom_timeout_s"} - set(armed):
+        setattr(watchdog, name, 0.05)
     first = free_ports(2 * len(scenario.hardware.buses))
     for i, bus in enumerate(scenario.hardware.buses):
         bus.channel = str(first + 2 * i)
@@ -164,7 +169,7 @@ def test_the_loop_keeps_its_wall_clock_schedule(capsys):
     """Two seconds held at 1 kHz: late ticks do not add up (absolute
     schedule), so the loop ends on time and the median command period is
     the period; how often a tick overran its slot is printed."""
-    message, session, _ = run_held(realtime_scenario(), 2.0)
+    message, session, _ = run_held(realtime_scenario(armed=NEITHER), 2.0)
     assert message == "" and session.fault is None, message
     timing = session.interfaces[0].timing.summary()
     span_s = session.interfaces[0].timing.arrays()["start_s"][-1]
@@ -181,7 +186,9 @@ def test_the_loop_keeps_its_wall_clock_schedule(capsys):
     assert timing["command_period_us"]["median"] == pytest.approx(1000, rel=0.05)
 
 
-# (fault, reason); each starts at 0.1 s of emulated time.
+# (fault, reason); each starts at 0.1 s of emulated time. The timeouts armed
+# for each: SILENCE, AGE, or NEITHER.
+SILENCE, AGE, NEITHER = ("reply_timeout_s",), ("boom_timeout_s",), ()
 FAULTS = [
     (StopDrive(joint="k_l", start_s=0.1), r"^drive k_l \(id 3, bus 0\): no reply for 5\.\d ms"),
     (DropReplies(joint="h_r", share=1.0, start_s=0.1), r"^drive h_r .*: no reply for 5\.\d ms"),
@@ -197,7 +204,7 @@ FAULTS = [
         r"^reply from unknown drive id 9 on bus 1; still in motor mode: k_r",
     ),
     (
-        PositionOutOfRange(joint="k_l", drift_rad_per_s=20.0, start_s=0.1),
+        PositionOutOfRange(joint="k_l", drift_rad_per_s=10.0, start_s=0.1),
         r"^drive k_l .*: position 2\.4\d* rad beyond its limits",
     ),
     (StopBoom(start_s=0.1), r"^boom node: no frame for 1\d\.\d ms"),
@@ -222,7 +229,10 @@ FAULT_IDS = [
 
 @pytest.mark.parametrize("fault, reason", FAULTS, ids=FAULT_IDS)
 def test_every_fault_stops_within_20_ms_in_real_time(fault, reason, capsys, request):
-    scenario = realtime_scenario(fault)
+    armed = {StopDrive: SILENCE, DropReplies: SILENCE, DelayReplies: SILENCE}.get(
+        type(fault), AGE if isinstance(fault, (StopBoom, FreezeBoom)) else NEITHER
+    )
+    scenario = realtime_scenario(fault, armed=armed)
     if isinstance(fault, PositionOutOfRange):  # the PD answers the drift with more
         scenario.hardware.watchdog.max_command_ratio = 10.0  # than the 2 × 5 N·m bound
     message, session, emulator = run_held(scenario, 0.5)
@@ -257,6 +267,9 @@ def _sigterm():
     os.kill(os.getpid(), signal.SIGTERM)
 
 
+BURSTS: list[threading.Thread] = []
+
+
 def _ctrl_c_burst():
     """20 SIGINTs over 2 ms, from another thread: most land during the stop."""
 
@@ -265,7 +278,19 @@ def _ctrl_c_burst():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(1e-4)
 
-    threading.Thread(target=burst).start()
+    BURSTS.append(threading.Thread(target=burst))
+    BURSTS[-1].start()
+
+
+@pytest.fixture
+def absorb_late_interrupts():
+    """SIGINTs after the session's end are counted here, not pytest's."""
+    late = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: late.append(signum))
+    yield late
+    while BURSTS:
+        BURSTS.pop().join()
+    signal.signal(signal.SIGINT, previous)
 
 
 def _transmit_buffer_full(monkeypatch):
@@ -293,11 +318,13 @@ HOST_FAULTS = {
 
 
 @pytest.mark.parametrize("name", list(HOST_FAULTS))
-def test_host_faults_stop_within_20_ms_in_real_time(name, monkeypatch, capsys):
+def test_host_faults_stop_within_20_ms_in_real_time(
+    name, monkeypatch, capsys, absorb_late_interrupts
+):
     """At the 100th tick: a signal, a stall of the loop, a full transmit buffer."""
     inject, reason = HOST_FAULTS[name]
     at = _stall(monkeypatch, 100, lambda: inject(monkeypatch))
-    scenario = realtime_scenario()
+    scenario = realtime_scenario(armed=NEITHER)
     if name.startswith("loop stall"):  # the rule under test
         scenario.hardware.watchdog.max_lateness_s = 5e-3
     with EmulatorProcess(scenario, initial_state=initial_state(scenario)) as emulator:
@@ -319,7 +346,7 @@ def test_host_faults_stop_within_20_ms_in_real_time(name, monkeypatch, capsys):
 
 def test_a_controller_fault_stops_within_20_ms_in_real_time(capsys):
     """The PD's torque command jumps to 1e6 N·m at 0.1 s."""
-    scenario = realtime_scenario()
+    scenario = realtime_scenario(armed=NEITHER)
     kick = np.zeros((4, 3))
     kick[0, 1:] = 1e6
     kick = PiecewisePolynomial.ZeroOrderHold([0.0, 0.1, 10.0], kick)
