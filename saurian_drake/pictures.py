@@ -5,11 +5,13 @@ Drake's `GetGraphvizString` is rendered to SVG with Graphviz (pydot).
 """
 
 import logging
-from pathlib import Path
+import re
 
 import pydot
 
-from saurian_drake.errors import SaurianError
+from saurian_drake.arguments import non_negative_int
+from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.outputs import check_output_file, write_file_atomically
 from saurian_drake.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -21,9 +23,31 @@ def walking_diagram(scenario, hardware: bool = False):
     return build_walking_diagram(scenario, hardware=hardware).diagram
 
 
+def _show_stages(dot: str) -> str:
+    """Draws the compound controller's three blocks inside its box.
+
+    They are one compiled pass per tick, not systems, so Drake's picture has
+    only the controller's ports; the row added under its name lists the
+    blocks of Fig. 12 in the order the tick runs them (`compound.STAGES`).
+    """
+    from saurian_drake.control.compound import STAGES
+
+    cells = '<TD BORDER="0">&#8594;</TD>'.join(
+        f'<TD BORDER="1" BGCOLOR="#eef3fb">{name}<BR/><FONT POINT-SIZE="10">{where}</FONT></TD>'
+        for name, where in STAGES
+    )
+    row = (
+        f'<TR><TD COLSPAN="2"><TABLE BORDER="0" CELLSPACING="4"><TR>{cells}</TR></TABLE></TD></TR>'
+    )
+    return re.sub(
+        r"(name=compound_controller\n</TD></TR>\n)", lambda m: m.group(1) + row + "\n", dot
+    )
+
+
 def diagram_svg(diagram, max_depth: int = 1) -> str:
     """The diagram as SVG text (subsystems as boxes with their ports)."""
-    (graph,) = pydot.graph_from_dot_data(diagram.GetGraphvizString(max_depth=max_depth))
+    dot = _show_stages(diagram.GetGraphvizString(max_depth=max_depth))
+    (graph,) = pydot.graph_from_dot_data(dot)
     try:
         return graph.create_svg().decode()
     except FileNotFoundError as e:  # no Graphviz `dot` on the PATH
@@ -44,10 +68,12 @@ def system_and_port_names(diagram) -> set[str]:
 
 def _run(args) -> int:
     scenario = load_scenario(args.scenario)
-    diagram = walking_diagram(scenario, hardware=args.hardware)
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(diagram_svg(diagram, args.depth))
+    output = check_output_file(args.output)
+    try:
+        diagram = walking_diagram(scenario, hardware=args.hardware)
+    except ScenarioError as e:  # a field the diagram refused: name the file too
+        raise ScenarioError(f"{args.scenario}: {e}") from None
+    write_file_atomically(output, diagram_svg(diagram, args.depth))
     log.info("wrote %s", output)
     return 0
 
@@ -74,6 +100,9 @@ def register(subparsers) -> None:
         help="draw the diagram on the CAN hardware branch of the station",
     )
     parser.add_argument(
-        "--depth", type=int, default=1, help="how many levels of subsystems to expand (default 1)"
+        "--depth",
+        type=non_negative_int,
+        default=1,
+        help="how many levels of subsystems to expand, 0 or more (default 1)",
     )
     parser.set_defaults(func=_run)

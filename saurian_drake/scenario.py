@@ -183,7 +183,12 @@ class FallLimits:
 
 @dataclasses.dataclass
 class Scenario:
-    """One experiment."""
+    """One experiment: what `load_scenario` returns.
+
+    Every field has a default (the nominal robot walking 20 steps on level
+    ground), so a file names only what differs; units are SI, named in each
+    field's name or comment.
+    """
 
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
     terrain: Terrain = dataclasses.field(default_factory=Flat)
@@ -350,14 +355,24 @@ def check_schema(schema, raw, path: str) -> None:
 def load_scenario(filename=None, *, data=None, schema=Scenario):
     """Loads a scenario file, then applies the optional `data` override.
 
-    Raises ScenarioError naming the file and the field on any bad input.
+    Returns an instance of `schema` (a Scenario by default; SI units, as its
+    fields name them). Either argument may be omitted: without both it is
+    the defaults. Raises ScenarioError naming the file and the field on any
+    bad input.
     """
     sources = []
     if filename is not None:
         path = Path(filename)
+        if path.is_dir():
+            raise ScenarioError(f"{filename}: is a folder, not a scenario file")
         if not path.is_file():
             raise ScenarioError(f"{filename}: no such scenario file")
-        sources.append((str(filename), path.read_text()))
+        try:
+            sources.append((str(filename), path.read_text(encoding="utf-8")))
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{filename}: not a text file (a scenario is UTF-8 YAML)") from None
+        except OSError as e:
+            raise ScenarioError(f"{filename}: cannot be read ({e.strerror})") from None
     if data is not None:
         sources.append(("<override>", data))
     for name, text in sources:
@@ -365,8 +380,12 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             raw = yaml.load(text, Loader=_TagLoader)
         except yaml.YAMLError as e:
             raise ScenarioError(f"{name}: not valid YAML: {e}".replace("\n", " "))
+        if raw is None:
+            raise ScenarioError(
+                f"{name}: empty; a scenario is a YAML mapping (`{{}}` takes every default)"
+            )
         try:
-            check_schema(schema, raw if raw is not None else {}, "")
+            check_schema(schema, raw, "")
         except ScenarioError as e:
             raise ScenarioError(f"{name}: {e}") from None
     result = schema()

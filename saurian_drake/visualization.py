@@ -28,9 +28,22 @@ log = logging.getLogger(__name__)
 _FRAME_PERIOD_S = 1 / 32
 
 
-def make_meshcat() -> Meshcat:
-    """A Meshcat server bound to localhost (nothing leaves the machine)."""
-    return Meshcat(MeshcatParams(host="localhost"))
+def make_meshcat(announce: bool = True) -> Meshcat:
+    """Returns a Meshcat server bound to localhost (nothing leaves the machine).
+
+    Its page is at `web_url()`; `StaticHtml()` gives a standalone page of the
+    scene (with a recording, if one was published) that plays offline.
+    Without `announce` Drake does not log its URL: a server that only
+    records a walk (`saurian walk --record`) is no live view to open.
+    """
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    if not announce:
+        drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host="localhost"))
+    finally:
+        drake_log.setLevel(level)
 
 
 class FollowAndTrail(LeafSystem):
@@ -71,8 +84,7 @@ class FollowAndTrail(LeafSystem):
 
     def _draw(self, context):
         y = self._input.Eval(context)
-        self._meshcat.SetTransform("/drake", RigidTransform([-y[0], 0.0, 0.0]),
-                                   context.get_time())
+        self._meshcat.SetTransform("/drake", RigidTransform([-y[0], 0.0, 0.0]), context.get_time())
         x = context.get_discrete_state(self._trail).value()
         count, start = int(x[1]), int(x[0])
         if count < 2:
