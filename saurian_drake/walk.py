@@ -346,7 +346,9 @@ def walk(
     if hardware:  # the robot stops with the loop, before the results are computed
         from saurian_drake.hardware.station import stop_robot
 
-        stop_robot(walking.station, monitor.fall_reason)
+        ended = status.message() if status is not None else ""
+        fell = ended.startswith(WalkMonitor.FALL_PREFIX)
+        stop_robot(walking.station, ended[len(WalkMonitor.FALL_PREFIX) :] if fell else None)
     if record_html is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()

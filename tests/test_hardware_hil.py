@@ -223,7 +223,8 @@ def test_the_command_line_runs_over_virtual_can(tmp_path, capsys):
     [
         (
             [str(HIL), "--steps", "0"],
-            "saurian hardware: error: --steps must be positive, got 0",
+            "saurian hardware: error: argument --steps: must be a whole number > 0, got '0' "
+            "(see saurian hardware --help)",
         ),
         (
             [str(DIAGRAMS / "walk.yaml"), "--emulate"],

@@ -11,6 +11,7 @@ from pathlib import Path
 import can
 import yaml
 
+from saurian_drake.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.hardware import loopback
 from saurian_drake.hardware.budget import bus_loads, overloaded
@@ -92,8 +93,6 @@ def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
 def _run_hardware(args) -> int:
     from saurian_drake.scenario import load_scenario
 
-    if args.steps is not None and args.steps < 1:
-        raise SaurianError(f"--steps must be positive, got {args.steps}")
     scenario = load_scenario(args.scenario)
     if not has_hardware_section(args.scenario):
         raise ScenarioError(
@@ -281,7 +280,7 @@ def register(subparsers) -> None:
     )
     hardware.add_argument(
         "--steps",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="support-leg exchanges to take, at least 1 (default: the scenario's)",
@@ -316,7 +315,7 @@ def register(subparsers) -> None:
     emulate.add_argument("scenario", help="scenario YAML with a `hardware:` section")
     emulate.add_argument(
         "--duration",
-        type=float,
+        type=positive_float,
         default=None,
         metavar="S",
         help="wall-clock seconds to run (default: until Ctrl-C)",
