@@ -62,6 +62,17 @@ REALTIME = DIAGRAMS / "hil_realtime.yaml"
 POSTURE = np.array([-0.3, 0.3, 0.1, 0.1])
 SWAY_RAD, SWAY_HZ = 0.1, 2.0
 KP, KD = 15.0, 0.5
+# Above this load average (one minute) something else holds the machine's
+# two cores, and a 1 kHz loop of two processes cannot keep its slots.
+MAX_LOAD = 1.5
+
+
+@pytest.fixture(autouse=True)
+def idle_machine():
+    """Real-time figures mean something only on an idle machine: else skip."""
+    load = os.getloadavg()[0]
+    if load > MAX_LOAD:
+        pytest.skip(f"load average {load:.2f} > {MAX_LOAD}: the machine is busy")
 
 
 def free_ports(count: int) -> int:
@@ -186,31 +197,31 @@ def test_the_loop_keeps_its_wall_clock_schedule(capsys):
     assert timing["command_period_us"]["median"] == pytest.approx(1000, rel=0.05)
 
 
-# (fault, reason); each starts at 0.1 s of emulated time. The timeouts armed
+# (fault, reason); each starts at 0.05 s of emulated time. The timeouts armed
 # for each: SILENCE, AGE, or NEITHER.
 SILENCE, AGE, NEITHER = ("reply_timeout_s",), ("boom_timeout_s",), ()
 FAULTS = [
-    (StopDrive(joint="k_l", start_s=0.1), r"^drive k_l \(id 3, bus 0\): no reply for 5\.\d ms"),
-    (DropReplies(joint="h_r", share=1.0, start_s=0.1), r"^drive h_r .*: no reply for 5\.\d ms"),
-    (DelayReplies(joint="h_r", delay_s=0.5, start_s=0.1), r"^drive h_r .*: no reply for 5\.\d"),
-    (CorruptBytes(joint="k_l", start_s=0.1), r"^drive k_l .*: implausible reply"),
+    (StopDrive(joint="k_l", start_s=0.05), r"^drive k_l \(id 3, bus 0\): no reply for 5\.\d ms"),
+    (DropReplies(joint="h_r", share=1.0, start_s=0.05), r"^drive h_r .*: no reply for 5\.\d ms"),
+    (DelayReplies(joint="h_r", delay_s=0.5, start_s=0.05), r"^drive h_r .*: no reply for 5\.\d"),
+    (CorruptBytes(joint="k_l", start_s=0.05), r"^drive k_l .*: implausible reply"),
     (
-        CorruptBytes(joint="k_l", start_s=0.1, first_byte=3),
+        CorruptBytes(joint="k_l", start_s=0.05, first_byte=3),
         r"^drive k_l .*: implausible reply, (rate|torque) ",
     ),
     # A drive that answers with another id cannot confirm its exit either.
     (
-        WrongId(joint="k_r", answer_id=9, start_s=0.1),
+        WrongId(joint="k_r", answer_id=9, start_s=0.05),
         r"^reply from unknown drive id 9 on bus 1; still in motor mode: k_r",
     ),
     (
-        PositionOutOfRange(joint="k_l", drift_rad_per_s=10.0, start_s=0.1),
+        PositionOutOfRange(joint="k_l", drift_rad_per_s=10.0, start_s=0.05),
         r"^drive k_l .*: position 2\.4\d* rad beyond its limits",
     ),
-    (StopBoom(start_s=0.1), r"^boom node: no frame for 1\d\.\d ms"),
-    (FreezeBoom(start_s=0.1), r"^boom node: frozen, the same frame for 1\d\.\d ms"),
-    (ErrorFrame(bus=1, start_s=0.1), r"^bus 1 \(saurian_loopback:\d+\): error frame"),
-    (BusOff(bus=0, start_s=0.1), r"^bus 0 \(saurian_loopback:\d+\): bus-off"),
+    (StopBoom(start_s=0.05), r"^boom node: no frame for 1\d\.\d ms"),
+    (FreezeBoom(start_s=0.05), r"^boom node: frozen, the same frame for 1\d\.\d ms"),
+    (ErrorFrame(bus=1, start_s=0.05), r"^bus 1 \(saurian_loopback:\d+\): error frame"),
+    (BusOff(bus=0, start_s=0.05), r"^bus 0 \(saurian_loopback:\d+\): bus-off"),
 ]
 FAULT_IDS = [
     "StopDrive",

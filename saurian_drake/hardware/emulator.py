@@ -284,6 +284,7 @@ class CanRobotEmulator:
                 self._answer([drive])
             elif len(data) == COMMAND_LENGTH:
                 drive.command = decode_command(data, drive.scale.drive.ranges)
+                self._pending.add(drive.joint)
                 if self.free_running:
                     drive.commanded = drive.commanded or drive.motor_mode
                     self._released = self._released or all(
@@ -291,7 +292,6 @@ class CanRobotEmulator:
                     )
                     self._answer([drive])
                     return
-                self._pending.add(drive.joint)
                 if len(self._pending) == len(self._drives):
                     self._pending.clear()
                     self._period_passes()
@@ -445,7 +445,13 @@ class CanRobotEmulator:
                 self._send(drive.bus, msg)
 
     def _run(self) -> None:
-        """The emulator's clock: delayed replies, idle boom frames and, free running, the plant."""
+        """The emulator's clock: delayed replies, idle boom frames and, free running, the plant.
+
+        Free running, the k-th step falls in the k-th period of its own clock
+        [t0 + k·T, t0 + (k + 1)·T): as soon as every drive has had a command
+        since the step before (right after the drives answered, so that
+        stepping never holds up an answer), at mid-period otherwise.
+        """
         next_slot = None
         while not self._stopping.is_set():
             with self._lock:
@@ -457,10 +463,12 @@ class CanRobotEmulator:
                 if self.free_running and self._released:
                     if next_slot is None or now - next_slot > _MAX_CATCH_UP_S:
                         next_slot = now
-                    if now >= next_slot:
+                    commanded = len(self._pending) == len(self._drives)
+                    if now >= next_slot and (commanded or now >= next_slot + self._slot / 2):
                         torques = self._torques()
+                        self._pending.clear()
                         next_slot += self._slot
-                    wake = next_slot
+                    wake = next_slot if now < next_slot else next_slot + self._slot / 2
                 else:
                     if now - self._last_broadcast >= self._idle_broadcast_s:
                         self._broadcast()
