@@ -4,6 +4,8 @@ The far end is a scripted robot (fixed readings, no plant), so each layer is
 tested alone; the emulator and the walking diagram are test_hardware_hil's.
 """
 
+import random
+import socket
 import threading
 import time
 import uuid
@@ -14,6 +16,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from saurian_drake.hardware.config import JOINTS, CanBus, CanHardware, bus_of, drive_of
+from saurian_drake.hardware.emulator import EmulatorProcess
 from saurian_drake.hardware.protocol import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
@@ -52,6 +55,23 @@ def virtual_config(**changes) -> CanHardware:
     for name, value in changes.items():
         setattr(config, name, value)
     return config
+
+
+def free_udp_ports(count: int) -> int:
+    """The first of `count` consecutive free UDP ports of 127.0.0.1."""
+    while True:
+        first = random.randrange(20000, 60000)
+        sockets = []
+        try:
+            for port in range(first, first + count):
+                sockets.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
+                sockets[-1].bind(("127.0.0.1", port))
+            return first
+        except OSError:
+            continue
+        finally:
+            for s in sockets:
+                s.close()
 
 
 def scenario_with(config: CanHardware) -> Scenario:
@@ -352,3 +372,44 @@ def test_tick_over_the_virtual_bus(config, robot, capsys):
             f"p99 {p99:.0f} µs"
         )
     assert median < 5000
+
+
+def test_loopback_buses_join_two_ends_on_127_0_0_1():
+    """The host's and the robot's end of a loopback bus, in one process here."""
+    port = free_udp_ports(2)
+    host = can.Bus(interface="saurian_loopback", channel=str(port))
+    robot = can.Bus(interface="saurian_loopback", channel=str(port), node="robot")
+    try:
+        host.send(can.Message(arbitration_id=3, data=b"\x01\x02", is_extended_id=False))
+        got = robot.recv(timeout=1.0)
+        assert (got.arbitration_id, bytes(got.data), got.is_error_frame) == (3, b"\x01\x02", False)
+        robot.send(can.Message(is_error_frame=True, arbitration_id=0x40, data=bytes(8)))
+        back = host.recv(timeout=1.0)
+        assert back.is_error_frame and back.arbitration_id == 0x40
+        assert host.recv(timeout=0.0) is None
+        assert host.fileno() >= 0
+    finally:
+        host.shutdown()
+        robot.shutdown()
+
+
+def test_the_emulator_in_its_own_process_answers_over_loopback():
+    """Lockstep, so that the exchange is deterministic; its summary comes back."""
+    config = virtual_config()
+    port = free_udp_ports(4)
+    for i, bus in enumerate(config.buses):
+        bus.interface, bus.channel = "saurian_loopback", str(port + 2 * i)
+    with EmulatorProcess(scenario_with(config)) as dut:
+        with CanTransport(config) as host:
+            host.start()
+            commands = {j: JointScale(drive_of(config, j)).torque_command(0.0) for j in JOINTS}
+            received = host.exchange(commands)
+    assert sorted((bus, msg.data[0]) for bus, _, msg in received.replies) == [
+        (0, 1),
+        (0, 3),
+        (1, 2),
+        (1, 4),
+    ]
+    assert dut.steps == 2  # the tick's command set and the stop's zero torque
+    assert all(dut.last_received[j] == EXIT_MOTOR_MODE for j in JOINTS)
+    assert set(dut.exit_received_at) == set(JOINTS)

@@ -11,10 +11,8 @@ prints these).
 """
 
 import os
-import random
 import re
 import signal
-import socket
 import threading
 import time
 import uuid
@@ -54,6 +52,7 @@ from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_sess
 from saurian_drake.hardware.transport import CanTransport
 from saurian_drake.scenario import load_scenario
 from saurian_drake.simulate import initial_state
+from tests.test_hardware_interface import free_udp_ports
 from tests.test_scenario import DIAGRAMS
 
 REALTIME = DIAGRAMS / "hil_realtime.yaml"
@@ -75,23 +74,6 @@ def idle_machine():
         pytest.skip(f"load average {load:.2f} > {MAX_LOAD}: the machine is busy")
 
 
-def free_ports(count: int) -> int:
-    """The first of `count` consecutive free UDP ports of 127.0.0.1."""
-    while True:
-        first = random.randrange(20000, 60000)
-        sockets = []
-        try:
-            for port in range(first, first + count):
-                sockets.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
-                sockets[-1].bind(("127.0.0.1", port))
-            return first
-        except OSError:
-            continue
-        finally:
-            for s in sockets:
-                s.close()
-
-
 def realtime_scenario(*faults, armed=("reply_timeout_s", "boom_timeout_s")):
     """hil_realtime.yaml standing, on free ports, with the emulator's faults.
 
@@ -106,7 +88,7 @@ def realtime_scenario(*faults, armed=("reply_timeout_s", "boom_timeout_s")):
     watchdog.max_lateness_s = 1.0
     for name in {"reply_timeout_s", "boom_timeout_s"} - set(armed):
         setattr(watchdog, name, 0.05)
-    first = free_ports(2 * len(scenario.hardware.buses))
+    first = free_udp_ports(2 * len(scenario.hardware.buses))
     for i, bus in enumerate(scenario.hardware.buses):
         bus.channel = str(first + 2 * i)
     scenario.initial.joints_rad = list(POSTURE)

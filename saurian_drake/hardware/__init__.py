@@ -4,7 +4,10 @@
   watchdog, capture, emulator faults);
 - `protocol`: pure encode/decode of the MIT-mode and boom frames;
 - `transport`: the python-can buses, send-all-then-collect, the safe stop;
-- `interface`: the CanHardwareInterface LeafSystem;
+- `interface`: the CanHardwareInterface LeafSystem and its watchdog;
+- `timing`: the loop's wall-clock schedule, its record and the overrun rule;
+- `signals`: SIGINT, SIGTERM and SIGHUP, deferred during the stop;
+- `loopback`: buses between two processes of this machine (UDP, 127.0.0.1);
 - `station`: `MakeCanHardwareStation` and `hardware_session`;
 - `emulator`: the drives and boom node on the far end, over the Drake plant;
 - `budget`: the bus load of a configuration;

@@ -215,8 +215,8 @@ def _run_emulate(args) -> int:
     if any(bus.interface == "virtual" for bus in config.buses):
         log.warning(
             "python-can's virtual interface reaches this process only: "
-            "use `saurian hardware --emulate` for it, or socketcan (vcan) "
-            "between two processes"
+            "use `saurian hardware --emulate` for it, or saurian_loopback (or "
+            "socketcan) buses between two processes"
         )
     capture = Path(args.output) / config.capture_file if config.capture_file else None
     emulator = CanRobotEmulator(scenario, capture_path=capture)
@@ -308,8 +308,9 @@ def register(subparsers) -> None:
             "boom sensor node do, backed by the Drake contact plant, free running "
             "on its own wall clock (realtime_rate > 0) or in lockstep (one "
             "control period per command set, realtime_rate 0), with the scenario's "
-            "`hardware.emulator.faults`. For another process's host use a bus "
-            "both can reach (socketcan vcan0); never on a bus with real drives."
+            "`hardware.emulator.faults`. For another process's host use buses "
+            "both can reach (saurian_loopback on this machine, or socketcan); "
+            "never on a bus with real drives."
         ),
     )
     emulate.add_argument("scenario", help="scenario YAML with a `hardware:` section")
