@@ -162,7 +162,8 @@ class LoopTiming:
             f"{misses}"
         )
         bottom.plot(a["start_s"], a["lateness_s"] * 1e3, ".", ms=2, color="C1")
-        if self.realtime:
+        # The overrun limit, unless it is far off the scale (a disarmed rule).
+        if self.realtime and self._max_lateness <= 20 * self.slot_s:
             bottom.axhline(
                 self._max_lateness * 1e3, color="r", lw=0.8, ls=":", label="overrun limit"
             )
