@@ -132,7 +132,7 @@ def _symbolic_plant(urdf: str):
         spatial = body.CalcSpatialInertiaInBodyFrame(nominal)
         com = spatial.get_com()
         central = spatial.Shift(com).CalcRotationalInertia().CopyToFullMatrix3()
-        scaled = central * Expression(1.0) * s_inertia
+        scaled = np.array([[Expression(value) * s_inertia for value in row] for row in central])
         inertia = RotationalInertia_[Expression](
             scaled[0, 0], scaled[1, 1], scaled[2, 2], scaled[0, 1], scaled[0, 2], scaled[1, 2]
         )
@@ -223,10 +223,9 @@ def generate_source(urdf: str | None = None) -> str:
 
 
 def _warm(module) -> None:
-    q = np.zeros(NUM_V)
-    p = parameter_vector()
-    module.mass_terms(q, p, np.empty(TERMS_SIZE))
-    module.bias_terms(q, q, p, np.empty(BIAS_SIZE))
+    """Compiles (or loads) what a control tick calls; `bias_terms`, which no
+    tick needs, compiles at its first use."""
+    module.mass_terms(np.zeros(NUM_V), parameter_vector(), np.empty(TERMS_SIZE))
 
 
 @functools.lru_cache(maxsize=None)
