@@ -346,6 +346,12 @@ def walk(
             raise
         status, solver_failure = None, str(e).split(".")[0]
     wall = time.perf_counter() - start
+    if hardware:  # the robot stops with the loop, before the results are computed
+        from saurian_drake.hardware.station import stop_robot
+
+        ended = status.message() if status is not None else ""
+        fell = ended.startswith(WalkMonitor.FALL_PREFIX)
+        stop_robot(walking.station, ended[len(WalkMonitor.FALL_PREFIX) :] if fell else None)
     if record_html is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()

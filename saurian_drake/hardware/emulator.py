@@ -2,25 +2,42 @@
 
 `CanRobotEmulator(scenario)` sits on the far end of the scenario's buses and
 answers as the protocol says, backed by the simulated station (the Drake
-contact plant). It runs in lockstep: once a command has come for every drive,
-the plant advances one control period with the commanded torques, then the
-boom node broadcasts the new pose and each drive answers with its new
-position, velocity and torque. So a run is deterministic and as fast as the
-CPU allows, and the host-emulator loop has the delay of the simulated
-station (the measurement a command is computed from is one period old when
-it is applied). The special frames are answered at once with the current
-state; while the plant waits for commands the boom node repeats its frame
-every 20 ms of wall time.
+contact plant). It has two clocks, chosen by `hardware.realtime_rate`:
+
+- free running (rate r > 0), like the real robot: a thread of its own steps
+  the plant one control period at each slot of its own wall-clock schedule
+  (t0 + k·period/r, 1 kHz at the shipped period), under the torques the
+  drives hold (their latest commands), and the boom node broadcasts after
+  each step at its own period; each drive answers each frame at once with
+  its state after the latest step. The plant holds still (the robot is
+  held) until every drive has had a torque command in motor mode.
+- lockstep (r = 0), for tests and slow machines: once a command has come for
+  every drive, the plant advances one control period, then the boom node
+  broadcasts the new pose and each drive answers with its new state. A run
+  is then deterministic and as fast as the CPU allows; the host-emulator
+  loop has the delay of the simulated station (the measurement a command is
+  computed from is one period old when it is applied).
+
+Special frames are answered at once with the current state; while the plant
+waits the boom node repeats its frame at its period (free running) or every
+20 ms of wall time (lockstep). `EmulatorProcess` runs it in a process of its
+own, for buses between processes (`hardware.loopback`).
 
 A drive applies t = kp (p - p_m) + kd (v - v_m) + t_ff (motor side, clamped
 to its torque range) in motor mode, nothing otherwise. The faults of
 `scenario.hardware.emulator.faults` start at their emulated time; after a
 bus-off, nothing the emulator sends on that bus gets through (what the host
-sends still arrives, as after the host's bus-off recovery).
+sends still arrives, as after the host's bus-off recovery). For measuring
+the stop, the emulator keeps the wall-clock time (time.time()) each fault
+first acted (`fault_started_at`; a drifting position: when it left the
+joint's limits) and each drive's last "exit motor mode" (`exit_received_at`).
 """
 
 import heapq
 import logging
+import multiprocessing
+import select
+import signal
 import threading
 import time
 from pathlib import Path
@@ -29,6 +46,7 @@ import can
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from saurian_drake.hardware import loopback
 from saurian_drake.hardware.config import (
     JOINTS,
     BusOff,
@@ -36,6 +54,7 @@ from saurian_drake.hardware.config import (
     DelayReplies,
     DropReplies,
     ErrorFrame,
+    FreezeBoom,
     PositionOutOfRange,
     StopBoom,
     StopDrive,
@@ -57,12 +76,23 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
-from saurian_drake.hardware.transport import BusCapture, sent_copy
+from saurian_drake.hardware.transport import BusCapture
 
 log = logging.getLogger(__name__)
 
-# Boom frames repeat this often (s, wall clock) while the plant waits.
+# Boom frames repeat this often (s, wall clock) while the lockstep plant waits.
 _IDLE_BROADCAST_S = 0.02
+# The emulator's thread wakes at least this often (s): a reply may be due.
+_MAX_NAP_S = 0.005
+# A free-running plant more than this late (s) gives up catching up.
+_MAX_CATCH_UP_S = 0.05
+
+
+def _has_fileno(bus: can.BusABC) -> bool:
+    try:
+        return bus.fileno() >= 0
+    except NotImplementedError:
+        return False
 
 
 class _EmulatedDrive:
@@ -75,6 +105,7 @@ class _EmulatedDrive:
         self.drive_id = self.scale.drive.drive_id
         self.bus = bus_of(config, joint)
         self.motor_mode = False
+        self.commanded = False  # a torque command came in motor mode
         self.zero_rad = 0.0  # motor position taken as zero by "set zero"
         self.command = MitCommand()
         self.torque_Nm = 0.0  # motor side, applied over the last step
@@ -115,8 +146,14 @@ class CanRobotEmulator:
         from saurian_drake.walk import initial_walking_state
 
         self._config = config = scenario.hardware
-        check_hardware(config)
         self._period = scenario.controller.period_s
+        check_hardware(config, period_s=self._period)
+        self.free_running = config.realtime_rate > 0
+        self._slot = self._period / config.realtime_rate if self.free_running else 0.0
+        self._boom_every = max(1, round(config.boom.period_s / self._period))
+        # While the plant waits, the boom node repeats its frame this often
+        # (s, wall clock): at its own period when free running.
+        self._idle_broadcast_s = config.boom.period_s if self.free_running else _IDLE_BROADCAST_S
         self._station = MakeSaurianStation(scenario)
         self._simulator = Simulator(self._station)
         self._context = self._simulator.get_mutable_context()
@@ -143,39 +180,57 @@ class CanRobotEmulator:
         self._delayed: list = []  # heap of (due, sequence, bus, frame)
         self._sequence = 0
         self._bus_off: set[int] = set()
-        self._errors_sent: set[int] = set()  # ids of ErrorFrame/BusOff faults done
         self._last_broadcast = 0.0
+        self._last_boom: bytes | None = None
+        self._released = False
         self._buses: list[can.BusABC] = []
         self._notifiers: list[can.Notifier] = []
         self._capture: BusCapture | None = None
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         # For tests and summaries: the last frame each drive received, the
-        # plant steps taken, frames received and sent.
+        # plant steps taken, frames received and sent, and the stop's times
+        # (see the module docstring).
         self.last_received: dict[str, bytes] = {}
         self.steps = 0
         self.frames_in = 0
         self.frames_out = 0
+        self.fault_started_at: dict[int, float] = {}
+        self.exit_received_at: dict[str, float] = {}
+        # The plant after the latest step: its time, measured state and each
+        # drive's reply (the frames' threads read only these, never Drake).
+        self._time = 0.0
+        self._x = np.zeros(14)
+        self._replies: dict[str, bytes] = {}
+        self._stepped()
 
     # ---- lifecycle ------------------------------------------------------
 
     def __enter__(self) -> "CanRobotEmulator":
         for bus in self._config.buses:
+            # On a loopback bus the emulator is the robot's end.
+            end = {"node": "robot"} if bus.interface == loopback.INTERFACE else {}
             self._buses.append(
-                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
+                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end)
             )
         if self._capture_path is not None:
             self._capture = BusCapture(self._capture_path)
-        self._notifiers = [
-            can.Notifier(bus, [_BusListener(self, i)], timeout=0.05)
-            for i, bus in enumerate(self._buses)
-        ]
+        # Buses with a file descriptor (loopback, socketcan) are read by the
+        # clock's own thread, waiting on all of them at once: no thread
+        # switch between a frame and its answer. Others get a reader thread.
+        self._selectable = all(_has_fileno(bus) for bus in self._buses)
+        if not self._selectable:
+            self._notifiers = [
+                can.Notifier(bus, [_BusListener(self, i)], timeout=0.05)
+                for i, bus in enumerate(self._buses)
+            ]
         self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
         self._thread.start()
         log.info(
-            "emulating drives %s and the boom node on %s",
+            "emulating drives %s and the boom node on %s, %s",
             ", ".join(JOINTS),
             ", ".join(f"{b.interface}:{b.channel}" for b in self._config.buses),
+            f"free running at {1 / self._slot:g} Hz" if self.free_running else "in lockstep",
         )
         return self
 
@@ -194,7 +249,12 @@ class CanRobotEmulator:
     @property
     def time_s(self) -> float:
         """Emulated time (s)."""
-        return self._context.get_time()
+        return self._time
+
+    @property
+    def fault_time(self) -> float | None:
+        """When the first fault acted (time.time()), if one did."""
+        return min(self.fault_started_at.values(), default=None)
 
     # ---- the wire -------------------------------------------------------
 
@@ -204,13 +264,15 @@ class CanRobotEmulator:
         self._buses[bus].send(msg)
         self.frames_out += 1
         if self._capture is not None:
-            self._capture.write(sent_copy(msg, self._config.buses[bus].channel))
+            self._capture.record_sent(
+                self._config.buses[bus].channel, msg.arbitration_id, bytes(msg.data)
+            )
 
     def _on_frame(self, bus: int, msg: can.Message) -> None:
         with self._lock:
             self.frames_in += 1
             if self._capture is not None:
-                self._capture.write(msg)
+                self._capture.record(msg)
             drive = self._by_address.get((bus, msg.arbitration_id))
             if drive is None or msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
                 return
@@ -223,11 +285,16 @@ class CanRobotEmulator:
             elif len(data) == COMMAND_LENGTH:
                 drive.command = decode_command(data, drive.scale.drive.ranges)
                 self._pending.add(drive.joint)
+                if self.free_running:
+                    drive.commanded = drive.commanded or drive.motor_mode
+                    self._released = self._released or all(
+                        d.commanded for d in self._drives.values()
+                    )
+                    self._answer([drive])
+                    return
                 if len(self._pending) == len(self._drives):
                     self._pending.clear()
-                    self._step()
-                    self._bus_errors()
-                    self._broadcast()
+                    self._period_passes()
                     self._answer(self._drives.values())
 
     def _special(self, drive: _EmulatedDrive, what: str) -> None:
@@ -236,35 +303,65 @@ class CanRobotEmulator:
         elif what == "exit":
             drive.motor_mode = False
             drive.command = MitCommand()
+            self.exit_received_at[drive.joint] = time.time()
         else:  # "zero"
             p, _ = self._motor_state(drive)
             drive.zero_rad += p
+            self._replies[drive.joint] = self._reply_data(drive)
 
     def _motor_state(self, drive: _EmulatedDrive):
-        x = self._state.Eval(self._context)
-        p = drive.scale.motor_position(x[3 + drive.index]) - drive.zero_rad
-        return p, drive.scale.motor_velocity(x[10 + drive.index])
+        p = drive.scale.motor_position(self._x[3 + drive.index]) - drive.zero_rad
+        return p, drive.scale.motor_velocity(self._x[10 + drive.index])
 
-    def _step(self) -> None:
-        """One control period of the plant under the drives' torques."""
+    def _period_passes(self) -> None:
+        """One control period in lockstep (the lock held throughout)."""
+        self._advance(self._torques())
+        self._after_step()
+
+    def _torques(self) -> np.ndarray:
+        """The joint torques the drives apply over the next step (under the lock)."""
         torques = np.zeros(4)
         for drive in self._drives.values():
             p, v = self._motor_state(drive)
             drive.torque_Nm = 0.0 if self._active(StopDrive, drive) else drive.motor_torque(p, v)
             torques[drive.index] = drive.scale.joint_torque(drive.torque_Nm)
+        return torques
+
+    def _advance(self, torques: np.ndarray) -> None:
+        """One control period of the plant (free running: without the lock)."""
         self._actuation.FixValue(self._context, torques)
         self._simulator.AdvanceTo(self._context.get_time() + self._period)
+
+    def _after_step(self) -> None:
+        """The new state for the replies, due bus errors, the boom's frame (under the lock)."""
+        self._stepped()
         self.steps += 1
+        self._bus_errors()
+        if self.steps % self._boom_every == 0:
+            self._broadcast()
+
+    def _stepped(self) -> None:
+        self._time = self._context.get_time()
+        self._x = self._state.Eval(self._context).copy()
+        self._replies = {j: self._reply_data(d) for j, d in self._drives.items()}
+
+    def _reply_data(self, drive: _EmulatedDrive, position_offset_rad: float = 0.0) -> bytes:
+        p, v = self._motor_state(drive)
+        p += position_offset_rad
+        reply = MitReply(drive.drive_id, p, v, drive.torque_Nm)
+        return encode_reply(reply, drive.scale.drive.ranges)
+
+    def _mark(self, index: int) -> None:
+        self.fault_started_at.setdefault(index, time.time())
 
     def _bus_errors(self) -> None:
         """The error frames of the ErrorFrame and BusOff faults that are due."""
         for i, fault in enumerate(self._faults):
             if (
                 isinstance(fault, (ErrorFrame, BusOff))
-                and i not in self._errors_sent
+                and i not in self.fault_started_at
                 and self.time_s >= fault.start_s
             ):
-                self._errors_sent.add(i)
                 busoff = isinstance(fault, BusOff)
                 self._send(
                     fault.bus,
@@ -274,28 +371,36 @@ class CanRobotEmulator:
                         data=bytes(8),
                     ),
                 )
+                self._mark(i)
                 if busoff:
                     self._bus_off.add(fault.bus)
 
     def _broadcast(self) -> None:
         self._last_broadcast = time.monotonic()
-        if any(isinstance(f, StopBoom) and self.time_s >= f.start_s for f in self._faults):
-            return
-        x = self._state.Eval(self._context)
+        x = self._x
         data = encode_boom(BoomPose(x[0], x[1], x[2]))
+        for i, fault in enumerate(self._faults):
+            if isinstance(fault, (StopBoom, FreezeBoom)) and self.time_s >= fault.start_s:
+                self._mark(i)
+                if isinstance(fault, StopBoom):
+                    return
+                data = self._last_boom or data
+        self._last_boom = data
         self._send(
             self._config.boom.bus,
             can.Message(arbitration_id=self._config.boom.frame_id, data=data, is_extended_id=False),
         )
 
-    def _active(self, kind, drive: _EmulatedDrive):
+    def _active(self, kind, drive: _EmulatedDrive, *, mark: bool = True):
         """The first started fault of this kind on the drive, or None."""
-        for fault in self._faults:
+        for i, fault in enumerate(self._faults):
             if (
                 isinstance(fault, kind)
                 and fault.joint in ("", drive.joint)
                 and self.time_s >= fault.start_s
             ):
+                if mark:
+                    self._mark(i)
                 return fault
         return None
 
@@ -307,20 +412,22 @@ class CanRobotEmulator:
             drop = self._active(DropReplies, drive)
             if drop and self._rng.random() < drop.share:
                 continue
-            p, v = self._motor_state(drive)
-            drift = self._active(PositionOutOfRange, drive)
+            data = self._replies[drive.joint]
+            drift = self._active(PositionOutOfRange, drive, mark=False)
             if drift:
-                p += drive.scale.motor_position(
-                    drift.drift_rad_per_s * (self.time_s - drift.start_s)
-                ) - drive.scale.motor_position(0.0)
-            data = bytearray(
-                encode_reply(
-                    MitReply(drive.drive_id, p, v, drive.torque_Nm), drive.scale.drive.ranges
-                )
-            )
+                offset = drift.drift_rad_per_s * (self.time_s - drift.start_s)
+                lo, hi = drive.scale.drive.limits_rad
+                if not lo <= self._x[3 + drive.index] + offset <= hi:
+                    self._mark(self._faults.index(drift))
+                motor = drive.scale.motor_position(offset) - drive.scale.motor_position(0.0)
+                data = self._reply_data(drive, motor)
+            data = bytearray(data)
             corrupt = self._active(CorruptBytes, drive)
             if corrupt and self._rng.random() < corrupt.share:
-                data[1:] = self._rng.integers(0, 256, len(data) - 1, dtype=np.uint8).tobytes()
+                first = corrupt.first_byte
+                data[first:] = self._rng.integers(
+                    0, 256, len(data) - first, dtype=np.uint8
+                ).tobytes()
             wrong = self._active(WrongId, drive)
             if wrong:
                 data[0] = wrong.answer_id & 0xFF
@@ -338,17 +445,147 @@ class CanRobotEmulator:
                 self._send(drive.bus, msg)
 
     def _run(self) -> None:
-        """Sends delayed replies when due and repeats the boom frame when idle."""
+        """The emulator's clock: delayed replies, idle boom frames and, free running, the plant.
+
+        Free running, the k-th step falls in the k-th period of its own clock
+        [t0 + k·T, t0 + (k + 1)·T): as soon as every drive has had a command
+        since the step before (right after the drives answered, so that
+        stepping never holds up an answer), at mid-period otherwise.
+        """
+        next_slot = None
         while not self._stopping.is_set():
             with self._lock:
                 now = time.monotonic()
                 while self._delayed and self._delayed[0][0] <= now:
                     _, _, bus, msg = heapq.heappop(self._delayed)
                     self._send(bus, msg)
-                if now - self._last_broadcast >= _IDLE_BROADCAST_S:
-                    self._broadcast()
-                # Wake at least every 5 ms: a reply may be delayed meanwhile.
-                wake = min(self._last_broadcast + _IDLE_BROADCAST_S, now + 0.005)
+                torques = None
+                if self.free_running and self._released:
+                    if next_slot is None or now - next_slot > _MAX_CATCH_UP_S:
+                        next_slot = now
+                    commanded = len(self._pending) == len(self._drives)
+                    if now >= next_slot and (commanded or now >= next_slot + self._slot / 2):
+                        torques = self._torques()
+                        self._pending.clear()
+                        next_slot += self._slot
+                    wake = next_slot if now < next_slot else next_slot + self._slot / 2
+                else:
+                    if now - self._last_broadcast >= self._idle_broadcast_s:
+                        self._broadcast()
+                    wake = self._last_broadcast + self._idle_broadcast_s
+                wake = min(wake, now + _MAX_NAP_S)
                 if self._delayed:
                     wake = min(wake, self._delayed[0][0])
-            self._stopping.wait(timeout=max(wake - time.monotonic(), 1e-4))
+            if torques is not None:  # the drives answer meanwhile
+                self._advance(torques)
+                with self._lock:
+                    self._after_step()
+            self._wait(wake)
+
+    def _wait(self, wake: float) -> None:
+        """Until `wake` (monotonic), answering what arrives on selectable buses."""
+        pause = wake - time.monotonic()
+        if not self._selectable:
+            if pause > 0:
+                self._stopping.wait(timeout=pause)
+            return
+        readers = {bus.fileno(): i for i, bus in enumerate(self._buses)}
+        ready, _, _ = select.select(list(readers), [], [], max(pause, 0.0))
+        for fd in ready:
+            bus = self._buses[readers[fd]]
+            while (msg := bus.recv(timeout=0.0)) is not None:
+                self._on_frame(readers[fd], msg)
+
+
+# What an emulator in a process of its own reports when it ends.
+_SUMMARY = (
+    "steps",
+    "frames_in",
+    "frames_out",
+    "last_received",
+    "fault_started_at",
+    "exit_received_at",
+    "time_s",
+)
+# The emulator's process gets this long to start, and to end (s).
+_PROCESS_START_S = 120.0
+_PROCESS_END_S = 10.0
+
+
+def _serve(connection, scenario, initial_state, capture_path) -> None:
+    """The emulator's process: runs it until told to stop, then reports."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the host ends it, after its stop
+    try:
+        emulator = CanRobotEmulator(
+            scenario, initial_state=initial_state, capture_path=capture_path
+        ).__enter__()
+    except Exception as e:  # reported to the parent, which raises it
+        connection.send(("error", f"{type(e).__name__}: {e}"))
+        return
+    connection.send(("ready", None))
+    try:
+        connection.recv()
+    except EOFError:  # the parent is gone
+        pass
+    emulator.__exit__(None, None, None)
+    connection.send(("summary", {name: getattr(emulator, name) for name in _SUMMARY}))
+
+
+class EmulatorProcess:
+    """`CanRobotEmulator` in a process of its own (a context manager).
+
+    For loopback buses (`hardware.loopback`): the emulator's Python then does
+    not share the host's interpreter lock. Its summary (`steps`, frames, the
+    last frame each drive received, the stop's times) is this object's once
+    it has ended.
+    """
+
+    def __init__(self, scenario, *, initial_state=None, capture_path: Path | None = None):
+        self._arguments = (scenario, initial_state, capture_path)
+        self._process = None
+        self._connection = None
+        self.steps = self.frames_in = self.frames_out = 0
+        self.time_s = 0.0
+        self.last_received: dict[str, bytes] = {}
+        self.fault_started_at: dict[int, float] = {}
+        self.exit_received_at: dict[str, float] = {}
+
+    @property
+    def fault_time(self) -> float | None:
+        """When the first fault acted (time.time()), if one did."""
+        return min(self.fault_started_at.values(), default=None)
+
+    def __enter__(self) -> "EmulatorProcess":
+        context = multiprocessing.get_context("spawn")
+        self._connection, child = context.Pipe()
+        self._process = context.Process(
+            target=_serve, args=(child, *self._arguments), name="saurian-emulator", daemon=True
+        )
+        self._process.start()
+        child.close()
+        if not self._connection.poll(_PROCESS_START_S):
+            self._end()
+            raise RuntimeError(f"the emulator's process did not start in {_PROCESS_START_S:g} s")
+        what, detail = self._connection.recv()
+        if what == "error":
+            self._end()
+            raise RuntimeError(f"the emulator's process failed to start: {detail}")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self._connection.send("stop")
+            if self._connection.poll(_PROCESS_END_S):
+                _, summary = self._connection.recv()
+                for name, value in summary.items():
+                    setattr(self, name, value)
+        except (BrokenPipeError, EOFError):
+            log.error("the emulator's process ended early (exit code %s)", self._process.exitcode)
+        self._end()
+
+    def _end(self) -> None:
+        self._process.join(timeout=_PROCESS_END_S)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join()
+        self._connection.close()
