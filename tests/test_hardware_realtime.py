@@ -66,12 +66,21 @@ KP, KD = 15.0, 0.5
 MAX_LOAD = 1.5
 
 
-@pytest.fixture(autouse=True)
+# How long to wait for the machine to quieten (the suite runs these tests
+# first, see tests/conftest.py, so in CI this wait is short).
+QUIET_WAIT_S = 120.0
+
+
+@pytest.fixture(scope="module", autouse=True)
 def idle_machine():
-    """Real-time figures mean something only on an idle machine: else skip."""
+    """Real-time figures mean something only on an idle machine: this waits
+    for one, and skips (on a developer's busy machine) only if none comes."""
+    deadline = time.monotonic() + QUIET_WAIT_S
+    while os.getloadavg()[0] > MAX_LOAD and time.monotonic() < deadline:
+        time.sleep(2.0)
     load = os.getloadavg()[0]
     if load > MAX_LOAD:
-        pytest.skip(f"load average {load:.2f} > {MAX_LOAD}: the machine is busy")
+        pytest.skip(f"load average {load:.2f} > {MAX_LOAD} for {QUIET_WAIT_S:.0f} s")
 
 
 def realtime_scenario(*faults, armed=("reply_timeout_s", "boom_timeout_s")):
