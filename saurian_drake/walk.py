@@ -9,6 +9,7 @@ requested number of support-leg exchanges or a fall, and returns a
 
 import dataclasses
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -93,7 +94,7 @@ class WalkMonitor(LeafSystem):
         - measured_state (14: station order)
         - gait_phase (3: from the controller)
         - nonfoot_contact (1: robot bodies other than the feet on the
-          ground; optional)
+          ground; read only with `check_nonfoot`)
 
     Checks every `period_s` (a fall is seen within that time) and returns
     `EventStatus.ReachedTermination` with the reason: "steps done", or a
@@ -105,26 +106,30 @@ class WalkMonitor(LeafSystem):
     # callback per tick (the non-foot check sorts the contact results).
     PERIOD_S = 0.02
 
-    def __init__(self, *, steps: int, limits, profile, period_s: float = PERIOD_S):
+    def __init__(
+        self, *, steps: int, limits, profile, check_nonfoot: bool, period_s: float = PERIOD_S
+    ):
         super().__init__()
         self._steps = steps
+        self._check_nonfoot = check_nonfoot
         self._limits = limits
         self._profile = profile
         self._state = self.DeclareVectorInputPort("measured_state", 14)
         self._phase = self.DeclareVectorInputPort("gait_phase", 3)
         self._nonfoot = self.DeclareVectorInputPort("nonfoot_contact", 1)
         self.DeclarePeriodicPublishEvent(period_s, 0.0, self._check)
+        self._nothing = EventStatus.DidNothing()
 
     def fall_reason(self, context) -> str | None:
         y = self._state.Eval(context)
-        if not np.all(np.isfinite(y)):
+        if not math.isfinite(y.sum()):  # NaN and infinities propagate
             return "the simulation diverged (non-finite state)"
         hip_height = y[1] - self._profile.height(float(y[0]))
         if hip_height < self._limits.min_hip_height_m:
             return f"hip {hip_height:.3f} m above the ground, below the limit"
         if abs(y[2]) > self._limits.max_torso_pitch_rad:
             return f"torso pitch {y[2]:.2f} rad beyond the limit"
-        if self._nonfoot.HasValue(context) and self._nonfoot.Eval(context)[0] > 0:
+        if self._check_nonfoot and self._nonfoot.Eval(context)[0] > 0:
             return "a link other than a foot touched the ground"
         return None
 
@@ -134,7 +139,7 @@ class WalkMonitor(LeafSystem):
             return EventStatus.ReachedTermination(self, self.FALL_PREFIX + reason)
         if self._phase.Eval(context)[2] >= self._steps:
             return EventStatus.ReachedTermination(self, "steps done")
-        return EventStatus.DidNothing()
+        return self._nothing
 
 
 def build_walking_diagram(
@@ -238,6 +243,7 @@ def build_walking_diagram(
             steps=steps if steps is not None else scenario.steps,
             limits=scenario.fall,
             profile=profile,
+            check_nonfoot=station.HasOutputPort("nonfoot_contact"),
         ),
     )
     builder.Connect(state, monitor.GetInputPort("measured_state"))
