@@ -15,7 +15,7 @@ role order q_s = [h_stance, h_swing, k_stance, k_swing, q_T] where it says so.
 import numpy as np
 
 from saurian_drake.jit import jit
-from saurian_drake.kernels import FOOT_AXIS, FOOT_J, FOOT_P, FOOT_W, TAU_G, M
+from saurian_drake.kernels import CV, FOOT_AXIS, FOOT_J, FOOT_JDOT_V, FOOT_P, FOOT_W, TAU_G, M
 
 # Station indices of q_s's roles, per stance leg.
 ROLES = np.array([[3, 4, 5, 6, 2], [4, 3, 6, 5, 2]], dtype=np.int64)
@@ -28,6 +28,7 @@ _M0, _G0, _P0, _J0, _A0, _W0 = (
     FOOT_AXIS.start,
     FOOT_W.start,
 )
+_CV0, _JDV0 = CV.start, FOOT_JDOT_V.start
 
 
 @jit
@@ -119,6 +120,67 @@ def pinned_mass_gravity(terms, stance):
 
 
 @jit
+def pinned_bias(terms, bias, stance):
+    """C_v of eq. (1) in role order (5): Tᵀ(C v + M a_b), a_b = -J̇v in the hip's rows.
+
+    `bias` is the kernels' `bias_terms` at the pinned velocity (the stance
+    foot at rest), as `dynamics.PinnedDynamics` projects it.
+    """
+    Mm = mass_matrix(terms)
+    J = foot_jacobian(terms, stance)
+    jdv = bias[_JDV0 + 2 * stance : _JDV0 + 2 * stance + 2]
+    h = np.empty(7)
+    for r in range(7):
+        h[r] = bias[_CV0 + r] - Mm[r, 0] * jdv[0] - Mm[r, 1] * jdv[1]
+    roles = ROLES[stance]
+    C = np.empty(5)
+    for i in range(5):
+        c = roles[i]
+        C[i] = h[c] - J[0, c] * h[0] - J[1, c] * h[1]
+    return C
+
+
+@jit
+def theta_acceleration(terms, bias, stance, v):
+    """(g (5), r) with Θ̈ = g · q̈_s + r for the stance foot pinned.
+
+    Θ = atan2(z, x) of p = hip - stance foot; the foot at rest, p̈ is the
+    hip's acceleration, -Σ J_c q̈_c - J̇v over the roles' columns c. `bias`
+    is the kernels' at the station-order velocity `v` (7).
+    """
+    J = foot_jacobian(terms, stance)
+    p = foot_position(terms, stance)
+    x, z = -p[0], -p[1]
+    xd = 0.0
+    zd = 0.0
+    for k in range(2, 7):
+        xd -= J[0, k] * v[k]
+        zd -= J[1, k] * v[k]
+    rr = x * x + z * z
+    theta_dot = (x * zd - z * xd) / rr
+    roles = ROLES[stance]
+    g = np.empty(5)
+    for i in range(5):
+        c = roles[i]
+        g[i] = (z * J[0, c] - x * J[1, c]) / rr
+    jdv = bias[_JDV0 + 2 * stance : _JDV0 + 2 * stance + 2]
+    r = (z * jdv[0] - x * jdv[1]) / rr - 2.0 * (x * xd + z * zd) * theta_dot / rr
+    return g, r
+
+
+@jit
+def theta_joint_acceleration(terms, bias, stance, v, D, G):
+    """(w (4), r₀) with Θ̈ = w · q̈_b + r₀: q̈_T eliminated with the unactuated row
+    of eq. (1), D₅ q̈_s + C₅ + G₅ = 0 (D, G of `pinned_mass_gravity`)."""
+    g, r = theta_acceleration(terms, bias, stance, v)
+    C = pinned_bias(terms, bias, stance)
+    w = np.empty(4)
+    for i in range(4):
+        w[i] = g[i] - g[4] * D[4, i] / D[4, 4]
+    return w, r - g[4] * (C[4] + G[4]) / D[4, 4]
+
+
+@jit
 def role_values(x, stance):
     """q_s or v_s (5, role order) from a station-order q or v (7)."""
     roles = ROLES[stance]
@@ -198,6 +260,53 @@ def impact_map(terms, stance, v):
     sol = solve(K, rhs)
     v_plus = sol[:7].copy()
     return v_plus, role_values(v_plus, 1 - stance), sol[7:].copy()
+
+
+@jit
+def station_values(x_s, stance):
+    """Station-order joints and torso (7, the hip's two left 0) from role-order x_s (5)."""
+    out = np.zeros(7)
+    roles = ROLES[stance]
+    for i in range(5):
+        out[roles[i]] = x_s[i]
+    return out
+
+
+@jit
+def pinned_acceleration(terms, bias, stance, u, hip_force):
+    """q̈_s of eq. (1) (5, role order) under role-order torques u (4, N·m) and a
+    force [F_x, F_z] on the hip (N); B = [I; 0] in role order."""
+    D, G = pinned_mass_gravity(terms, stance)
+    C = pinned_bias(terms, bias, stance)
+    T = tangent(terms, stance)
+    rhs = np.empty(5)
+    for i in range(5):
+        rhs[i] = T[0, i] * hip_force[0] + T[1, i] * hip_force[1] - C[i] - G[i]
+    for i in range(4):
+        rhs[i] += u[i]
+    return solve(D, rhs)
+
+
+@jit
+def stance_reaction(terms, bias, stance, a_s, hip_force):
+    """The ground's force [F_x, F_z] on the pinned stance foot (N), at the
+    pinned acceleration a_s (5): the hip's rows of M v̇ + C v - τ_g - F_hip."""
+    Mm = mass_matrix(terms)
+    T = tangent(terms, stance)
+    jdv = bias[_JDV0 + 2 * stance : _JDV0 + 2 * stance + 2]
+    a = np.zeros(7)
+    for r in range(7):
+        for i in range(5):
+            a[r] += T[r, i] * a_s[i]
+    a[0] -= jdv[0]
+    a[1] -= jdv[1]
+    f = np.empty(2)
+    for r in range(2):
+        s = bias[_CV0 + r] - terms[_G0 + r] - hip_force[r]
+        for k in range(7):
+            s += Mm[r, k] * a[k]
+        f[r] = s
+    return f
 
 
 @jit

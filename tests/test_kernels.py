@@ -120,6 +120,65 @@ def test_compiled_pinned_model_is_the_reference(variant):
         np.testing.assert_allclose(pd, pd_ref, atol=1e-9)
 
 
+@pytest.mark.parametrize("variant", range(len(VARIANTS)))
+def test_compiled_pinned_dynamics_is_the_reference(variant):
+    """C_v, q̈_s under torques and a hip force, and the stance foot's reaction."""
+    parameters = VARIANTS[variant]
+    reference = PinnedDynamics(parameters)
+    module = kernels.load_kernels()
+    p = kernels.parameter_vector(parameters)
+    rng = np.random.default_rng(20 + variant)
+    for y in _random_states(20 + variant, n=10):
+        terms, _ = _kernel_terms(module, y, parameters)
+        for stance in (0, 1):
+            q_s, v_s = pinned_state(y, stance)
+            v = pinned.pinned_velocity(terms, stance, y[7:])
+            bias = np.empty(kernels.BIAS_SIZE)
+            module.bias_terms(y[:7], v, p, bias)
+            d = reference.swing_dynamics(q_s, v_s)
+            np.testing.assert_allclose(pinned.pinned_bias(terms, bias, stance), d.C_v, atol=1e-9)
+            u, force = rng.normal(size=4), rng.normal(size=2)
+            hip = np.column_stack([reference.hip_velocity(q_s, e) for e in np.eye(5)])
+            expected = np.linalg.solve(d.D, d.B @ u + hip.T @ force - d.C_v - d.G)
+            a_s = pinned.pinned_acceleration(terms, bias, stance, u, np.zeros(2) + force)
+            np.testing.assert_allclose(a_s, expected, atol=1e-8)
+            a_s = pinned.pinned_acceleration(terms, bias, stance, u, np.zeros(2))
+            np.testing.assert_allclose(
+                pinned.stance_reaction(terms, bias, stance, a_s, np.zeros(2)),
+                reference.stance_foot_force(q_s, v_s, u),
+                atol=1e-8,
+            )
+
+
+@pytest.mark.parametrize("stance", [0, 1])
+def test_theta_acceleration_is_the_rate_of_theta_rate(stance):
+    """Θ̈ = g·q̈_s + r against a central difference of Θ̇ along the motion, and
+    with q̈_T eliminated by the unactuated row of eq. (1)."""
+    reference = PinnedDynamics()
+    module = kernels.load_kernels()
+    p = kernels.parameter_vector()
+    rng = np.random.default_rng(stance)
+    h = 1e-5
+    for y in _random_states(30 + stance, n=10):
+        terms, _ = _kernel_terms(module, y)
+        v = pinned.pinned_velocity(terms, stance, y[7:])
+        bias = np.empty(kernels.BIAS_SIZE)
+        module.bias_terms(y[:7], v, p, bias)
+        q_s, v_s = pinned_state(y, stance)
+        u = rng.normal(size=4)
+        a_s = reference.swing_dynamics(q_s, v_s).acceleration(u)
+        rates = [
+            reference.theta_rate(q_s + s * h * v_s + 0.5 * h * h * a_s, v_s + s * h * a_s)[1]
+            for s in (1, -1)
+        ]
+        expected = (rates[0] - rates[1]) / (2 * h)
+        g, r = pinned.theta_acceleration(terms, bias, stance, v)
+        assert g @ a_s + r == pytest.approx(expected, rel=1e-6, abs=1e-6)
+        D, G = pinned.pinned_mass_gravity(terms, stance)
+        w, r0 = pinned.theta_joint_acceleration(terms, bias, stance, v, D, G)
+        assert w @ a_s[:4] + r0 == pytest.approx(expected, rel=1e-6, abs=1e-6)
+
+
 def test_a_changed_urdf_gets_its_own_kernels():
     """Generated code is keyed by the URDF: a change can never load stale code."""
     nominal = urdf_text()
@@ -164,3 +223,36 @@ def test_feet_force_split_is_the_contact_results():
         loaded = np.maximum(loaded, expected[[1, 3]])
     assert loaded.min() > 100.0  # both feet took touchdowns in the window
     assert worst < 1e-6, worst
+
+
+def test_rigid_walker_is_the_pinned_model():
+    """The rigid station's derivatives and reaction are PinnedDynamics', on
+    either stance leg, with the torques in station order and a hip force."""
+    from saurian_drake.dynamics import relabel
+    from saurian_drake.rigid import RigidWalker
+
+    reference = PinnedDynamics()
+    dut = RigidWalker()
+    context = dut.CreateDefaultContext()
+    rng = np.random.default_rng(7)
+    for stance in (0, 1):
+        for _ in range(5):
+            q_s, v_s = rng.uniform(-1, 1, 5), 2 * rng.normal(size=5)
+            u, force = rng.normal(size=4), rng.normal(size=2)
+            context.SetContinuousState(np.r_[q_s, v_s])
+            context.SetDiscreteState(0, np.array([stance, 0.3, 0.0]))
+            dut.GetInputPort("actuation").FixValue(context, relabel(u) if stance else u)
+            dut.GetInputPort("hip_force").FixValue(context, force)
+            d = reference.swing_dynamics(q_s, v_s)
+            hip = np.column_stack([reference.hip_velocity(q_s, e) for e in np.eye(5)])
+            expected = np.linalg.solve(d.D, d.B @ u + hip.T @ force - d.C_v - d.G)
+            derivatives = dut.EvalTimeDerivatives(context).CopyToVector()
+            np.testing.assert_allclose(derivatives, np.r_[v_s, expected], atol=1e-9)
+            dut.GetInputPort("hip_force").FixValue(context, np.zeros(2))
+            forces = dut.GetOutputPort("contact_forces").Eval(context)
+            np.testing.assert_allclose(
+                forces[2 * stance : 2 * stance + 2],
+                reference.stance_foot_force(q_s, v_s, u),
+                atol=1e-9,
+            )
+            assert not forces[2 - 2 * stance : 4 - 2 * stance].any()
