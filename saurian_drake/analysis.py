@@ -162,6 +162,9 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         if fixed is not None
         else float("nan")
     )
+    # Tracking error q - q_d of [h_l, h_r, k_l, k_r], as each tick saw it,
+    # after the first exchange.
+    error = arrays["tracking_error"][after_first]
     sim_time = float(t[-1]) if len(t) else 0.0
     distance = float(hip_x[-1] - hip_x[0]) if len(t) else 0.0
     return {
@@ -200,6 +203,9 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         "touchdown_min_normal_force_N": float(td_normal.min()) if len(td_normal) else float("nan"),
         "touchdown_max_friction_ratio": float(td_ratio.max()) if len(td_ratio) else float("nan"),
         "cost_of_transport": cot,
+        # Per joint [h_l, h_r, k_l, k_r], after the first step (rad).
+        "tracking_error_rms_rad": np.sqrt(np.mean(error**2, axis=0)).tolist() if len(error) else [],
+        "tracking_error_max_rad": np.abs(error).max(axis=0).tolist() if len(error) else [],
         "poincare_eigenvalues_abs": eig,
         "poincare_jacobian": phi.tolist() if phi is not None else None,
         "poincare_method": "least squares over steps (affine fit of z⁻(k+1) on z⁻(k))",

@@ -14,8 +14,8 @@
   of a support-leg exchange (impact map and reset law);
 - `tick_per_plant_step`: tick median / plant_step_us (goal <= 0.5);
 - `tick_us_parts`: the compiled parts of a tick, each timed alone from
-  Python (so with the ~0.3 µs of a call): kernels, detector, generator,
-  controller;
+  Python (so with the ~0.3 µs of a call): kernels (mass and bias terms),
+  detector, generator, controller (with the Θ̈ of the feed-forward);
 - `compile_s`: generating and compiling the kernels and the tick in a fresh
   process, cold (empty caches) and cached.
 
@@ -44,7 +44,13 @@ from saurian_drake.control.gpi import gpi_gains, gpi_torques
 from saurian_drake.control.impact import landed
 from saurian_drake.control.trajectory import SurfaceArrays, references
 from saurian_drake.gaits.library import load_library
-from saurian_drake.pinned import foot_forces, pinned_mass_gravity, role_values, theta_rate
+from saurian_drake.pinned import (
+    foot_forces,
+    pinned_mass_gravity,
+    role_values,
+    theta_joint_acceleration,
+    theta_rate,
+)
 from saurian_drake.scenario import load_scenario
 from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
@@ -126,8 +132,10 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
     states = station_states(logs)
     rows = _replayed_rows(logs, samples)
     terms = np.empty((len(states), kernels.TERMS_SIZE))
+    bias = np.empty((len(states), kernels.BIAS_SIZE))
     for i in rows:
         module.mass_terms(states[i, :7], p, terms[i])
+        module.bias_terms(states[i, :7], states[i, 7:], p, bias[i])
     stance = logs["stance"].round().astype(int)
     forces = logs["foot_forces"].reshape(-1, 4)
     detector = scenario.gait.detector.as_array()
@@ -154,9 +162,15 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
     def control(i):
         D, G = pinned_mass_gravity(terms[i], stance[i])
         q = role_values(states[i, :7], stance[i])[:4]
-        return gpi_torques(gains, period, limit, np.zeros((5, 4)), q, q, np.zeros(4), D, G)
+        row = theta_joint_acceleration(terms[i], bias[i], stance[i], states[i, 7:], D, G)
+        return gpi_torques(gains, period, limit, np.zeros((5, 4)), q, q, np.zeros(4),
+                           np.ones(4), row, D, G)  # fmt: skip
 
-    parts = {"kernels": (module.mass_terms, lambda i: (states[i, :7], p, terms[i]))}
+    def model(i):
+        module.mass_terms(states[i, :7], p, terms[i])
+        module.bias_terms(states[i, :7], states[i, 7:], p, bias[i])
+
+    parts = {"kernels": (model, lambda i: (i,))}
     parts["detector"] = (detect, lambda i: (i,))
     parts["generator"] = (generate, lambda i: (i,))
     parts["controller"] = (control, lambda i: (i,))

@@ -223,9 +223,9 @@ def generate_source(urdf: str | None = None) -> str:
 
 
 def _warm(module) -> None:
-    """Compiles (or loads) what a control tick calls; `bias_terms`, which no
-    tick needs, compiles at its first use."""
+    """Compiles (or loads) what a control tick calls."""
     module.mass_terms(np.zeros(NUM_V), parameter_vector(), np.empty(TERMS_SIZE))
+    module.bias_terms(np.zeros(NUM_V), np.zeros(NUM_V), parameter_vector(), np.empty(BIAS_SIZE))
 
 
 @functools.lru_cache(maxsize=None)

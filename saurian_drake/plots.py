@@ -59,11 +59,12 @@ def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
         ax.set_ylabel(f"{JOINT_LABELS[j]}\n(deg)")
     axes[0].legend(loc="best", fontsize=8)
     axes[0].set_title("Joint tracking by the GPI controller (grey lines: support-leg exchanges)")
-    # The error from the first control update on: the sample at t = 0 is
-    # logged before the controller has computed a reference.
+    # The error each tick measured (a log's row holds the state at its time
+    # and the controller's outputs of the tick before), from the first
+    # control update on: the sample at t = 0 is logged before it.
     ax = axes[4]
     _exchanges(ax, arrays)
-    error = np.degrees(arrays["joints"] - arrays["references"])[1:]
+    error = np.degrees(arrays["tracking_error"])[1:]
     for j in range(4):
         ax.plot(t[1:], error[:, j], lw=0.9, color=f"C{j}", label=JOINT_LABELS[j])
     ax.axhline(0, color="k", lw=0.5)

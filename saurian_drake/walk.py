@@ -262,7 +262,8 @@ class WalkResult:
     `logs` maps names to arrays with one row per controller sample: `t` (s),
     `hip_xz` (m), `q_T` (rad), `joints` ([h_l, h_r, k_l, k_r], rad),
     `hip_rates` (m/s), `q_T_rate` and `joint_rates` (rad/s), `torques` (N·m),
-    `references` (the tracked joint positions, rad), `step_length_reference`
+    `references` (the tracked joint positions, rad), `tracking_error` (q -
+    q_d of the joints at each tick, rad), `step_length_reference`
     (m), `stance` (0 left, 1 right), `step_count`, `last_step` ([t (s), η₁⁻
     (kg·m²/s), Θ⁻ (rad), step length (m), duration (s)] of the latest
     exchange), `foot_forces` ((n, 2, 2): [F_x, F_z] on [left, right], N; NaN
@@ -400,6 +401,7 @@ def _arrays(logs, steps: int) -> dict:
         "joint_rates": y[:, 10:14],
         "torques": c[:, compound.ACTUATION],
         "references": c[:, compound.REFERENCES][:, :4],
+        "tracking_error": c[:, compound.TRACKING_ERROR],
         "step_length_reference": c[:, compound.SL_R],
         "stance": c[:, compound.PHASE][:, 0],
         "step_count": c[:, compound.PHASE][:, 2],

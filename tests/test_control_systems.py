@@ -162,16 +162,18 @@ def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
     # Inside the range: the surfaces, with q̇_d = ∂q/∂Θ Θ̇.
     theta = 0.5 * (lo + hi)
     q, dq, *_ = surface_jet(c, scales, theta, 0.15)
-    q_d, v_d, _ = refs(theta)
+    q_d, v_d, _, gain = refs(theta)
     np.testing.assert_allclose(q_d, q, atol=1e-12)
     np.testing.assert_allclose(v_d, dq * rate, atol=1e-12)
+    np.testing.assert_allclose(gain, dq, atol=1e-12)  # q̈_d's term in Θ̈
     # 0.05 rad past Θ⁻ (no touchdown yet): on along the tangent at Θ⁻, so the
     # swing foot keeps going down and forward instead of hanging.
     q, dq, *_ = surface_jet(c, scales, lo, 0.15)
-    q_d, v_d, a_d = refs(lo - 0.05)
+    q_d, v_d, a_d, gain = refs(lo - 0.05)
     np.testing.assert_allclose(q_d, q - dq * 0.05, atol=1e-12)
     np.testing.assert_allclose(v_d, dq * rate, atol=1e-12)
     np.testing.assert_allclose(a_d, 0.0, atol=1e-12)
+    np.testing.assert_allclose(gain, dq, atol=1e-12)
     model = pinned_model()
 
     def swing_foot(joints, theta):
@@ -183,13 +185,13 @@ def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
     at_end, past = swing_foot(q, lo), swing_foot(q_d, lo - 0.05)
     assert past[1] < at_end[1] - 1e-3 and past[0] > at_end[0]  # lower, further ahead
     # Beyond extend_rad: the posture at the end of the extension, held still.
-    q_d, v_d, a_d = refs(lo - 0.15)
+    q_d, v_d, a_d, gain = refs(lo - 0.15)
     np.testing.assert_allclose(q_d, q - dq * 0.1, atol=1e-12)
-    np.testing.assert_allclose(np.r_[v_d, a_d], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.r_[v_d, a_d, gain], 0.0, atol=1e-12)
     # Before Θ⁺: the posture at Θ⁺, held still.
-    q_d, v_d, a_d = refs(hi + 0.05)
+    q_d, v_d, a_d, gain = refs(hi + 0.05)
     np.testing.assert_allclose(q_d, surface_value(c, scales, hi, 0.15), atol=1e-12)
-    np.testing.assert_allclose(np.r_[v_d, a_d], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.r_[v_d, a_d, gain], 0.0, atol=1e-12)
 
 
 def test_compound_controller_ports():

@@ -57,6 +57,10 @@ def test_ramp_disturbance_is_rejected_without_velocity_measurement(period_s):
     assert abs(history[int(0.3 / h)]) < 1e-3
 
 
+# References that do not move with Θ: no Θ̈ term.
+NO_THETA = (np.zeros(4), 0.0)
+
+
 def _internal_model(y, stance=0):
     terms = np.empty(kernels.TERMS_SIZE)
     kernels.load_kernels().mass_terms(y[:7], kernels.parameter_vector(), terms)
@@ -70,8 +74,8 @@ def test_saturation_clamps_and_freezes_the_error_integrals():
     integrators = np.zeros((5, 4))
     D, G = _internal_model(y)
     q_d = joints + np.array([0.5, 0, 0, 0])  # a large error on h_stance
-    u = gpi_torques(gpi_gains(DEFAULT_ROOTS), 1e-3, 5.0, integrators, joints, q_d,
-                    np.zeros(4), D, G)  # fmt: skip
+    u, _ = gpi_torques(gpi_gains(DEFAULT_ROOTS), 1e-3, 5.0, integrators, joints, q_d,
+                       np.zeros(4), np.zeros(4), NO_THETA, D, G)  # fmt: skip
     assert np.all(np.abs(u) <= 5.0 + 1e-12)
     assert u[0] == pytest.approx(5.0)  # the error drives h_stance to its limit
     assert np.all(integrators[1:] == 0)  # saturated: iterated integrals frozen
@@ -87,7 +91,49 @@ def test_zero_error_gives_the_models_holding_torque(stance):
     y[2:7] = [0.1, -0.2, 0.2, 0.1, 0.3]
     q_s, _ = pinned_state(y, stance)
     D, G = _internal_model(y, stance)
-    u = gpi_torques(gpi_gains(DEFAULT_ROOTS), 1e-3, 5.0, np.zeros((5, 4)), q_s[:4], q_s[:4],
-                    np.zeros(4), D, G)  # fmt: skip
+    u, _ = gpi_torques(gpi_gains(DEFAULT_ROOTS), 1e-3, 5.0, np.zeros((5, 4)), q_s[:4],
+                       q_s[:4], np.zeros(4), np.zeros(4), NO_THETA, D, G)  # fmt: skip
     d = pinned_model().swing_dynamics(q_s, np.zeros(5))
     np.testing.assert_allclose(d.acceleration(u)[:4], 0, atol=1e-9)
+
+
+@pytest.mark.parametrize("stance", [0, 1])
+def test_whole_feed_forward_leaves_the_designed_error_dynamics(stance):
+    """References that move with Θ, the robot at rest (C_v = 0, so the internal
+    model D q̈ + G = B u is the plant): the error's acceleration is the GPI's
+    command, ë = e_u of eq. (22), with Θ̈ solved with the feedback
+    linearization; dropping the Θ̈ term would not give it."""
+    from saurian_drake.pinned import theta_acceleration, theta_joint_acceleration
+
+    rng = np.random.default_rng(stance)
+    gains = gpi_gains(DEFAULT_ROOTS)
+    module, p = kernels.load_kernels(), kernels.parameter_vector()
+    model = pinned_model()
+    for _ in range(5):
+        y = np.zeros(14)
+        y[2:7] = rng.uniform(-0.4, 0.4, 5)
+        D, G = _internal_model(y, stance)
+        terms = np.empty(kernels.TERMS_SIZE)
+        module.mass_terms(y[:7], p, terms)
+        bias = np.empty(kernels.BIAS_SIZE)
+        module.bias_terms(y[:7], y[7:], p, bias)
+        q_s, v_s = pinned_state(y, stance)
+        integrators = np.zeros((5, 4))
+        integrators[0] = rng.normal(size=4) * 1e-2  # ê̇ (rad/s)
+        q_d = q_s[:4] + rng.normal(size=4) * 1e-4
+        a_d, theta_gain = rng.normal(size=4), rng.normal(size=4) * 0.5
+        e_u = gpi_command(gains, integrators, q_s[:4] - q_d)
+        row = theta_joint_acceleration(terms, bias, stance, y[7:], D, G)
+        g, r = theta_acceleration(terms, bias, stance, y[7:])
+        for gain in (theta_gain, np.zeros(4)):
+            u, theta_ddot = gpi_torques(gains, 1e-3, 1e3, integrators.copy(), q_s[:4], q_d,
+                                        a_d, gain, row, D, G)  # fmt: skip
+            a_s = model.swing_dynamics(q_s, v_s).acceleration(u)
+            assert theta_ddot == pytest.approx(g @ a_s + r, rel=1e-9, abs=1e-9)
+        error_acceleration = a_s[:4] - (a_d + theta_gain * (g @ a_s + r))
+        assert np.abs(error_acceleration - e_u).max() > 1e-2  # without the Θ̈ term
+        u, _ = gpi_torques(gains, 1e-3, 1e3, integrators.copy(), q_s[:4], q_d, a_d,
+                           theta_gain, row, D, G)  # fmt: skip
+        a_s = model.swing_dynamics(q_s, v_s).acceleration(u)
+        error_acceleration = a_s[:4] - (a_d + theta_gain * (g @ a_s + r))
+        np.testing.assert_allclose(error_acceleration, e_u, atol=1e-9)

@@ -28,8 +28,7 @@ def test_tracking_error_has_its_own_scale_and_the_limit_stays_visible(logs, tmp_
     # the joint angles (tens of degrees).
     assert np.ptp(error.get_ylim()) < 0.1 * np.ptp(angles.get_ylim())
     assert (
-        max(abs(y) for y in error.get_ylim())
-        > np.degrees(np.abs(logs["joints"] - logs["references"])[1:]).max()
+        max(abs(y) for y in error.get_ylim()) > np.degrees(np.abs(logs["tracking_error"])[1:]).max()
     )
     # Both limit lines are inside the torque axis and no legend covers it.
     low, high = torques.get_ylim()

@@ -10,9 +10,10 @@ the paper's Fig. 12 in their causal order:
 3. the GPI controller (`control.gpi`) tracks them with the feedback
    linearization of the internal model.
 
-The model quantities of the tick come from one call of the compiled kernels
-(`kernels.mass_terms`) at the measured state, each used by every block;
-those of the sample before are kept in the state for the impact map and z⁻.
+The model quantities of the tick come from the compiled kernels at the
+measured state (`kernels.mass_terms`, and `bias_terms` for the Θ̈ of the
+feed-forward), each used by every block; those of the sample before are kept
+in the state for the impact map and z⁻.
 One Python callback per tick is what a 1 kHz loop can afford (see the style
 note, item 11): the blocks are functions, not systems.
 """
@@ -41,6 +42,7 @@ from saurian_drake.pinned import (
     impact_map,
     pinned_mass_gravity,
     role_values,
+    theta_joint_acceleration,
     theta_rate,
 )
 from saurian_drake.scenario import ControllerConfig
@@ -61,7 +63,8 @@ REFERENCES = slice(7, 19)  # q_d, q̇_d, q̈_d of [h_l, h_r, k_l, k_r]
 SL_R = 19  # sl_r, m
 LAST_STEP = slice(20, 25)  # the last exchange, `impact.STEP_RECORD_FIELDS`
 FOOT_FORCES = slice(25, 29)  # [F_x, F_z] left, right, N (NaN unmeasured)
-OUTPUTS_SIZE = 29
+TRACKING_ERROR = slice(29, 33)  # q - q_d of [h_l, h_r, k_l, k_r] at the tick, rad
+OUTPUTS_SIZE = 33
 OUTPUT_PORTS = (
     ("gait_phase", PHASE),
     ("actuation", ACTUATION),
@@ -69,6 +72,7 @@ OUTPUT_PORTS = (
     ("step_length_reference", slice(SL_R, SL_R + 1)),
     ("last_step", LAST_STEP),
     ("foot_forces", FOOT_FORCES),
+    ("tracking_error", TRACKING_ERROR),
 )
 # The memory between ticks.
 INTEGRATORS = slice(0, 20)  # GPI: 5 x 4, row-major (see gpi.gpi_command)
@@ -103,12 +107,12 @@ class ContactSensing:
 
 
 @jit
-def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales, theta_poly,
-                 segments):  # fmt: skip
+def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, scales,
+                 theta_poly, segments):  # fmt: skip
     """One control tick, in place on the state x (outputs, then memory).
 
     `inputs` is [measured state (14), generalized contact forces (7), target
-    step length]; `terms` the kernels' at the measured state.
+    step length]; `terms` and `bias` the kernels' at the measured state.
     """
     y, tau_c, sl_target = inputs[:14], inputs[14:21], inputs[21]
     out, memory = x[:OUTPUTS_SIZE], x[OUTPUTS_SIZE:]
@@ -166,17 +170,17 @@ def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales,
 
     # 2b. The generator's references.
     theta, theta_dot = theta_rate(terms, stance, y[7:])
-    q_d, v_d, a_d = references(
+    q_d, v_d, a_d, theta_gain = references(
         c, scales, theta_poly, parameters[_GENERATOR], theta, theta_dot, out[SL_R],
         sl_target, t - memory[T0], memory[Q_PLUS], memory[V_PLUS],
     )  # fmt: skip
 
-    # 3. The GPI controller.
+    # 3. The GPI controller, with the whole feed-forward q̈_d = a_d + ∂q_d/∂Θ Θ̈.
     D, G = pinned_mass_gravity(terms, stance)
     joints = role_values(y[:7], stance)[:4]
-    u = gpi_torques(
+    u, theta_ddot = gpi_torques(
         parameters[_GAINS], parameters[_PERIOD], parameters[_LIMIT], integrators, joints,
-        q_d, a_d, D, G,
+        q_d, a_d, theta_gain, theta_joint_acceleration(terms, bias, stance, y[7:], D, G), D, G,
     )  # fmt: skip
 
     # Role order -> station order ([h_l, h_r, k_l, k_r]).
@@ -185,7 +189,8 @@ def control_tick(t, inputs, has_forces, lagged, terms, x, parameters, c, scales,
         out[ACTUATION.start + order[i]] = u[i]
         out[REFERENCES.start + order[i]] = q_d[i]
         out[REFERENCES.start + 4 + order[i]] = v_d[i]
-        out[REFERENCES.start + 8 + order[i]] = a_d[i]
+        out[REFERENCES.start + 8 + order[i]] = a_d[i] + theta_gain[i] * theta_ddot
+        out[TRACKING_ERROR.start + order[i]] = joints[i] - q_d[i]
     # The step-length transition (56), exact over the period.
     if t > memory[T0]:
         out[SL_R] = sl_target + (out[SL_R] - sl_target) * parameters[_DECAY]
@@ -232,43 +237,22 @@ class ControlTick(LeafSystem):
         parameters[_RADIUS] = sensing.radius_m
         parameters[_CENTER] = sensing.center_m
         parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
-        self._parameters = parameters
 
-        y0 = np.zeros(14) if initial_state is None else np.asarray(initial_state, float)
-        terms0 = np.empty(kernels.TERMS_SIZE)
-        self._kernels.mass_terms(y0[:7], self._p, terms0)
-        state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
-        outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
-        outputs[SL_R] = initial_step_length_m
-        memory[PREVIOUS_STATE] = y0
-        memory[PREVIOUS_TERMS] = terms0
-        memory[T0] = np.nan
-        # A tick at the initial state gives the outputs held until the first
-        # tick (torques that hold the robot as it starts, the references at
-        # its posture); it also compiles, or loads from the cache, the tick.
-        warm = np.concatenate([y0, np.zeros(7), [initial_step_length_m]])
-        start = time.perf_counter()
-        control_tick(
-            0.0, warm, self._has_forces, self._lagged, terms0, state, parameters,
-            self._surfaces.coefficients, self._surfaces.scales, self._surfaces.theta_range,
-            self._segments,
+        self._mass_terms = self._kernels.mass_terms
+        self._bias_terms = self._kernels.bias_terms
+        self._constants = (
+            parameters, self._surfaces.coefficients, self._surfaces.scales,
+            self._surfaces.theta_range, self._segments,
         )  # fmt: skip
+        y0 = np.zeros(14) if initial_state is None else np.asarray(initial_state, float)
+        start = time.perf_counter()
+        state = self.start_state(y0, initial_step_length_m)  # compiles, or loads, the tick
         if time.perf_counter() - start > 1.0:  # compiled, not loaded from the cache
             log.info(
                 "compiled the control tick in %.1f s (cached for later runs in %s)",
                 time.perf_counter() - start,
                 cache_dir() / "numba",
             )
-        outputs[FOOT_FORCES] = np.nan  # nothing measured yet
-        memory[INTEGRATORS] = 0.0
-        memory[PREVIOUS_STATE] = y0
-        memory[PREVIOUS_TERMS] = terms0
-        memory[T0] = np.nan  # the first tick starts the step
-        self._mass_terms = self._kernels.mass_terms
-        self._constants = (
-            parameters, self._surfaces.coefficients, self._surfaces.scales,
-            self._surfaces.theta_range, self._segments,
-        )  # fmt: skip
         self._succeeded = EventStatus.Succeeded()
         self._state = self.DeclareDiscreteState(state)
         self._inputs = self.DeclareVectorInputPort("inputs", 22)
@@ -277,13 +261,53 @@ class ControlTick(LeafSystem):
             period_sec=controller.period_s, offset_sec=0.0, update=self._update
         )
 
+    def start_state(self, y, step_length_m: float, *, step_ends: bool = False) -> np.ndarray:
+        """The tick's state (outputs, then memory) for a start at y (14, station
+        order), the left leg in support.
+
+        By default the robot is just after an exchange: the first tick starts
+        the step from what it measures (the passive trend from the measured
+        joints and rates), at sl_r = `step_length_m`. With `step_ends` it is
+        instead at the end of a step at sl_r = `step_length_m`, blend over and
+        integrators zero, so that the detector makes the next exchange (the
+        closed-loop Poincaré map starts there, `saurian_drake.stability`).
+        The outputs are those of a tick at y with no contact force measured,
+        held until the first tick: torques that hold the robot as it starts,
+        the references at its posture.
+        """
+        y = np.asarray(y, float)
+        terms = np.empty(kernels.TERMS_SIZE)
+        self._mass_terms(y[:7], self._p, terms)
+        bias = np.empty(kernels.BIAS_SIZE)
+        self._bias_terms(y[:7], y[7:], self._p, bias)
+        state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
+        outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
+        outputs[SL_R] = step_length_m
+        memory[PREVIOUS_STATE] = y
+        memory[PREVIOUS_TERMS] = terms
+        if step_ends:  # the last exchange long ago (s)
+            memory[T0] = outputs[1] = -1.0
+        else:  # none yet: the first tick starts the step
+            memory[T0] = np.nan
+        warm = state.copy()
+        control_tick(
+            0.0, np.concatenate([y, np.zeros(7), [step_length_m]]), self._has_forces,
+            self._lagged, terms, bias, warm, *self._constants,
+        )  # fmt: skip
+        outputs[ACTUATION] = warm[ACTUATION]
+        outputs[REFERENCES] = warm[REFERENCES]
+        outputs[FOOT_FORCES] = np.nan  # nothing measured yet
+        return state
+
     def _update(self, context, discrete_state):
         # Every Python call here costs about 0.3-1 µs: this is all of them.
         inputs = self._inputs.Eval(context)
         terms = np.empty(kernels.TERMS_SIZE)
         self._mass_terms(inputs, self._p, terms)
+        bias = np.empty(kernels.BIAS_SIZE)
+        self._bias_terms(inputs, inputs[7:14], self._p, bias)
         control_tick(
-            context.get_time(), inputs, self._has_forces, self._lagged, terms,
+            context.get_time(), inputs, self._has_forces, self._lagged, terms, bias,
             discrete_state.get_mutable_value(0), *self._constants,
         )  # fmt: skip
         return self._succeeded
@@ -313,7 +337,9 @@ class CompoundController(Diagram):
           length m, step duration s] of the latest exchange)
         - foot_forces (4: [F_x, F_z] on the left foot, then the right, N, as
           the tick split them; NaN without forces)
-        - outputs (29: all of the above in one vector, for logging)
+        - tracking_error (4: q - q_d of [h_l, h_r, k_l, k_r] as the tick
+          measured and computed them, rad)
+        - outputs (33: all of the above in one vector, for logging)
 
     Every output holds the values of the last tick (sampled at `period_s`).
     `library` gives the gait surfaces; `controller` is a scenario's

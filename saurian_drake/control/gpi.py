@@ -6,6 +6,17 @@ GPI compensator (eq. 29): an integral reconstructor of the error rate (eq. 25)
 and m + 1 iterated integrals of the tracking error (eq. 28), m = 3. No state
 observer and no measured velocity: only joint positions and the torso pitch.
 
+Feed-forward. u*_GPI = q̈_d (eq. 23) in whole: the references' q̈_d = a_d +
+(∂q_d/∂Θ) Θ̈ has a term in Θ̈, which depends on the joints' accelerations
+(Θ̈ = w·q̈_b + r₀, the internal model's unactuated row eliminating q̈_T,
+`pinned.theta_joint_acceleration`). It is solved exactly with the feedback
+linearization: with q̈_b = q̈_d + e_u, Θ̈ = (w·(a_d + e_u) + r₀)/(1 - w·∂q_d/∂Θ),
+so that under the internal model the error obeys ë = e_u, the chain (22)
+with the designed roots. (Θ̈ of the zero dynamics, which assumes e_u = 0,
+would leave the loop gain along ∂q_d/∂Θ scaled by 1 - w·∂q_d/∂Θ, which is
+0.83-1.35 over the nominal walk's steps.) Θ̈ needs the measured rates, as the generator's Θ̇ does; the
+compensator itself still uses positions only.
+
 Saturation. Torques are clamped at ±torque limit. The reconstructor then
 integrates the *realised* input e_u (recomputed from the clamped torques
 through the internal model), so that it stays an estimate of ė; the iterated
@@ -80,21 +91,29 @@ def feedback_linearization(D, G):
 
 
 @jit
-def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, D, G):
-    """One GPI tick in role order; returns u (4, N·m) and advances the state.
+def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gain, theta_row, D, G):
+    """One GPI tick in role order; returns (u (4, N·m), Θ̈ rad/s²) and advances the state.
 
-    `joints`, `q_d` and `a_d` are the measured joints, their references and
-    the references' second derivatives (rad, rad/s²); D, G the internal
-    model's at the measured configuration.
+    `joints`, `q_d` are the measured joints and their references (rad), the
+    references' q̈_d = a_d + theta_gain Θ̈ (`trajectory.references`);
+    `theta_row` is (w, r₀) of Θ̈ = w·q̈_b + r₀; D, G the internal model's at
+    the measured configuration.
     """
+    w_theta, r_theta = theta_row
     e = joints - q_d
     e_u = gpi_command(gains, integrators, e)
     kappa_1, w = feedback_linearization(D, G)
+    coupling = 1.0
+    lead = r_theta
+    for j in range(4):
+        coupling -= w_theta[j] * theta_gain[j]
+        lead += w_theta[j] * (a_d[j] + e_u[j])
+    theta_ddot = lead / coupling
     u = w.copy()
     finite = True
     for i in range(4):
         for j in range(4):
-            u[i] += kappa_1[i, j] * (a_d[j] + e_u[j])
+            u[i] += kappa_1[i, j] * (a_d[j] + theta_gain[j] * theta_ddot + e_u[j])
         finite = finite and np.isfinite(u[i])
     saturated = False
     for i in range(4):
@@ -103,7 +122,11 @@ def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, D, G):
         elif u[i] > limit or u[i] < -limit:
             u[i] = min(max(u[i], -limit), limit)
             saturated = True
-    if saturated:  # the input the clamped torques realise
-        e_u = solve(kappa_1, u - w) - a_d
+    if saturated:  # the input the clamped torques realise, and its Θ̈
+        realised = solve(kappa_1, u - w)
+        theta_ddot = r_theta
+        for j in range(4):
+            theta_ddot += w_theta[j] * realised[j]
+        e_u = realised - a_d - theta_gain * theta_ddot
     gpi_advance(integrators, e, e_u, not saturated, period_s)
-    return u
+    return u, theta_ddot

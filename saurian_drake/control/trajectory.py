@@ -17,8 +17,10 @@ Outside the gaits' range [Θ⁻, Θ⁺] the references hold the posture at Θ⁺
 tangent for `extend_rad` before holding, so that the swing foot keeps
 reaching for ground that is lower than designed.
 
-The feed-forward q̈_d uses the measured Θ̇ and the sl_r dynamics; the term
-in Θ̈ is left to the GPI's disturbance rejection (it is part of γ).
+The feed-forward q̈_d of eq. (23) is whole: q̈_d = a_d + (∂q_d/∂Θ) Θ̈, with
+a_d the terms in the measured Θ̇ and in the sl_r dynamics that `references`
+returns, and ∂q_d/∂Θ beside it; Θ̈ depends on the joints' accelerations, so
+the GPI (`gpi.gpi_torques`) solves it together with its own command.
 
 These are compiled functions over arrays; `control.compound` runs them once
 per control tick between the detector and the GPI controller.
@@ -249,11 +251,12 @@ def reset_step_length(c, scales, theta_poly, theta_plus, q_b_plus):
 
 @jit
 def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus, v_plus):
-    """q_d, q̇_d, q̈_d (each 4, role order) of one tick.
+    """q_d, q̇_d, a_d and ∂q_d/∂Θ (each 4, role order) of one tick.
 
-    `config` is [τ_sl, k_τ, extend_rad]; Θ and Θ̇ are measured, sl is sl_r,
-    τ the time since the exchange, q_plus and v_plus the joints and their
-    rates after it (the passive trend's start).
+    The references' second derivative is q̈_d = a_d + (∂q_d/∂Θ) Θ̈. `config`
+    is [τ_sl, k_τ, extend_rad]; Θ and Θ̇ are measured, sl is sl_r, τ the time
+    since the exchange, q_plus and v_plus the joints and their rates after it
+    (the passive trend's start).
     """
     tau_sl, k, extend = config[0], config[1], config[2]
     # Outside the gaits' range of Θ the surfaces are not extrapolated:
@@ -261,12 +264,13 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
     # on along the tangent at Θ⁻ for `extend_rad`, then hold.
     lo, hi = theta_range(theta_poly, scales, sl)
     past = 0.0
+    follows = 1.0  # 0 where the references hold still: they do not move with Θ
     if theta > hi:
-        theta, theta_dot = hi, 0.0
+        theta, theta_dot, follows = hi, 0.0, 0.0
     elif theta < lo:
         past = max(theta - lo, -extend)
         if past == -extend:
-            theta_dot = 0.0
+            theta_dot, follows = 0.0, 0.0
         theta = lo
     sl_dot = (sl_target - sl) / tau_sl
     sl_ddot = -sl_dot / tau_sl
@@ -275,11 +279,13 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
     q_d = np.empty(4)
     v_d = np.empty(4)
     a_d = np.empty(4)
+    gain = np.empty(4)
     for j in range(4):
         qj, curvature = q[j], ddq[j]
         if past != 0.0:  # along the tangent: no curvature
             qj += dq[j] * past
             curvature = 0.0
+        gain[j] = follows * dq[j] * (1 - b)
         v_aux = dq[j] * theta_dot + q_sl[j] * sl_dot
         a_aux = (
             curvature * theta_dot**2
@@ -291,4 +297,4 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
         q_d[j] = qj + gap * b
         v_d[j] = v_aux + (v_plus[j] - v_aux) * b + gap * db * k
         a_d[j] = a_aux * (1 - b) + 2 * (v_plus[j] - v_aux) * db * k + gap * ddb * k * k
-    return q_d, v_d, a_d
+    return q_d, v_d, a_d, gain
