@@ -141,7 +141,7 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
     detector = scenario.gait.detector.as_array()
     surfaces = SurfaceArrays.from_surfaces(library.surfaces)
     trajectory = scenario.gait.trajectory
-    generator = np.array([trajectory.tau_sl_s, trajectory.k_tau_per_s, trajectory.extend_rad])
+    generator = trajectory.as_array()
     gains = gpi_gains(scenario.controller.roots)
     segments = np.array([[-1e3, 0.0, 1e3, 0.0]])
     tau_c = np.zeros(7)

@@ -26,6 +26,7 @@ _COMMAND_MODULES = (
     "saurian_drake.gaits.commands",
     "saurian_drake.campaign",
     "saurian_drake.report",
+    "saurian_drake.stability",
     "saurian_drake.hardware.commands",
     "saurian_drake.pictures",
     "saurian_drake.bench",

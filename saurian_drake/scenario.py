@@ -238,6 +238,7 @@ _POSITIVE = {
     "initial_step_length_m",
     "tau_sl_s",
     "k_tau_per_s",
+    "curvature_fade_rad",
     "min_swing_time_s",
     "contact_force_N",
     "min_hip_height_m",

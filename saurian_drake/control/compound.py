@@ -85,10 +85,10 @@ MEMORY_SIZE = PREVIOUS_TERMS.stop
 
 # Layout of the tick's parameter vector.
 _DETECTOR = slice(0, 4)
-_GENERATOR = slice(4, 7)
-_GAINS = slice(7, 13)
-_PERIOD, _LIMIT, _RADIUS, _CENTER, _DECAY = 13, 14, 15, 16, 17
-_PARAMETERS_SIZE = 18
+_GENERATOR = slice(4, 8)
+_GAINS = slice(8, 14)
+_PERIOD, _LIMIT, _RADIUS, _CENTER, _DECAY = 14, 15, 16, 17, 18
+_PARAMETERS_SIZE = 19
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,11 +226,7 @@ class ControlTick(LeafSystem):
         self._lagged = bool(sensing.lagged)
         parameters = np.zeros(_PARAMETERS_SIZE)
         parameters[_DETECTOR] = detector.as_array()
-        parameters[_GENERATOR] = [
-            trajectory.tau_sl_s,
-            trajectory.k_tau_per_s,
-            trajectory.extend_rad,
-        ]
+        parameters[_GENERATOR] = trajectory.as_array()
         parameters[_GAINS] = gpi_gains(controller.roots)
         parameters[_PERIOD] = controller.period_s
         parameters[_LIMIT] = controller.torque_limit_Nm

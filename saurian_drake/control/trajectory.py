@@ -13,9 +13,15 @@ sl_d through the first-order transition (56). At each support-leg exchange:
   error and zero error rate.
 
 Outside the gaits' range [Θ⁻, Θ⁺] the references hold the posture at Θ⁺
-(before it) and, past Θ⁻ with no touchdown yet, go on along the surfaces'
-tangent for `extend_rad` before holding, so that the swing foot keeps
-reaching for ground that is lower than designed.
+(before it) and, past Θ⁻ with no touchdown yet, go on for `extend_rad`
+before holding, so that the swing foot keeps reaching for ground that is
+lower than designed: along the surfaces at Θ⁻ with their curvature fading
+to zero over `curvature_fade_rad` (a smoothstep), then straight on. The fade
+keeps q̈_d and its rate continuous at Θ⁻, where the nominal touchdown comes a few mrad later:
+dropping the curvature at once stepped the swing knee's q̈_d by about
+90 rad/s² (a 0.7 N·m torque step) in the last tick or two before every
+touchdown, and made the closed-loop Poincaré map jump with the tick at which
+that fell.
 
 The feed-forward q̈_d of eq. (23) is whole: q̈_d = a_d + (∂q_d/∂Θ) Θ̈, with
 a_d the terms in the measured Θ̇ and in the sl_r dynamics that `references`
@@ -53,6 +59,13 @@ class TrajectoryConfig:
     # above lower ground while the robot fell forward over the stance leg,
     # gaining speed it could not shed.
     extend_rad: float = 0.1
+    # Over this much Θ past Θ⁻ the surfaces' curvature fades to zero (rad),
+    # so that q̈_d and its rate are continuous there.
+    curvature_fade_rad: float = 0.01
+
+    def as_array(self) -> np.ndarray:
+        """[τ_sl, k_τ, extend_rad, curvature_fade_rad], as `references` takes it."""
+        return np.array(dataclasses.astuple(self), dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -250,18 +263,31 @@ def reset_step_length(c, scales, theta_poly, theta_plus, q_b_plus):
 
 
 @jit
+def fade(past, length):
+    """(F, F', F''): past Θ⁻ by `past` (≤ 0), the share of the surfaces'
+    curvature ∂²q/∂Θ² in the references. F'' falls from 1 to 0 over
+    `length` as a smoothstep, so that q̈_d and its rate stay continuous."""
+    u = min(-past / length, 1.0)
+    f = length * length * (u * u / 2 - u**4 / 4 + u**5 / 10)
+    df = -length * (u - u**3 + u**4 / 2)
+    if past < -length:  # straight on
+        f += df * (past + length)
+    return f, df, 1 - 3 * u * u + 2 * u**3
+
+
+@jit
 def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus, v_plus):
     """q_d, q̇_d, a_d and ∂q_d/∂Θ (each 4, role order) of one tick.
 
     The references' second derivative is q̈_d = a_d + (∂q_d/∂Θ) Θ̈. `config`
-    is [τ_sl, k_τ, extend_rad]; Θ and Θ̇ are measured, sl is sl_r, τ the time
+    is `TrajectoryConfig.as_array()`; Θ and Θ̇ are measured, sl is sl_r, τ the time
     since the exchange, q_plus and v_plus the joints and their rates after it
     (the passive trend's start).
     """
-    tau_sl, k, extend = config[0], config[1], config[2]
+    tau_sl, k, extend, fade_length = config[0], config[1], config[2], config[3]
     # Outside the gaits' range of Θ the surfaces are not extrapolated:
     # before Θ⁺ the references hold the posture at Θ⁺; past Θ⁻ they go
-    # on along the tangent at Θ⁻ for `extend_rad`, then hold.
+    # on from Θ⁻, the curvature fading, for `extend_rad`, then hold.
     lo, hi = theta_range(theta_poly, scales, sl)
     past = 0.0
     follows = 1.0  # 0 where the references hold still: they do not move with Θ
@@ -276,17 +302,19 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
     sl_ddot = -sl_dot / tau_sl
     q, dq, ddq, q_sl, q_slsl, q_thsl = surface_jet(c, scales, theta, sl)
     b, db, ddb = blend(k * tau)
+    f0, f1, f2 = fade(past, fade_length)
     q_d = np.empty(4)
     v_d = np.empty(4)
     a_d = np.empty(4)
     gain = np.empty(4)
     for j in range(4):
-        qj, curvature = q[j], ddq[j]
-        if past != 0.0:  # along the tangent: no curvature
-            qj += dq[j] * past
-            curvature = 0.0
-        gain[j] = follows * dq[j] * (1 - b)
-        v_aux = dq[j] * theta_dot + q_sl[j] * sl_dot
+        qj, slope, curvature = q[j], dq[j], ddq[j]
+        if past != 0.0:  # on from Θ⁻, the curvature fading
+            qj += dq[j] * past + ddq[j] * f0
+            slope = dq[j] + ddq[j] * f1
+            curvature = ddq[j] * f2
+        gain[j] = follows * slope * (1 - b)
+        v_aux = slope * theta_dot + q_sl[j] * sl_dot
         a_aux = (
             curvature * theta_dot**2
             + 2 * q_thsl[j] * theta_dot * sl_dot
