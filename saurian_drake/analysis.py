@@ -1,5 +1,5 @@
 """Analysis of a walk: contact constraints, cost of transport (eqs. 66-67),
-and the closed-loop Poincaré map (Sec. 4, eqs. 36-38) from the z⁻ samples.
+tracking, and the spread of the pre-impact states z⁻ (Sec. 4).
 
 Contact constraints are judged as in the paper's hybrid model: the stance
 force in single support (F_v > 0, |F_h/F_v| <= μ) and, at each touchdown,
@@ -7,10 +7,11 @@ the impact's impulse (|∫F_h| / ∫F_v <= μ). The compliant touchdown takes th
 first `TOUCHDOWN_WINDOW_S` after each exchange (the rigid model's
 instantaneous impact); the force there is reported too, not judged.
 
-The Poincaré Jacobian Φ of the contact simulation is estimated by least
-squares over steps: the affine map z⁻(k+1) = Φ z⁻(k) + c fitted to the
-recorded pre-impact states of consecutive steps (the first step, which starts
-on the rigid model's orbit, is left out).
+The Poincaré map's Jacobian Φ is `saurian_drake.stability`'s: finite
+differences of the closed loop, step by step. A walk only adds, as a
+diagnostic, the least-squares affine fit z⁻(k+1) = Φ z⁻(k) + c over its
+steps, with the condition number of its regressor: an unperturbed walk
+barely moves z⁻ (the Θ⁻ direction least), so the fit is poorly determined.
 """
 
 import numpy as np
@@ -25,7 +26,8 @@ TOUCHDOWN_WINDOW_S = 0.02
 
 PAPER = {
     "speed_mps": 0.42,
-    "poincare_eigenvalues_abs": [0.7753, 0.2754],
+    # |λ(Φ)| of its closed loop's Poincaré map (Sec. 6.1).
+    "closed_loop_eigenvalues_abs": [0.7753, 0.2754],
     "cost_of_transport": 0.129,
 }
 
@@ -55,12 +57,16 @@ def touchdown_mask(arrays) -> np.ndarray:
 def touchdown_impulses(arrays, forces) -> np.ndarray:
     """[∫F_h, ∫F_v] on the new stance foot over each touchdown window (N·s).
 
-    `forces` are the stance forces of every sample (see `stance_forces`).
+    `forces` are the stance forces of every sample (see `stance_forces`). A
+    window the log ends in (a walk ends at its last exchange) is left out:
+    its first samples are not an impulse.
     """
     t = arrays["t"]
     dt = np.diff(t, append=t[-1]) if len(t) else t
     rows = []
     for t0 in step_records(arrays)[:, 0]:
+        if t0 + TOUCHDOWN_WINDOW_S > t[-1]:
+            continue
         window = (t >= t0) & (t < t0 + TOUCHDOWN_WINDOW_S)
         rows.append((forces[window] * dt[window, None]).sum(axis=0))
     return np.array(rows).reshape(-1, 2)
@@ -114,18 +120,29 @@ def stance_forces(arrays, terrain=None) -> np.ndarray:
     )
 
 
-def poincare_fit(z_minus: np.ndarray):
-    """(Φ, fixed point) of the affine fit z(k+1) = Φ z(k) + c, or (None, None)."""
+def poincare_least_squares(z_minus: np.ndarray) -> dict | None:
+    """The affine fit z⁻(k+1) = Φ z⁻(k) + c over a walk's steps, a diagnostic.
+
+    Returns None below four steps, else `jacobian`, `eigenvalues_abs`
+    (largest first), `fixed_point` (None if I - Φ is singular),
+    `condition_number` (2-norm, of the regressor [z⁻(k), 1]) and `steps`.
+    """
     if len(z_minus) < 4:
-        return None, None
+        return None
     X = np.column_stack([z_minus[:-1], np.ones(len(z_minus) - 1)])
     coefficients, *_ = np.linalg.lstsq(X, z_minus[1:], rcond=None)
     phi, c = coefficients[:2].T, coefficients[2]
     try:
-        fixed = np.linalg.solve(np.eye(2) - phi, c)
+        fixed = np.linalg.solve(np.eye(2) - phi, c).tolist()
     except np.linalg.LinAlgError:
         fixed = None
-    return phi, fixed
+    return {
+        "jacobian": phi.tolist(),
+        "eigenvalues_abs": sorted(np.abs(np.linalg.eigvals(phi)).tolist(), reverse=True),
+        "fixed_point": fixed,
+        "condition_number": float(np.linalg.cond(X)),
+        "steps": len(z_minus),
+    }
 
 
 def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) -> dict:
@@ -154,12 +171,13 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         cot = work / (mass * GRAVITY * abs(span)) if abs(span) > 1e-6 else float("nan")
     else:
         cot = float("nan")
+    # z⁻ after the first step (which starts on the library gait's orbit, not
+    # the closed loop's); ρ is their largest distance from the settled z⁻,
+    # the mean of the last four.
     z_minus = records[1:, 1:3]
-    phi, fixed = poincare_fit(z_minus)
-    eig = sorted(np.abs(np.linalg.eigvals(phi)).tolist(), reverse=True) if phi is not None else []
     rho = (
-        float(np.max(np.linalg.norm(z_minus - fixed, axis=1)))
-        if fixed is not None
+        float(np.max(np.linalg.norm(z_minus - z_minus[-4:].mean(axis=0), axis=1)))
+        if len(z_minus) >= 4
         else float("nan")
     )
     # Tracking error q - q_d of [h_l, h_r, k_l, k_r], as each tick saw it,
@@ -206,10 +224,11 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
         # Per joint [h_l, h_r, k_l, k_r], after the first step (rad).
         "tracking_error_rms_rad": np.sqrt(np.mean(error**2, axis=0)).tolist() if len(error) else [],
         "tracking_error_max_rad": np.abs(error).max(axis=0).tolist() if len(error) else [],
-        "poincare_eigenvalues_abs": eig,
-        "poincare_jacobian": phi.tolist() if phi is not None else None,
-        "poincare_method": "least squares over steps (affine fit of z⁻(k+1) on z⁻(k))",
-        "poincare_fixed_point": fixed.tolist() if fixed is not None else None,
+        # Sec. 4: `saurian walk` fills in the closed loop's Poincaré map
+        # (`stability.gait_stability`); the least-squares fit over the
+        # walk's own steps is a diagnostic only.
+        "closed_loop_stability": None,
+        "poincare_least_squares": poincare_least_squares(z_minus),
         "ultimate_bound_rho": rho,
         "wall_time_s": wall_time_s,
         "realtime_factor": sim_time / wall_time_s if wall_time_s > 0 else 0.0,

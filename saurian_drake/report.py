@@ -61,10 +61,13 @@ def run_experiment(scenario_path: str) -> dict:
     logging.disable(logging.WARNING)
     from saurian_drake.analysis import station_states, step_records, theta_series
     from saurian_drake.scenario import load_scenario
+    from saurian_drake.stability import scenario_stability
     from saurian_drake.walk import walk
 
     scenario = load_scenario(scenario_path)
     result = walk(scenario=scenario)
+    if not result.metrics["fell"]:
+        result.metrics["closed_loop_stability"] = scenario_stability(scenario)
     logs = result.logs
     every = slice(None, None, 10)  # 10 ms
     theta, theta_dot = theta_series(logs)
@@ -98,9 +101,15 @@ def _ours(exp: Experiment, run: dict) -> str:
         f"{100 * m['torque_saturated_fraction']:.1f} %, min F_v {m['min_normal_force_N']:.1f} N, "
         f"|F_h/F_v| ≤ {m['max_friction_ratio']:.2f}, impulse ≤ {m['max_impulse_ratio']:.2f}"
     )
+    stability = m.get("closed_loop_stability")
+    if stability:  # where the loop has a periodic orbit
+        lam, unc = stability["closed_loop_eigenvalues_abs"], stability["uncertainty"]
+        text += (
+            f", closed-loop |λ| {lam[0]:.4f} ± {unc[0]:.0e}, {lam[1]:.1e} "
+            f"(HZD δ² {stability['hzd_eigenvalue']:.3f})"
+        )
     if exp.scenario == "walk.yaml":
-        lam = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"])
-        text += f", |λ| {lam}, C_T {m['cost_of_transport']:.3f}"
+        text += f", C_T {m['cost_of_transport']:.3f}"
     if exp.scenario == "torque_impulse.yaml" and len(run["records"]) > 12:
         before, after = _recovered(run)
         text += f"; step speed {before:.3f} → {after:.3f} m/s after"

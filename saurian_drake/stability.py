@@ -53,6 +53,7 @@ from scipy.optimize import brentq
 from tqdm import tqdm
 
 from saurian_drake import kernels
+from saurian_drake.analysis import PAPER
 from saurian_drake.dynamics import pinned_model
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.commands import parse_step_lengths
@@ -74,7 +75,7 @@ log = logging.getLogger(__name__)
 # 1e-3 kg·m²/s; these steps span several such periods.
 COARSE_STEP = (4e-3, 8e-4)
 FINE_STEP = (2e-3, 4e-4)
-PAPER_EIGENVALUES_ABS = (0.7753, 0.2754)
+PAPER_EIGENVALUES_ABS = tuple(PAPER["closed_loop_eigenvalues_abs"])
 # Samples of the contact plant the touchdown is interpolated from.
 _STENCIL = 4
 # Phases of the tick grid averaged over on the contact plant.
@@ -460,6 +461,22 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
         "map_evaluations": analysis.evaluations,
         "paper_eigenvalues_abs": list(PAPER_EIGENVALUES_ABS),
     }
+
+
+def scenario_stability(scenario: Scenario, library=None) -> dict | None:
+    """`gait_stability` of a walk's scenario, or None (logged) where its loop
+    has no periodic orbit (uneven ground, impulses) or no fixed point."""
+    try:
+        ClosedLoopMap.check(scenario)
+    except StabilityError as e:
+        log.info("no closed-loop Poincaré map: %s", e)
+        return None
+    log.info("the closed-loop Poincaré map of the gait (saurian walk --no-stability skips it)")
+    try:
+        return gait_stability(scenario, library)
+    except StabilityError as e:
+        log.warning("no closed-loop Poincaré map: %s", e)
+        return None
 
 
 def library_stability(scenario: Scenario, library=None, step_lengths=None, progress=False):

@@ -271,7 +271,8 @@ class WalkResult:
     whose keys carry their units: `steps`, `fell`, `fall_reason`,
     `distance_m`, `mean_speed_mps`, `mean_step_length_m`,
     `max_abs_torque_Nm`, `min_normal_force_N`, `max_friction_ratio`,
-    `cost_of_transport`, `poincare_eigenvalues_abs`, `realtime_factor`, ...
+    `cost_of_transport`, `tracking_error_rms_rad`, `realtime_factor`, ...
+    (`closed_loop_stability` is None: `saurian walk` fills it in).
     """
 
     logs: dict
@@ -443,7 +444,12 @@ def summary_line(m: dict, output: Path) -> str:
         value = m.get(key)
         return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
 
-    eigenvalues = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"]) or "n/a"
+    stability = m.get("closed_loop_stability")
+    eigenvalues = (
+        ", ".join(f"{x:.3g}" for x in stability["closed_loop_eigenvalues_abs"])
+        if stability
+        else "n/a"
+    )
     return (
         f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
         f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
@@ -451,7 +457,7 @@ def summary_line(m: dict, output: Path) -> str:
         f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
         f"min F_v {number('min_normal_force_N', '.1f')} N, "
         f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
-        f"C_T {number('cost_of_transport', '.3f')}, |λ(Φ)| {eigenvalues}; "
+        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}; "
         f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
     )
 
@@ -485,6 +491,10 @@ def _run(args) -> int:
         )
     except ScenarioError as e:  # a field the walk refused: name the file too
         raise ScenarioError(f"{args.scenario}: {e}") from None
+    if args.stability and not result.metrics["fell"]:
+        from saurian_drake.stability import scenario_stability
+
+        result.metrics["closed_loop_stability"] = scenario_stability(scenario)
     with staged_folder(output, OUTPUT_FILES) as staging:
         write_outputs(result, staging, scenario)
         if args.screenshots:
@@ -570,5 +580,12 @@ def register(subparsers) -> None:
         metavar="FILE.html",
         help="write a standalone page that replays the walk offline (without --meshcat "
         "no live view is offered: Meshcat runs only to record)",
+    )
+    parser.add_argument(
+        "--no-stability",
+        dest="stability",
+        action="store_false",
+        help="leave out the closed-loop Poincaré map of the gait (Sec. 4) from "
+        "metrics.json; it takes about 3 s on the rigid model, 7 s on the contact plant",
     )
     parser.set_defaults(func=_run)

@@ -34,6 +34,11 @@ def test_touchdown_windows_follow_each_exchange():
     np.testing.assert_array_equal(mask, expected)
     impulses = touchdown_impulses(arrays, stance_forces(arrays))
     np.testing.assert_allclose(impulses, [[4.0 * 0.02, 20.0 * 0.02]] * 2, rtol=1e-9)
+    # A log that ends inside a window (at the exchange it stops on) has no
+    # impulse for it.
+    ending = {k: v[: int(0.61 / 1e-3)] for k, v in arrays.items()}
+    impulses = touchdown_impulses(ending, stance_forces(ending))
+    np.testing.assert_allclose(impulses, [[4.0 * 0.02, 20.0 * 0.02]], rtol=1e-9)
 
 
 def _metrics(**changes):
