@@ -59,9 +59,9 @@ from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.commands import parse_step_lengths
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics
-from saurian_drake.kernels import FOOT_AXIS, FOOT_P
+from saurian_drake.kernels import FOOT_AXIS, FOOT_P, M
 from saurian_drake.model import GRAVITY, foot_sphere
-from saurian_drake.pinned import angular_momentum, feet, station_values, theta_rate
+from saurian_drake.pinned import feet, station_values, theta_rate
 from saurian_drake.scenario import Flat, Scenario, load_scenario
 from saurian_drake.station import set_station_state
 from saurian_drake.terrain import make_profile
@@ -78,8 +78,8 @@ FINE_STEP = (2e-3, 4e-4)
 PAPER_EIGENVALUES_ABS = tuple(PAPER["closed_loop_eigenvalues_abs"])
 # Samples of the contact plant the touchdown is interpolated from.
 _STENCIL = 4
-# Phases of the tick grid averaged over on the contact plant.
-CONTACT_PHASES = 4
+# Phases of the tick grid on the contact plant (leads of 1/10 to 5/10 of a period).
+CONTACT_PHASES = 5
 
 
 class StabilityError(SaurianError):
@@ -243,11 +243,11 @@ class ClosedLoopMap:
         self._walker = self._station.GetSubsystemByName("rigid_walker") if self._rigid else None
         self._simulator.set_monitor(self._watch)
         self._result = None
-        # The leads before the guard averaged over (s): on the contact plant
-        # where the touchdown falls between two samples moves |λ| by ±1e-3,
-        # and Drake's TAMSI solves the first contact step discontinuously
-        # in the state when it starts within 0.1 mm of the ground (a lead
-        # of more than half a period); the rigid model's varies by 4e-5.
+        # The leads before the guard (s) whose steps' median is P(z⁻): on the
+        # contact plant where the touchdown falls between two samples moves
+        # |λ| by ±1e-3, and Drake's TAMSI solves the first contact step
+        # discontinuously in the state for some of them (the median keeps
+        # out up to two); the rigid model's varies by 4e-5.
         if self._rigid:
             self.leads_s = (0.5 * self._period,)
         else:
@@ -286,9 +286,11 @@ class ClosedLoopMap:
             soles, _ = self._soles(q)
             return soles[1] - soles[0] - self._depth
 
+        # Near the library's shortest and longest gaits the lift may need the
+        # surfaces up to 1 cm beyond their range.
         lo, hi = self._library.surfaces.step_length_range_m
         target = self._scenario.gait.step_length_m
-        grid = np.linspace(max(lo, target - 0.02), min(hi, target + 0.02), 9)
+        grid = np.linspace(max(lo - 0.01, target - 0.02), min(hi + 0.01, target + 0.02), 9)
         gaps = np.array([gap(sl) for sl in grid])
         change = np.flatnonzero(np.sign(gaps[:-1]) != np.sign(gaps[1:]))
         if not change.size:
@@ -307,7 +309,7 @@ class ClosedLoopMap:
     # ---- one step ------------------------------------------------------------
     def __call__(self, z) -> np.ndarray:
         q_s, v_s, sl = self.lift(z)
-        return np.mean([self._step(z, q_s, v_s, sl, lead) for lead in self.leads_s], axis=0)
+        return np.median([self._step(z, q_s, v_s, sl, lead) for lead in self.leads_s], axis=0)
 
     def _step(self, z, q_s, v_s, sl, lead_s) -> np.ndarray:
         """z⁻ of the next step from the lifted state taken `lead_s` before the guard."""
@@ -349,7 +351,8 @@ class ClosedLoopMap:
         swing = 1 - stance
         axis_z = terms[FOOT_AXIS].reshape(2, 2)[swing, 1]
         height = p[swing, 1] + self._center * axis_z - self._radius - self._ground
-        z = np.array([angular_momentum(terms, stance, y[7:]), theta_rate(terms, stance, y[7:])[0]])
+        theta, _ = theta_rate(terms, stance, y[7:])
+        z = np.array([momentum_about_foot(terms, stance, y[7:]), theta])
         return t, height, z, p[swing, 0] - p[stance, 0]
 
     def _watch(self, root_context):
@@ -397,18 +400,30 @@ class ClosedLoopMap:
         return np.array([np.polyval(z[:, i], crossing) for i in range(2)])
 
 
+def momentum_about_foot(terms, stance, v) -> float:
+    """The robot's angular momentum about the stance foot (kg·m²/s), from the
+    whole floating state: the torso row of M v is the angular momentum about
+    the hip, shifted to the foot with the linear momentum. For a pinned
+    foot it is η₁ = D₅ v_s (A.10); on the contact plant, where the foot is
+    not quite still, it changes only with the external forces' torques,
+    while D₅ v_s also moves with the joint torques."""
+    momentum = terms[M].reshape(7, 7) @ v
+    x, z = -terms[FOOT_P].reshape(2, 2)[stance]  # the hip from the foot
+    return float(momentum[2] + z * momentum[0] - x * momentum[1])
+
+
 # ---- per gait, and the command ------------------------------------------------
 
 
-def surface_delta_squared(library, step_length_m: float, parameters=None) -> float:
-    """δ² of the hybrid zero dynamics of the generator's surfaces at sl: the
-    restricted map's eigenvalue for the manifold that the controller tracks
-    once the blend is over (the library's δ² is of the exact Bézier gait)."""
+def surface_guard(library, step_length_m: float, parameters=None) -> tuple[float, float]:
+    """(Θ at the guard, δ²) of the hybrid zero dynamics of the generator's
+    surfaces at sl: the manifold the controller tracks once the blend is over
+    (the library's δ² is of the exact Bézier gait, which the surfaces fit)."""
     hzd = HybridZeroDynamics(
         SurfaceConstraints(library.surfaces, step_length_m), pinned_model(parameters)
     )
     z = np.array([1.0, hzd.guard_theta()])
-    return float((hzd.impact(z)[0] / z[0]) ** 2)
+    return float(z[1]), float((hzd.impact(z)[0] / z[0]) ** 2)
 
 
 def for_gait(scenario: Scenario, step_length_m: float) -> Scenario:
@@ -434,7 +449,10 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
     library = library or load_library()
     sl = scenario.gait.step_length_m
     gait = library.gait(sl)
-    analysis = analyse(ClosedLoopMap(scenario, library), gait.fixed_point)
+    # From the library gait's η₁⁻ at the surfaces' guard.
+    theta_guard, surface_delta2 = surface_guard(library, sl, scenario.plant.model)
+    start = np.array([gait.fixed_point[0], theta_guard])
+    analysis = analyse(ClosedLoopMap(scenario, library), start)
     log.debug(
         "%.3f m on the %s plant: |λ| %s in %d steps of the loop",
         sl,
@@ -446,7 +464,7 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
         "step_length_m": float(sl),
         "plant": scenario.plant.kind,
         "hzd_eigenvalue": float(gait.poincare_eigenvalues_abs[0]),
-        "surface_hzd_eigenvalue": surface_delta_squared(library, sl, scenario.plant.model),
+        "surface_hzd_eigenvalue": surface_delta2,
         "closed_loop_jacobian": analysis.jacobian.tolist(),
         "closed_loop_jacobian_coarse": analysis.coarse_jacobian.tolist(),
         "closed_loop_eigenvalues_abs": analysis.eigenvalues_abs.tolist(),
