@@ -167,7 +167,12 @@ def analyse(step_map, z0, *, coarse=COARSE_STEP, fine=FINE_STEP, tolerance=1e-3,
     for _ in range(max_iterations):
         if np.max(np.abs(residual) / scale) < tolerance:
             break
-        z_next = z - np.linalg.solve(phi - np.eye(len(z)), residual)
+        try:
+            z_next = z - np.linalg.solve(phi - np.eye(len(z)), residual)
+        except np.linalg.LinAlgError:
+            raise StabilityError(
+                f"no fixed point near z⁻ = {np.round(z, 6)}: Φ - I is singular"
+            ) from None
         residual_next = counted(z_next) - z_next
         if np.max(np.abs(residual_next)) > 0.5 * np.max(np.abs(residual)):
             phi = central_jacobian(counted, z_next, coarse)  # stalled: a fresh Jacobian

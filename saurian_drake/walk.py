@@ -491,10 +491,10 @@ def _run(args) -> int:
         )
     except ScenarioError as e:  # a field the walk refused: name the file too
         raise ScenarioError(f"{args.scenario}: {e}") from None
-    if args.stability and not result.metrics["fell"]:
-        from saurian_drake.stability import scenario_stability
+    from saurian_drake.stability import scenario_stability
 
-        result.metrics["closed_loop_stability"] = scenario_stability(scenario)
+    analysed = args.stability and not result.metrics["fell"]
+    result.metrics["closed_loop_stability"] = scenario_stability(scenario) if analysed else None
     with staged_folder(output, OUTPUT_FILES) as staging:
         write_outputs(result, staging, scenario)
         if args.screenshots:

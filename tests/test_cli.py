@@ -56,8 +56,12 @@ def short_walk():
 
 @pytest.fixture
 def replay(monkeypatch, short_walk):
-    """`saurian walk` returns the short walk instead of simulating again."""
+    """`saurian walk` returns the short walk instead of simulating again, and
+    leaves out the closed-loop Poincaré map (tests/test_stability.py has it)."""
+    from saurian_drake import stability
+
     monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short_walk)
+    monkeypatch.setattr(stability, "gait_stability", lambda scenario, library=None: None)
     return short_walk
 
 
@@ -243,13 +247,13 @@ def _refuse_nan(constant):
 
 
 def test_metrics_json_is_strict_and_the_summary_says_n_a(tmp_path, capsys, replay):
-    # Three steps are too few for the Poincaré fit: its figures are NaN.
+    # Three steps are too few for ρ and the least-squares fit: NaN and none.
     assert np.isnan(replay.metrics["ultimate_bound_rho"])
     out = tmp_path / "out"
     assert main(["walk", "--output", str(out)]) == 0
     dut = json.loads((out / "metrics.json").read_text(), parse_constant=_refuse_nan)
     assert dut["ultimate_bound_rho"] is None
-    assert dut["poincare_eigenvalues_abs"] == []
+    assert dut["poincare_least_squares"] is None and dut["closed_loop_stability"] is None
     assert "|λ(Φ)| n/a" in capsys.readouterr().out
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES[:5])
 

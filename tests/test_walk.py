@@ -43,7 +43,13 @@ def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):
     assert m["min_normal_force_N"] > 10.0
     assert passed(m, friction=0.6)
     assert m["touchdown_max_friction_ratio"] < 0.5  # level touchdowns do not slip
-    assert 0 < len(m["poincare_eigenvalues_abs"]) and max(m["poincare_eigenvalues_abs"]) < 1.0
+    # The least-squares fit over the walk's steps is only a diagnostic: an
+    # unperturbed walk barely moves z⁻, its regressor is ill-conditioned.
+    fit = m["poincare_least_squares"]
+    assert fit["steps"] == 19 and fit["condition_number"] > 100
+    assert m["closed_loop_stability"] is None  # `saurian walk` fills it in
+    # The tracking error after the first step, as the ticks measured it.
+    assert max(m["tracking_error_rms_rad"]) < 1e-3 and max(m["tracking_error_max_rad"]) < 5e-3
     # Walking forward, a step a leg.
     assert m["distance_m"] > 0.1 * 20
     stance = contact_walk.logs["stance"]
