@@ -171,13 +171,36 @@ def theta_acceleration(terms, bias, stance, v):
 @jit
 def theta_joint_acceleration(terms, bias, stance, v, D, G):
     """(w (4), r₀) with Θ̈ = w · q̈_b + r₀: q̈_T eliminated with the unactuated row
-    of eq. (1), D₅ q̈_s + C₅ + G₅ = 0 (D, G of `pinned_mass_gravity`)."""
-    g, r = theta_acceleration(terms, bias, stance, v)
-    C = pinned_bias(terms, bias, stance)
+    of eq. (1), D₅ q̈_s + C₅ + G₅ = 0 (D, G of `pinned_mass_gravity`).
+
+    `theta_acceleration` and the q_T row of `pinned_bias`, inline: this runs
+    in every control tick, so it allocates only w.
+    """
+    J = foot_jacobian(terms, stance)
+    p = foot_position(terms, stance)
+    Mm = mass_matrix(terms)
+    x, z = -p[0], -p[1]
+    xd = 0.0
+    zd = 0.0
+    for k in range(2, 7):
+        xd -= J[0, k] * v[k]
+        zd -= J[1, k] * v[k]
+    rr = x * x + z * z
+    theta_dot = (x * zd - z * xd) / rr
+    jdv_x, jdv_z = bias[_JDV0 + 2 * stance], bias[_JDV0 + 2 * stance + 1]
+    r = (z * jdv_x - x * jdv_z) / rr - 2.0 * (x * xd + z * zd) * theta_dot / rr
+    # C₅ = Tᵀ(C v + M a_b) on q_T's column of T (station index 2).
+    h0 = bias[_CV0] - Mm[0, 0] * jdv_x - Mm[0, 1] * jdv_z
+    h1 = bias[_CV0 + 1] - Mm[1, 0] * jdv_x - Mm[1, 1] * jdv_z
+    h2 = bias[_CV0 + 2] - Mm[2, 0] * jdv_x - Mm[2, 1] * jdv_z
+    c5 = h2 - J[0, 2] * h0 - J[1, 2] * h1
+    g5 = (z * J[0, 2] - x * J[1, 2]) / rr  # ∂Θ/∂q_T
+    roles = ROLES[stance]
     w = np.empty(4)
     for i in range(4):
-        w[i] = g[i] - g[4] * D[4, i] / D[4, 4]
-    return w, r - g[4] * (C[4] + G[4]) / D[4, 4]
+        c = roles[i]
+        w[i] = (z * J[0, c] - x * J[1, c]) / rr - g5 * D[4, i] / D[4, 4]
+    return w, r - g5 * (c5 + G[4]) / D[4, 4]
 
 
 @jit
