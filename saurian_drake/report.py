@@ -101,13 +101,15 @@ def _ours(exp: Experiment, run: dict) -> str:
         f"{100 * m['torque_saturated_fraction']:.1f} %, min F_v {m['min_normal_force_N']:.1f} N, "
         f"|F_h/F_v| ≤ {m['max_friction_ratio']:.2f}, impulse ≤ {m['max_impulse_ratio']:.2f}"
     )
-    stability = m.get("closed_loop_stability")
-    if stability:  # where the loop has a periodic orbit
+    stability = m.get("closed_loop_stability")  # where the loop has a periodic orbit
+    if stability and stability["analysed"]:
         lam, unc = stability["closed_loop_eigenvalues_abs"], stability["uncertainty"]
         text += (
             f", closed-loop |λ| {lam[0]:.4f} ± {unc[0]:.0e}, {lam[1]:.1e} "
             f"(HZD δ² {stability['hzd_eigenvalue']:.3f})"
         )
+    elif stability:
+        text += f", closed-loop map not found ({stability['reason']})"
     if exp.scenario == "walk.yaml":
         text += f", C_T {m['cost_of_transport']:.3f}"
     if exp.scenario == "torque_impulse.yaml" and len(run["records"]) > 12:

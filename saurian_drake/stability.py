@@ -150,9 +150,10 @@ def analyse(step_map, z0, *, coarse=COARSE_STEP, fine=FINE_STEP, tolerance=1e-3,
     """Fixed point, Jacobian and eigenvalues of a return map z -> P(z).
 
     Newton's method from z0 with the coarse Jacobian at z0 (a chord method,
-    renewed if it stalls) until |P(z) - z| is below `tolerance` of the fine
-    step in every coordinate; then Φ at z⁻* with both steps. Raises
-    StabilityError if no fixed point is found.
+    renewed if it stalls), each step halved while it lands where the map
+    fails (a fall) or the residual grows, until |P(z) - z| is below
+    `tolerance` of the fine step in every coordinate; then Φ at z⁻* with
+    both steps. Raises StabilityError if no fixed point is found.
     """
     count = [0]
 
@@ -168,12 +169,26 @@ def analyse(step_map, z0, *, coarse=COARSE_STEP, fine=FINE_STEP, tolerance=1e-3,
         if np.max(np.abs(residual) / scale) < tolerance:
             break
         try:
-            z_next = z - np.linalg.solve(phi - np.eye(len(z)), residual)
+            step = -np.linalg.solve(phi - np.eye(len(z)), residual)
         except np.linalg.LinAlgError:
             raise StabilityError(
                 f"no fixed point near z⁻ = {np.round(z, 6)}: Φ - I is singular"
             ) from None
-        residual_next = counted(z_next) - z_next
+        for _ in range(6):
+            z_next = z + step
+            try:
+                residual_next = counted(z_next) - z_next
+            except StabilityError:  # past where the loop walks
+                step = step / 2
+                continue
+            if np.max(np.abs(residual_next)) < np.max(np.abs(residual)):
+                break
+            step = step / 2
+        else:
+            raise StabilityError(
+                f"no fixed point: Newton's steps from z⁻ = {np.round(z, 4)} end where "
+                "the loop stalls or falls"
+            )
         if np.max(np.abs(residual_next)) > 0.5 * np.max(np.abs(residual)):
             phi = central_jacobian(counted, z_next, coarse)  # stalled: a fresh Jacobian
         z, residual = z_next, residual_next
@@ -223,7 +238,7 @@ class ClosedLoopMap:
         self._ground = make_profile(scenario.terrain).height(0.0)
         self._period = scenario.controller.period_s
         gait = self._library.gait(scenario.gait.step_length_m)
-        self._max_time = 3.0 * gait.period_s
+        self._max_time = 5.0 * gait.period_s
         self._min_swing = scenario.gait.detector.min_swing_time_s
         self._min_step = scenario.gait.detector.min_step_length_m
         self._walking = build_walking_diagram(scenario, library=self._library, steps=1000)
@@ -341,9 +356,8 @@ class ClosedLoopMap:
         self._simulator.Initialize()
         status = self._simulator.AdvanceTo(self._max_time)
         if self._result is None:
-            raise StabilityError(
-                f"one step from z⁻ = {np.round(z, 6)} did not reach the guard: {status.message()}"
-            )
+            why = status.message() or f"it stalls (not there after {self._max_time:.1f} s)"
+            raise StabilityError(f"one step from z⁻ = {np.round(z, 4)} does not land: {why}")
         return self._result
 
     # ---- the guard ------------------------------------------------------------
@@ -389,6 +403,8 @@ class ClosedLoopMap:
         self._samples = [*self._samples[-(_STENCIL - 1) :], sample]
         if sample[1] > 0 or sample[3] < self._min_step or len(self._samples) < _STENCIL:
             return EventStatus.DidNothing()
+        if self._samples[-2][1] <= 0:
+            raise StabilityError("the swing foot was on the ground before it landed ahead")
         self._result = self._touchdown(self._samples)
         return EventStatus.ReachedTermination(controller, "guard")
 
@@ -487,8 +503,9 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
 
 
 def scenario_stability(scenario: Scenario, library=None) -> dict | None:
-    """`gait_stability` of a walk's scenario, or None (logged) where its loop
-    has no periodic orbit (uneven ground, impulses) or no fixed point."""
+    """`gait_stability` of a walk's scenario; None (logged) where its loop has
+    no periodic orbit (uneven ground, impulses), and {"analysed": False,
+    "reason": ...} where the map has no fixed point it can find."""
     try:
         ClosedLoopMap.check(scenario)
     except StabilityError as e:
@@ -496,10 +513,10 @@ def scenario_stability(scenario: Scenario, library=None) -> dict | None:
         return None
     log.info("the closed-loop Poincaré map of the gait (saurian walk --no-stability skips it)")
     try:
-        return gait_stability(scenario, library)
+        return {"analysed": True, **gait_stability(scenario, library)}
     except StabilityError as e:
         log.warning("no closed-loop Poincaré map: %s", e)
-        return None
+        return {"analysed": False, "reason": str(e)}
 
 
 def library_stability(scenario: Scenario, library=None, step_lengths=None, progress=False):

@@ -444,10 +444,10 @@ def summary_line(m: dict, output: Path) -> str:
         value = m.get(key)
         return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
 
-    stability = m.get("closed_loop_stability")
+    stability = m.get("closed_loop_stability") or {}
     eigenvalues = (
         ", ".join(f"{x:.3g}" for x in stability["closed_loop_eigenvalues_abs"])
-        if stability
+        if stability.get("analysed")
         else "n/a"
     )
     return (

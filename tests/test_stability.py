@@ -209,7 +209,7 @@ def test_walk_writes_the_closed_loop_map_beside_the_papers(
     assert main(["walk", "--output", str(tmp_path / "out")]) == 0
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert asked == [0.15]
-    assert m["closed_loop_stability"] == contact_stability
+    assert m["closed_loop_stability"] == {"analysed": True, **contact_stability}
     assert m["paper"]["closed_loop_eigenvalues_abs"] == list(PAPER_EIGENVALUES_ABS)
     lam = contact_stability["closed_loop_eigenvalues_abs"]
     assert f"closed-loop |λ(Φ)| {lam[0]:.3g}, {lam[1]:.3g}" in capsys.readouterr().out
