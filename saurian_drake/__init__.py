@@ -30,6 +30,7 @@ from saurian_drake.gaits.design import DesignSettings, analyse_gait, design_gait
 from saurian_drake.gaits.library import load_library
 from saurian_drake.model import ModelParameters
 from saurian_drake.scenario import ControllerConfig, Scenario, load_scenario
+from saurian_drake.stability import ClosedLoopMap, gait_stability
 from saurian_drake.station import MakeSaurianStation, contact_sensing, set_station_state
 from saurian_drake.visualization import make_meshcat
 from saurian_drake.walk import WalkingDiagram, WalkResult, build_walking_diagram, walk
@@ -63,6 +64,9 @@ __all__ = [
     "DesignSettings",
     "design_gait",
     "analyse_gait",
+    # The closed-loop Poincaré map (Sec. 4).
+    "ClosedLoopMap",
+    "gait_stability",
     # The pinned swing-phase and impact dynamics (eqs. 1, 7-8).
     "ModelParameters",
     "SwingDynamics",

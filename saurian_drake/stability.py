@@ -456,7 +456,7 @@ def for_gait(scenario: Scenario, step_length_m: float) -> Scenario:
 
 
 def gait_stability(scenario: Scenario, library=None) -> dict:
-    """The figures of Sec. 4 for the scenario's gait (`gait.step_length_m`).
+    """Returns the figures of Sec. 4 for the scenario's gait (`gait.step_length_m`).
 
     A JSON-ready dict: `step_length_m`, `plant`, the library gait's
     `hzd_eigenvalue` (δ² of its restricted map), `surface_hzd_eigenvalue`
