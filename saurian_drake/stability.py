@@ -582,7 +582,7 @@ def register(subparsers) -> None:
         "uncertainty (central differences with two step sizes) and the fixed "
         "point. The scenario sets the plant, the controller and a constant hip "
         "force; the ground must be level and there may be no impulses. About "
-        "3 s a gait on the rigid model, 7 s on the contact plant.",
+        "3 s a gait on the rigid model, 5 s on the contact plant.",
     )
     parser.add_argument(
         "scenario",

@@ -586,6 +586,6 @@ def register(subparsers) -> None:
         dest="stability",
         action="store_false",
         help="leave out the closed-loop Poincaré map of the gait (Sec. 4) from "
-        "metrics.json; it takes about 3 s on the rigid model, 7 s on the contact plant",
+        "metrics.json; it takes about 3 s on the rigid model, 5 s on the contact plant",
     )
     parser.set_defaults(func=_run)

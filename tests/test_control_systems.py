@@ -264,3 +264,33 @@ def test_config_defaults_are_the_scenarios():
 
     assert GaitConfig().trajectory == TrajectoryConfig()
     assert GaitConfig().detector == ImpactDetectorConfig()
+
+
+def test_past_theta_minus_the_curvature_fades_and_q_ddot_stays_continuous():
+    """The fade's F, F', F'' are each other's derivatives (and continuous
+    where it ends), so q_d is C² across Θ⁻; at Θ⁻ the references' q̈_d is the
+    surfaces', and beyond the fade the swing leg goes straight on."""
+    from saurian_drake.control.trajectory import fade
+
+    length, h = 0.01, 1e-6
+    for past in (-0.002, -0.006, -0.0099, -0.013, -0.05):
+        _, f1, f2 = fade(past, length)
+        ahead, behind = fade(past + h, length), fade(past - h, length)
+        assert f1 == pytest.approx((ahead[0] - behind[0]) / (2 * h))
+        assert f2 == pytest.approx((ahead[1] - behind[1]) / (2 * h), abs=1e-6)
+    assert fade(-length - 1e-12, length) == pytest.approx(fade(-length, length))
+    assert fade(0.0, length) == (0.0, 0.0, 1.0)
+    library = load_library()
+    s = SurfaceArrays.from_surfaces(library.surfaces)
+    config = TrajectoryConfig().as_array()
+    lo, _ = theta_range(s.theta_range, s.scales, 0.15)
+    rate = -1.3
+
+    def a_d(theta):
+        return references(s.coefficients, s.scales, s.theta_range, config, theta, rate, 0.15,
+                          0.15, 1.0, np.zeros(4), np.zeros(4))[2]  # fmt: skip
+
+    np.testing.assert_allclose(a_d(lo - 1e-9), a_d(lo + 1e-9), atol=1e-5)
+    _, _, ddq, *_ = surface_jet(s.coefficients, s.scales, lo, 0.15)
+    np.testing.assert_allclose(a_d(lo + 1e-9), ddq * rate**2, rtol=1e-6)
+    np.testing.assert_allclose(a_d(lo - 0.05), 0.0, atol=1e-12)  # straight on

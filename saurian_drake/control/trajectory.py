@@ -16,12 +16,12 @@ Outside the gaits' range [Θ⁻, Θ⁺] the references hold the posture at Θ⁺
 (before it) and, past Θ⁻ with no touchdown yet, go on for `extend_rad`
 before holding, so that the swing foot keeps reaching for ground that is
 lower than designed: along the surfaces at Θ⁻ with their curvature fading
-to zero over `curvature_fade_rad` (a smoothstep), then straight on. The fade
-keeps q̈_d and its rate continuous at Θ⁻, where the nominal touchdown comes a few mrad later:
-dropping the curvature at once stepped the swing knee's q̈_d by about
-90 rad/s² (a 0.7 N·m torque step) in the last tick or two before every
-touchdown, and made the closed-loop Poincaré map jump with the tick at which
-that fell.
+to zero over `curvature_fade_rad` (a smoothstep), then straight on. The
+fade keeps q̈_d and its rate continuous at Θ⁻, which the nominal touchdown
+follows by a few mrad: dropping the curvature at once stepped the swing
+knee's q̈_d by about 90 rad/s² (a 0.7 N·m torque step) in the last tick or
+two before every touchdown, and made the closed-loop Poincaré map jump with
+the tick that fell on.
 
 The feed-forward q̈_d of eq. (23) is whole: q̈_d = a_d + (∂q_d/∂Θ) Θ̈, with
 a_d the terms in the measured Θ̇ and in the sl_r dynamics that `references`
