@@ -61,7 +61,7 @@ def replay(monkeypatch, short_walk):
     from saurian_drake import stability
 
     monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short_walk)
-    monkeypatch.setattr(stability, "gait_stability", lambda scenario, library=None: None)
+    monkeypatch.setattr(stability, "scenario_stability", lambda scenario, library=None: None)
     return short_walk
 
 
