@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from saurian_drake.jit import jit
-from saurian_drake.kernels import FOOT_AXIS, FOOT_J, FOOT_P, FOOT_W, TAU_G, M
+from saurian_drake.kernels import CV, FOOT_AXIS, FOOT_J, FOOT_JDOT_V, FOOT_P, FOOT_W, TAU_G, M
 
 # Station indices of q_s's roles, per stance leg.
 ROLES = np.array([[3, 4, 5, 6, 2], [4, 3, 6, 5, 2]], dtype=np.int64)
@@ -30,6 +30,7 @@ _M0, _G0, _P0, _J0, _A0, _W0 = (
     FOOT_AXIS.start,
     FOOT_W.start,
 )
+_CV0, _JDV0 = CV.start, FOOT_JDOT_V.start
 
 
 @jit
@@ -121,6 +122,90 @@ def pinned_mass_gravity(terms, stance):
 
 
 @jit
+def pinned_bias(terms, bias, stance):
+    """C_v of eq. (1) in role order (5): Tᵀ(C v + M a_b), a_b = -J̇v in the hip's rows.
+
+    `bias` is the kernels' `bias_terms` at the pinned velocity (the stance
+    foot at rest), as `dynamics.PinnedDynamics` projects it.
+    """
+    Mm = mass_matrix(terms)
+    J = foot_jacobian(terms, stance)
+    jdv = bias[_JDV0 + 2 * stance : _JDV0 + 2 * stance + 2]
+    h = np.empty(7)
+    for r in range(7):
+        h[r] = bias[_CV0 + r] - Mm[r, 0] * jdv[0] - Mm[r, 1] * jdv[1]
+    roles = ROLES[stance]
+    C = np.empty(5)
+    for i in range(5):
+        c = roles[i]
+        C[i] = h[c] - J[0, c] * h[0] - J[1, c] * h[1]
+    return C
+
+
+@jit
+def theta_acceleration(terms, bias, stance, v):
+    """(g (5), r) with Θ̈ = g · q̈_s + r for the stance foot pinned.
+
+    Θ = atan2(z, x) of p = hip - stance foot; the foot at rest, p̈ is the
+    hip's acceleration, -Σ J_c q̈_c - J̇v over the roles' columns c. `bias`
+    is the kernels' at the station-order velocity `v` (7).
+    """
+    J = foot_jacobian(terms, stance)
+    p = foot_position(terms, stance)
+    x, z = -p[0], -p[1]
+    xd = 0.0
+    zd = 0.0
+    for k in range(2, 7):
+        xd -= J[0, k] * v[k]
+        zd -= J[1, k] * v[k]
+    rr = x * x + z * z
+    theta_dot = (x * zd - z * xd) / rr
+    roles = ROLES[stance]
+    g = np.empty(5)
+    for i in range(5):
+        c = roles[i]
+        g[i] = (z * J[0, c] - x * J[1, c]) / rr
+    jdv = bias[_JDV0 + 2 * stance : _JDV0 + 2 * stance + 2]
+    r = (z * jdv[0] - x * jdv[1]) / rr - 2.0 * (x * xd + z * zd) * theta_dot / rr
+    return g, r
+
+
+@jit
+def theta_joint_acceleration(terms, bias, stance, v, D, G):
+    """(w (4), r₀) with Θ̈ = w · q̈_b + r₀: q̈_T eliminated with the unactuated row
+    of eq. (1), D₅ q̈_s + C₅ + G₅ = 0 (D, G of `pinned_mass_gravity`).
+
+    `theta_acceleration` and the q_T row of `pinned_bias`, inline: this runs
+    in every control tick, so it allocates only w.
+    """
+    J = foot_jacobian(terms, stance)
+    p = foot_position(terms, stance)
+    Mm = mass_matrix(terms)
+    x, z = -p[0], -p[1]
+    xd = 0.0
+    zd = 0.0
+    for k in range(2, 7):
+        xd -= J[0, k] * v[k]
+        zd -= J[1, k] * v[k]
+    rr = x * x + z * z
+    theta_dot = (x * zd - z * xd) / rr
+    jdv_x, jdv_z = bias[_JDV0 + 2 * stance], bias[_JDV0 + 2 * stance + 1]
+    r = (z * jdv_x - x * jdv_z) / rr - 2.0 * (x * xd + z * zd) * theta_dot / rr
+    # C₅ = Tᵀ(C v + M a_b) on q_T's column of T (station index 2).
+    h0 = bias[_CV0] - Mm[0, 0] * jdv_x - Mm[0, 1] * jdv_z
+    h1 = bias[_CV0 + 1] - Mm[1, 0] * jdv_x - Mm[1, 1] * jdv_z
+    h2 = bias[_CV0 + 2] - Mm[2, 0] * jdv_x - Mm[2, 1] * jdv_z
+    c5 = h2 - J[0, 2] * h0 - J[1, 2] * h1
+    g5 = (z * J[0, 2] - x * J[1, 2]) / rr  # ∂Θ/∂q_T
+    roles = ROLES[stance]
+    w = np.empty(4)
+    for i in range(4):
+        c = roles[i]
+        w[i] = (z * J[0, c] - x * J[1, c]) / rr - g5 * D[4, i] / D[4, 4]
+    return w, r - g5 * (c5 + G[4]) / D[4, 4]
+
+
+@jit
 def role_values(x, stance):
     """q_s or v_s (5, role order) from a station-order q or v (7)."""
     roles = ROLES[stance]
@@ -200,6 +285,53 @@ def impact_map(terms, stance, v):
     sol = solve(K, rhs)
     v_plus = sol[:7].copy()
     return v_plus, role_values(v_plus, 1 - stance), sol[7:].copy()
+
+
+@jit
+def station_values(x_s, stance):
+    """Station-order joints and torso (7, the hip's two left 0) from role-order x_s (5)."""
+    out = np.zeros(7)
+    roles = ROLES[stance]
+    for i in range(5):
+        out[roles[i]] = x_s[i]
+    return out
+
+
+@jit
+def pinned_acceleration(terms, bias, stance, u, hip_force):
+    """q̈_s of eq. (1) (5, role order) under role-order torques u (4, N·m) and a
+    force [F_x, F_z] on the hip (N); B = [I; 0] in role order."""
+    D, G = pinned_mass_gravity(terms, stance)
+    C = pinned_bias(terms, bias, stance)
+    T = tangent(terms, stance)
+    rhs = np.empty(5)
+    for i in range(5):
+        rhs[i] = T[0, i] * hip_force[0] + T[1, i] * hip_force[1] - C[i] - G[i]
+    for i in range(4):
+        rhs[i] += u[i]
+    return solve(D, rhs)
+
+
+@jit
+def stance_reaction(terms, bias, stance, a_s, hip_force):
+    """The ground's force [F_x, F_z] on the pinned stance foot (N), at the
+    pinned acceleration a_s (5): the hip's rows of M v̇ + C v - τ_g - F_hip."""
+    Mm = mass_matrix(terms)
+    T = tangent(terms, stance)
+    jdv = bias[_JDV0 + 2 * stance : _JDV0 + 2 * stance + 2]
+    a = np.zeros(7)
+    for r in range(7):
+        for i in range(5):
+            a[r] += T[r, i] * a_s[i]
+    a[0] -= jdv[0]
+    a[1] -= jdv[1]
+    f = np.empty(2)
+    for r in range(2):
+        s = bias[_CV0 + r] - terms[_G0 + r] - hip_force[r]
+        for k in range(7):
+            s += Mm[r, k] * a[k]
+        f[r] = s
+    return f
 
 
 @jit

@@ -271,7 +271,8 @@ class WalkResult:
     `logs` maps names to arrays with one row per controller sample: `t` (s),
     `hip_xz` (m), `q_T` (rad), `joints` ([h_l, h_r, k_l, k_r], rad),
     `hip_rates` (m/s), `q_T_rate` and `joint_rates` (rad/s), `torques` (N·m),
-    `references` (the tracked joint positions, rad), `step_length_reference`
+    `references` (the tracked joint positions, rad), `tracking_error` (q -
+    q_d of the joints at each tick, rad), `step_length_reference`
     (m), `stance` (0 left, 1 right), `step_count`, `last_step` ([t (s), η₁⁻
     (kg·m²/s), Θ⁻ (rad), step length (m), duration (s)] of the latest
     exchange), `foot_forces` ((n, 2, 2): [F_x, F_z] on [left, right], N; NaN
@@ -279,7 +280,8 @@ class WalkResult:
     whose keys carry their units: `steps`, `fell`, `fall_reason`,
     `distance_m`, `mean_speed_mps`, `mean_step_length_m`,
     `max_abs_torque_Nm`, `min_normal_force_N`, `max_friction_ratio`,
-    `cost_of_transport`, `poincare_eigenvalues_abs`, `realtime_factor`, ...
+    `cost_of_transport`, `tracking_error_rms_rad`, `realtime_factor`, ...
+    (`closed_loop_stability` is None: `saurian walk` fills it in).
     """
 
     logs: dict
@@ -411,6 +413,7 @@ def _arrays(t, data, steps: int) -> dict:
         "joint_rates": y[:, 10:14],
         "torques": c[:, compound.ACTUATION],
         "references": c[:, compound.REFERENCES][:, :4],
+        "tracking_error": c[:, compound.TRACKING_ERROR],
         "step_length_reference": c[:, compound.SL_R],
         "stance": c[:, compound.PHASE][:, 0],
         "step_count": c[:, compound.PHASE][:, 2],
@@ -452,7 +455,12 @@ def summary_line(m: dict, output: Path) -> str:
         value = m.get(key)
         return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
 
-    eigenvalues = ", ".join(f"{x:.3f}" for x in m["poincare_eigenvalues_abs"]) or "n/a"
+    stability = m.get("closed_loop_stability") or {}
+    eigenvalues = (
+        ", ".join(f"{x:.3g}" for x in stability["closed_loop_eigenvalues_abs"])
+        if stability.get("analysed")
+        else "n/a"
+    )
     return (
         f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
         f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
@@ -460,7 +468,7 @@ def summary_line(m: dict, output: Path) -> str:
         f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
         f"min F_v {number('min_normal_force_N', '.1f')} N, "
         f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
-        f"C_T {number('cost_of_transport', '.3f')}, |λ(Φ)| {eigenvalues}; "
+        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}; "
         f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
     )
 
@@ -494,6 +502,10 @@ def _run(args) -> int:
         )
     except ScenarioError as e:  # a field the walk refused: name the file too
         raise ScenarioError(f"{args.scenario}: {e}") from None
+    from saurian_drake.stability import scenario_stability
+
+    analysed = args.stability and not result.metrics["fell"]
+    result.metrics["closed_loop_stability"] = scenario_stability(scenario) if analysed else None
     with staged_folder(output, OUTPUT_FILES) as staging:
         write_outputs(result, staging, scenario)
         if args.screenshots:
@@ -579,5 +591,12 @@ def register(subparsers) -> None:
         metavar="FILE.html",
         help="write a standalone page that replays the walk offline (without --meshcat "
         "no live view is offered: Meshcat runs only to record)",
+    )
+    parser.add_argument(
+        "--no-stability",
+        dest="stability",
+        action="store_false",
+        help="leave out the closed-loop Poincaré map of the gait (Sec. 4) from "
+        "metrics.json; it takes about 3 s on the rigid model, 5 s on the contact plant",
     )
     parser.set_defaults(func=_run)

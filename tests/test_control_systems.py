@@ -162,16 +162,18 @@ def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
     # Inside the range: the surfaces, with q̇_d = ∂q/∂Θ Θ̇.
     theta = 0.5 * (lo + hi)
     q, dq, *_ = surface_jet(c, scales, theta, 0.15)
-    q_d, v_d, _ = refs(theta)
+    q_d, v_d, _, gain = refs(theta)
     np.testing.assert_allclose(q_d, q, atol=1e-12)
     np.testing.assert_allclose(v_d, dq * rate, atol=1e-12)
+    np.testing.assert_allclose(gain, dq, atol=1e-12)  # q̈_d's term in Θ̈
     # 0.05 rad past Θ⁻ (no touchdown yet): on along the tangent at Θ⁻, so the
     # swing foot keeps going down and forward instead of hanging.
     q, dq, *_ = surface_jet(c, scales, lo, 0.15)
-    q_d, v_d, a_d = refs(lo - 0.05)
+    q_d, v_d, a_d, gain = refs(lo - 0.05)
     np.testing.assert_allclose(q_d, q - dq * 0.05, atol=1e-12)
     np.testing.assert_allclose(v_d, dq * rate, atol=1e-12)
     np.testing.assert_allclose(a_d, 0.0, atol=1e-12)
+    np.testing.assert_allclose(gain, dq, atol=1e-12)
     model = pinned_model()
 
     def swing_foot(joints, theta):
@@ -183,13 +185,13 @@ def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
     at_end, past = swing_foot(q, lo), swing_foot(q_d, lo - 0.05)
     assert past[1] < at_end[1] - 1e-3 and past[0] > at_end[0]  # lower, further ahead
     # Beyond extend_rad: the posture at the end of the extension, held still.
-    q_d, v_d, a_d = refs(lo - 0.15)
+    q_d, v_d, a_d, gain = refs(lo - 0.15)
     np.testing.assert_allclose(q_d, q - dq * 0.1, atol=1e-12)
-    np.testing.assert_allclose(np.r_[v_d, a_d], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.r_[v_d, a_d, gain], 0.0, atol=1e-12)
     # Before Θ⁺: the posture at Θ⁺, held still.
-    q_d, v_d, a_d = refs(hi + 0.05)
+    q_d, v_d, a_d, gain = refs(hi + 0.05)
     np.testing.assert_allclose(q_d, surface_value(c, scales, hi, 0.15), atol=1e-12)
-    np.testing.assert_allclose(np.r_[v_d, a_d], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.r_[v_d, a_d, gain], 0.0, atol=1e-12)
 
 
 def test_compound_controller_ports():
@@ -262,3 +264,33 @@ def test_config_defaults_are_the_scenarios():
 
     assert GaitConfig().trajectory == TrajectoryConfig()
     assert GaitConfig().detector == ImpactDetectorConfig()
+
+
+def test_past_theta_minus_the_curvature_fades_and_q_ddot_stays_continuous():
+    """The fade's F, F', F'' are each other's derivatives (and continuous
+    where it ends), so q_d is C² across Θ⁻; at Θ⁻ the references' q̈_d is the
+    surfaces', and beyond the fade the swing leg goes straight on."""
+    from saurian_drake.control.trajectory import fade
+
+    length, h = 0.01, 1e-6
+    for past in (-0.002, -0.006, -0.0099, -0.013, -0.05):
+        _, f1, f2 = fade(past, length)
+        ahead, behind = fade(past + h, length), fade(past - h, length)
+        assert f1 == pytest.approx((ahead[0] - behind[0]) / (2 * h))
+        assert f2 == pytest.approx((ahead[1] - behind[1]) / (2 * h), abs=1e-6)
+    assert fade(-length - 1e-12, length) == pytest.approx(fade(-length, length))
+    assert fade(0.0, length) == (0.0, 0.0, 1.0)
+    library = load_library()
+    s = SurfaceArrays.from_surfaces(library.surfaces)
+    config = TrajectoryConfig().as_array()
+    lo, _ = theta_range(s.theta_range, s.scales, 0.15)
+    rate = -1.3
+
+    def a_d(theta):
+        return references(s.coefficients, s.scales, s.theta_range, config, theta, rate, 0.15,
+                          0.15, 1.0, np.zeros(4), np.zeros(4))[2]  # fmt: skip
+
+    np.testing.assert_allclose(a_d(lo - 1e-9), a_d(lo + 1e-9), atol=1e-5)
+    _, _, ddq, *_ = surface_jet(s.coefficients, s.scales, lo, 0.15)
+    np.testing.assert_allclose(a_d(lo + 1e-9), ddq * rate**2, rtol=1e-6)
+    np.testing.assert_allclose(a_d(lo - 0.05), 0.0, atol=1e-12)  # straight on

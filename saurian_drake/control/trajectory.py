@@ -13,12 +13,20 @@ sl_d through the first-order transition (56). At each support-leg exchange:
   error and zero error rate.
 
 Outside the gaits' range [Θ⁻, Θ⁺] the references hold the posture at Θ⁺
-(before it) and, past Θ⁻ with no touchdown yet, go on along the surfaces'
-tangent for `extend_rad` before holding, so that the swing foot keeps
-reaching for ground that is lower than designed.
+(before it) and, past Θ⁻ with no touchdown yet, go on for `extend_rad`
+before holding, so that the swing foot keeps reaching for ground that is
+lower than designed: along the surfaces at Θ⁻ with their curvature fading
+to zero over `curvature_fade_rad` (a smoothstep), then straight on. The
+fade keeps q̈_d and its rate continuous at Θ⁻, which the nominal touchdown
+follows by a few mrad: dropping the curvature at once stepped the swing
+knee's q̈_d by about 90 rad/s² (a 0.7 N·m torque step) in the last tick or
+two before every touchdown, and made the closed-loop Poincaré map jump with
+the tick that fell on.
 
-The feed-forward q̈_d uses the measured Θ̇ and the sl_r dynamics; the term
-in Θ̈ is left to the GPI's disturbance rejection (it is part of γ).
+The feed-forward q̈_d of eq. (23) is whole: q̈_d = a_d + (∂q_d/∂Θ) Θ̈, with
+a_d the terms in the measured Θ̇ and in the sl_r dynamics that `references`
+returns, and ∂q_d/∂Θ beside it; Θ̈ depends on the joints' accelerations, so
+the GPI (`gpi.gpi_torques`) solves it together with its own command.
 
 These are compiled functions over arrays; `control.compound` runs them once
 per control tick between the detector and the GPI controller.
@@ -51,6 +59,13 @@ class TrajectoryConfig:
     # above lower ground while the robot fell forward over the stance leg,
     # gaining speed it could not shed.
     extend_rad: float = 0.1
+    # Over this much Θ past Θ⁻ the surfaces' curvature fades to zero (rad),
+    # so that q̈_d and its rate are continuous there.
+    curvature_fade_rad: float = 0.01
+
+    def as_array(self) -> np.ndarray:
+        """[τ_sl, k_τ, extend_rad, curvature_fade_rad], as `references` takes it."""
+        return np.array(dataclasses.astuple(self), dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,39 +266,58 @@ def reset_step_length(c, scales, theta_poly, theta_plus, q_b_plus):
 
 
 @jit
-def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus, v_plus):
-    """q_d, q̇_d, q̈_d (each 4, role order) of one tick.
+def fade(past, length):
+    """(F, F', F''): past Θ⁻ by `past` (≤ 0), the share of the surfaces'
+    curvature ∂²q/∂Θ² in the references. F'' falls from 1 to 0 over
+    `length` as a smoothstep, so that q̈_d and its rate stay continuous."""
+    u = min(-past / length, 1.0)
+    f = length * length * (u * u / 2 - u**4 / 4 + u**5 / 10)
+    df = -length * (u - u**3 + u**4 / 2)
+    if past < -length:  # straight on
+        f += df * (past + length)
+    return f, df, 1 - 3 * u * u + 2 * u**3
 
-    `config` is [τ_sl, k_τ, extend_rad]; Θ and Θ̇ are measured, sl is sl_r,
-    τ the time since the exchange, q_plus and v_plus the joints and their
-    rates after it (the passive trend's start).
+
+@jit
+def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus, v_plus):
+    """q_d, q̇_d, a_d and ∂q_d/∂Θ (each 4, role order) of one tick.
+
+    The references' second derivative is q̈_d = a_d + (∂q_d/∂Θ) Θ̈. `config`
+    is `TrajectoryConfig.as_array()`; Θ and Θ̇ are measured, sl is sl_r, τ the time
+    since the exchange, q_plus and v_plus the joints and their rates after it
+    (the passive trend's start).
     """
-    tau_sl, k, extend = config[0], config[1], config[2]
+    tau_sl, k, extend, fade_length = config[0], config[1], config[2], config[3]
     # Outside the gaits' range of Θ the surfaces are not extrapolated:
     # before Θ⁺ the references hold the posture at Θ⁺; past Θ⁻ they go
-    # on along the tangent at Θ⁻ for `extend_rad`, then hold.
+    # on from Θ⁻, the curvature fading, for `extend_rad`, then hold.
     lo, hi = theta_range(theta_poly, scales, sl)
     past = 0.0
+    follows = 1.0  # 0 where the references hold still: they do not move with Θ
     if theta > hi:
-        theta, theta_dot = hi, 0.0
+        theta, theta_dot, follows = hi, 0.0, 0.0
     elif theta < lo:
         past = max(theta - lo, -extend)
         if past == -extend:
-            theta_dot = 0.0
+            theta_dot, follows = 0.0, 0.0
         theta = lo
     sl_dot = (sl_target - sl) / tau_sl
     sl_ddot = -sl_dot / tau_sl
     q, dq, ddq, q_sl, q_slsl, q_thsl = surface_jet(c, scales, theta, sl)
     b, db, ddb = blend(k * tau)
+    f0, f1, f2 = fade(past, fade_length)
     q_d = np.empty(4)
     v_d = np.empty(4)
     a_d = np.empty(4)
+    gain = np.empty(4)
     for j in range(4):
-        qj, curvature = q[j], ddq[j]
-        if past != 0.0:  # along the tangent: no curvature
-            qj += dq[j] * past
-            curvature = 0.0
-        v_aux = dq[j] * theta_dot + q_sl[j] * sl_dot
+        qj, slope, curvature = q[j], dq[j], ddq[j]
+        if past != 0.0:  # on from Θ⁻, the curvature fading
+            qj += dq[j] * past + ddq[j] * f0
+            slope = dq[j] + ddq[j] * f1
+            curvature = ddq[j] * f2
+        gain[j] = follows * slope * (1 - b)
+        v_aux = slope * theta_dot + q_sl[j] * sl_dot
         a_aux = (
             curvature * theta_dot**2
             + 2 * q_thsl[j] * theta_dot * sl_dot
@@ -294,4 +328,4 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
         q_d[j] = qj + gap * b
         v_d[j] = v_aux + (v_plus[j] - v_aux) * b + gap * db * k
         a_d[j] = a_aux * (1 - b) + 2 * (v_plus[j] - v_aux) * db * k + gap * ddb * k * k
-    return q_d, v_d, a_d
+    return q_d, v_d, a_d, gain
