@@ -29,6 +29,7 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
+from saurian_drake.hardware.signals import Interrupted, raise_on_signals, raised_signal
 from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
 from saurian_drake.hardware.transport import CanTransport
 from tests.test_hardware_interface import (
@@ -403,3 +404,20 @@ def test_a_late_loop_is_a_loop_overrun(config, robot, monkeypatch, stall_s, ever
     message, _, _ = _run(config, np.zeros(4), duration_s=0.2)
     assert re.search(reason, message), message
     _last_frames_are_the_safe_stop(robot, config)
+
+
+def test_a_signal_swallowed_by_another_error_is_still_known():
+    """A signal that lands while a C extension converts arguments reaches
+    Python as that call's TypeError (pybind's "incompatible function
+    arguments"); the command asks `raised_signal` so that it still exits as
+    the signal says (143 for SIGTERM), not as an internal error."""
+    with raise_on_signals():
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # the handler runs between bytecodes
+                time.sleep(0)
+        except Interrupted:
+            pass  # swallowed, as the conversion does
+        assert raised_signal() is not None and raised_signal().exit_code == 143
+    with raise_on_signals():  # a new scope starts clean
+        assert raised_signal() is None

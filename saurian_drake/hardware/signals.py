@@ -40,8 +40,21 @@ class Interrupted(KeyboardInterrupt):
         return "interrupted (SIGINT)" if self.signum == signal.SIGINT else f"terminated by {name}"
 
 
+# The signals raised in the current `raise_on_signals` scope, first first.
+# A signal's exception can surface as another error: raised while a C
+# extension converts arguments, pybind reports a TypeError instead; the
+# command asks `raised_signal()` to still exit as the signal says.
+_RAISED: list[int] = []
+
+
 def _raise(signum, frame):
+    _RAISED.append(signum)
     raise Interrupted(signum)
+
+
+def raised_signal() -> Interrupted | None:
+    """The first signal raised in this scope, as its Interrupted, or None."""
+    return Interrupted(_RAISED[0]) if _RAISED else None
 
 
 class _Deferral:
@@ -73,6 +86,7 @@ def raise_on_signals():
     if not _in_main_thread():
         yield
         return
+    _RAISED.clear()
     previous = {s: signal.signal(s, _raise) for s in SIGNALS}
     try:
         yield
