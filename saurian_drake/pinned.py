@@ -143,6 +143,22 @@ def pinned_bias(terms, bias, stance):
 
 
 @jit
+def _hip_motion(terms, stance, v):
+    """(x, z, ẋ, ż) of the hip relative to the pinned stance foot (m, m/s).
+
+    Only the joints' part of v moves it: the hip is where the foot is not.
+    """
+    J = foot_jacobian(terms, stance)
+    p = foot_position(terms, stance)
+    xd = 0.0
+    zd = 0.0
+    for k in range(2, 7):
+        xd -= J[0, k] * v[k]
+        zd -= J[1, k] * v[k]
+    return -p[0], -p[1], xd, zd
+
+
+@jit
 def theta_acceleration(terms, bias, stance, v):
     """(g (5), r) with Θ̈ = g · q̈_s + r for the stance foot pinned.
 
@@ -151,13 +167,7 @@ def theta_acceleration(terms, bias, stance, v):
     is the kernels' at the station-order velocity `v` (7).
     """
     J = foot_jacobian(terms, stance)
-    p = foot_position(terms, stance)
-    x, z = -p[0], -p[1]
-    xd = 0.0
-    zd = 0.0
-    for k in range(2, 7):
-        xd -= J[0, k] * v[k]
-        zd -= J[1, k] * v[k]
+    x, z, xd, zd = _hip_motion(terms, stance, v)
     rr = x * x + z * z
     theta_dot = (x * zd - z * xd) / rr
     roles = ROLES[stance]
@@ -179,14 +189,8 @@ def theta_joint_acceleration(terms, bias, stance, v, D, G):
     in every control tick, so it allocates only w.
     """
     J = foot_jacobian(terms, stance)
-    p = foot_position(terms, stance)
     Mm = mass_matrix(terms)
-    x, z = -p[0], -p[1]
-    xd = 0.0
-    zd = 0.0
-    for k in range(2, 7):
-        xd -= J[0, k] * v[k]
-        zd -= J[1, k] * v[k]
+    x, z, xd, zd = _hip_motion(terms, stance, v)
     rr = x * x + z * z
     theta_dot = (x * zd - z * xd) / rr
     jdv_x, jdv_z = bias[_JDV0 + 2 * stance], bias[_JDV0 + 2 * stance + 1]
@@ -218,14 +222,7 @@ def role_values(x, stance):
 @jit
 def theta_rate(terms, stance, v):
     """(Θ, Θ̇) with the stance foot pinned, from station-order v (7)."""
-    J = foot_jacobian(terms, stance)
-    p = foot_position(terms, stance)
-    x, z = -p[0], -p[1]
-    xd = 0.0
-    zd = 0.0
-    for k in range(2, 7):  # the joints' part: the hip is where the foot is not
-        xd -= J[0, k] * v[k]
-        zd -= J[1, k] * v[k]
+    x, z, xd, zd = _hip_motion(terms, stance, v)
     return math.atan2(z, x), (x * zd - z * xd) / (x * x + z * z)
 
 
