@@ -39,7 +39,7 @@ from saurian_drake.hardware.protocol import (
     EXIT_MOTOR_MODE,
     JointScale,
 )
-from saurian_drake.hardware.signals import deferred_signals
+from saurian_drake.hardware.signals import deferred_signals, raised_signal
 
 log = logging.getLogger(__name__)
 
@@ -594,7 +594,14 @@ class _StopBook:
 
 
 def _reason_of(exc: BaseException) -> str:
-    """The stop reason of an exception leaving the transport."""
+    """The stop reason of an exception leaving the transport.
+
+    A signal raised in the session is the reason whatever it surfaced as (a
+    GeneratorExit, pybind's TypeError: it can land inside any call).
+    """
+    signalled = raised_signal()
+    if signalled is not None:
+        return signalled.reason
     describe = getattr(exc, "reason", None)
     if isinstance(describe, str):
         return describe
