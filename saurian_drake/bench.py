@@ -20,6 +20,12 @@
   process, cold (empty caches) and cached.
 
 The ratios are the figures to compare across machines.
+
+With `--hardware` it measures the hardware loop by the wall clock instead
+(saurian_drake/hardware/realtime_bench.py): the CAN station held at 1 kHz
+against the emulator's process, and the time from each fault of the
+README's table to the last "exit motor mode" (goal <= 20 ms); run it on a
+quiet machine.
 """
 
 import json
@@ -234,7 +240,20 @@ def bench(
     }
 
 
+def _run_hardware(args) -> int:
+    from saurian_drake.hardware.realtime_bench import hardware_bench, table_lines
+
+    figures = hardware_bench(args.repeats, progress=lambda name: log.info("measured: %s", name))
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        print("\n".join(table_lines(figures)))
+    return 0 if all(c["within_goal"] and not c["problems"] for c in figures["faults"]) else 1
+
+
 def _run(args) -> int:
+    if args.hardware:
+        return _run_hardware(args)
     figures = bench(args.scenario, args.steps, repeats=args.repeats)
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -267,4 +286,10 @@ def register(subparsers) -> None:
         "--repeats", type=positive_int, default=3, help="runs of the walk and of the bare station"
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument(
+        "--hardware",
+        action="store_true",
+        help="measure the hardware loop's schedule and safe stops by the wall clock instead "
+        "(exit 1 if a stop misses 20 ms or goes wrong); the scenario and --steps are not used",
+    )
     parser.set_defaults(func=_run)

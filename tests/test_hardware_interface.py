@@ -4,8 +4,6 @@ The far end is a scripted robot (fixed readings, no plant), so each layer is
 tested alone; the emulator and the walking diagram are test_hardware_hil's.
 """
 
-import random
-import socket
 import threading
 import time
 import uuid
@@ -17,6 +15,7 @@ from pydrake.systems.analysis import Simulator
 
 from saurian_drake.hardware.config import JOINTS, CanBus, CanHardware, bus_of, drive_of
 from saurian_drake.hardware.emulator import EmulatorProcess
+from saurian_drake.hardware.loopback import free_udp_ports
 from saurian_drake.hardware.protocol import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
@@ -55,23 +54,6 @@ def virtual_config(**changes) -> CanHardware:
     for name, value in changes.items():
         setattr(config, name, value)
     return config
-
-
-def free_udp_ports(count: int) -> int:
-    """The first of `count` consecutive free UDP ports of 127.0.0.1."""
-    while True:
-        first = random.randrange(20000, 60000)
-        sockets = []
-        try:
-            for port in range(first, first + count):
-                sockets.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
-                sockets[-1].bind(("127.0.0.1", port))
-            return first
-        except OSError:
-            continue
-        finally:
-            for s in sockets:
-                s.close()
 
 
 def scenario_with(config: CanHardware) -> Scenario:

@@ -13,6 +13,7 @@ A datagram is one frame: timestamp (double), arbitration id (uint32),
 flags (extended, remote, error), length, then the data bytes.
 """
 
+import random
 import socket
 import struct
 import time
@@ -25,6 +26,23 @@ _HOST = "127.0.0.1"
 _HEADER = struct.Struct("!dIBB")
 _EXTENDED, _REMOTE, _ERROR = 1, 2, 4
 _NODES = ("host", "robot")
+
+
+def free_udp_ports(count: int) -> int:
+    """The first of `count` consecutive free UDP ports of 127.0.0.1."""
+    while True:
+        first = random.randrange(20000, 60000)
+        sockets = []
+        try:
+            for port in range(first, first + count):
+                sockets.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
+                sockets[-1].bind(("127.0.0.1", port))
+            return first
+        except OSError:
+            continue
+        finally:
+            for s in sockets:
+                s.close()
 
 
 def register() -> None:
