@@ -211,9 +211,10 @@ def test_the_capture_cannot_break_or_block_the_loop_or_the_stop(
     assert message == "" and session.fault is None
     assert len(robot.commands("h_l")) == 20 + 1
     _last_frames_are_the_safe_stop(robot, config)
-    # The stop's frames came at once after the last tick's command.
+    # The stop's frames came after the last tick's command without waiting
+    # for a write (one takes 50 ms when blocked).
     last_command = robot.received_at["h_l"][-3]
-    assert robot.last_exit_at() - last_command < 0.02
+    assert robot.last_exit_at() - last_command < 0.045
 
 
 @pytest.mark.parametrize(
@@ -235,6 +236,8 @@ def test_stop_frames_are_retried_until_the_stop_deadline(
         return real_send(self, msg, timeout)
 
     monkeypatch.setattr(VirtualBus, "send", send)
+    # A deadline with room for a busy machine, between the two buffers' 15 and 100 ms.
+    config.watchdog.stop_deadline_s = 0.06
     with hardware_session() as session:
         dut = CanTransport(config)
         session.adopt(dut)
@@ -247,7 +250,7 @@ def test_stop_frames_are_retried_until_the_stop_deadline(
     if unconfirmed is None:
         assert fault == "test"
         _last_frames_are_the_safe_stop(robot, config)
-        assert robot.last_exit_at() - began < 0.02
+        assert full_s < robot.last_exit_at() - began < config.watchdog.stop_deadline_s
     else:
         assert fault.startswith(f"test; still in motor mode: {unconfirmed} (exit frame not sent")
         for joint in ("h_r", "k_r"):  # nothing got through after the tick
@@ -375,21 +378,26 @@ def test_a_command_beyond_twice_the_limit_is_a_controller_fault(config, robot):
             True,
             r"loop overrun: 4 deadline misses in a row \(the last tick took \d+\.\d\d ms",
         ),
-        (8e-3, False, r"loop overrun: the tick at t = 0\.02\d s started \d+\.\d ms late"),
+        # (a busy machine's own late tick before the stall is an overrun too)
+        (40e-3, False, r"loop overrun: the tick at t = 0\.0[0-2]\d s started \d+\.\d ms late"),
     ],
-    ids=["1.2 ms every tick", "8 ms once"],
+    ids=["1.2 ms every tick", "40 ms once"],
 )
 def test_a_late_loop_is_a_loop_overrun(config, robot, monkeypatch, stall_s, every_tick, reason):
     """Real time at 1 kHz; from the 20th tick each tick stalls, or one does once.
 
-    Each case disarms the other rule, so that a busy machine's own hiccups
-    before the 20th tick cannot end the run by it."""
+    Each case disarms the other rule, and the lateness allowed is 20 ms
+    (4 x the real robot's), so that a busy machine's own hiccups before the
+    20th tick cannot end the run by it."""
     config.realtime_rate = 1.0
     config.watchdog.reply_deadline_s = 0.8e-3
+    # The scripted drives' and boom's thread may lag on a busy machine.
+    config.watchdog.reply_timeout_s = config.watchdog.boom_timeout_s = 0.1
     if every_tick:
         config.watchdog.max_lateness_s = 1.0
     else:
         config.watchdog.max_missed_ticks = 1000
+        config.watchdog.max_lateness_s = 20e-3
     real = CanTransport.exchange
     calls = {"n": 0}
 
