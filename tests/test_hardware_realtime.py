@@ -1,12 +1,13 @@
 """The hardware loop in real time: its schedule, and the stop on every fault.
 
 The schedule's rules are checked on a simulated wall clock (exact, whatever
-the machine's load). Then every fault of the README's table runs in real
-time against the free-running emulator in a process of its own, over
-loopback buses (saurian_drake/hardware/realtime_bench.py), with the
-watchdog's times scaled up (x SCALE) so that a busy machine's hiccups
-cannot end a run before the fault under test: the stop's reason, every
-drive out of motor mode and a measured stop time are checked. How fast the
+the machine's load). Then every fault of the README's table runs by the
+wall clock against the free-running emulator in a process of its own, over
+loopback buses (saurian_drake/hardware/realtime_bench.py), slowed down
+SCALE times (both clocks at real-time rate 1/SCALE, the watchdog's times
+SCALE times longer) so that a busy machine's hiccups cannot end a run
+before the fault under test: the stop's reason, every drive out of motor
+mode and a measured stop time are checked. How fast the
 stop is, by the wall clock, is `saurian bench --hardware`'s measurement on
 a quiet machine (the README's table), never a test's.
 """
@@ -25,7 +26,7 @@ from saurian_drake.hardware.realtime_bench import CASES, held_schedule, realtime
 from saurian_drake.hardware.transport import CanTransport
 
 PERIOD_S = 1e-3
-SCALE = 4.0
+SCALE = 8.0
 
 
 class FakeClock:
@@ -117,11 +118,13 @@ def test_the_free_running_emulator_keeps_its_own_clock():
 
 
 def test_the_station_holds_in_real_time():
-    """Half a second at 1 kHz against the emulator's process: every tick
-    recorded, the record consistent with the schedule's rules."""
-    message, summary, a = held_schedule(0.5, scale=SCALE)
+    """A quarter of a second at 1 kHz of the tick clock (slowed down) against
+    the emulator's process: every tick recorded, the record consistent with
+    the schedule's rules."""
+    message, summary, a = held_schedule(0.25, scale=SCALE)
     assert message == "", message
-    assert summary["mode"] == "real time" and summary["ticks"] == pytest.approx(500, abs=2)
+    assert summary["mode"] == "real time" and summary["ticks"] == pytest.approx(250, abs=2)
+    assert summary["slot_us"] == pytest.approx(1e3 * SCALE)
     assert summary["deadline_misses"] == int(np.sum(a["duration_s"] > summary["slot_us"] * 1e-6))
     assert np.all(a["lateness_s"] >= 0.0) and np.all(np.diff(a["start_s"]) > 0.0)
 

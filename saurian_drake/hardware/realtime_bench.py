@@ -66,18 +66,19 @@ REALTIME = Path(__file__).resolve().parents[2] / "diagrams" / "hil_realtime.yaml
 POSTURE = np.array([-0.3, 0.3, 0.1, 0.1])
 SWAY_RAD, SWAY_HZ = 0.1, 2.0
 KP, KD = 15.0, 0.5
-# The watchdog's bounds that a case may scale (see realtime_scenario): its
-# times, and the position jump (a rate times a tick's wall time).
+# The watchdog's wall-clock times, which a slowed-down run scales (see
+# realtime_scenario).
 SCALED = (
+    "reply_deadline_s",
     "reply_timeout_s",
     "boom_timeout_s",
     "boom_frozen_s",
     "max_lateness_s",
     "stop_deadline_s",
-    "position_jump_rad",
 )
 # The rules a case arms (those not armed are loosened).
-SILENCE, AGE, OVERRUN, NEITHER = ("reply_timeout_s",), ("boom_timeout_s",), ("overrun",), ()
+SILENCE, AGE, OVERRUN, JUMP = ("reply_timeout_s",), ("boom_timeout_s",), ("overrun",), ("jump",)
+NEITHER = ()
 # Emulator faults start at this emulated time, host faults at this tick.
 FAULT_START_S, HOST_FAULT_TICK = 0.05, 100
 RUN_S = 0.5
@@ -87,22 +88,30 @@ STOP_GOAL_MS = 20.0
 def realtime_scenario(*faults, armed=NEITHER, scale: float = 1.0):
     """hil_realtime.yaml standing, on free loopback ports, with the emulator's faults.
 
-    The watchdog's times and position jump are multiplied by `scale` (1:
-    the real robot's).
-    Only the rules under study are the real robot's: the loop-overrun rule
-    (unless `armed` has "overrun") and of the silence and age timeouts those
-    not `armed` are loosened (to a second and to 50 ms), so that a shared
-    machine's hiccups cannot end a run before the fault it measures."""
+    `scale` slows the whole run down: the host's and the emulator's clocks
+    run at real-time rate 1/scale, and the watchdog's wall-clock times are
+    multiplied by scale, so every rule is the same in the tick clock's
+    time while a busy machine's hiccups weigh scale times less (1: the real
+    robot's real time). Only the rules under study are the real robot's: the loop-overrun rule
+    (unless `armed` has "overrun"), the position-jump rule (unless it has
+    "jump") and of the silence and age timeouts those not `armed` are
+    loosened (to a second, to π rad and to 50 ms), so that a shared
+    machine's hiccups cannot end a run before the fault it measures: an
+    emulator's process held up for a few ms catches up by stepping its plant
+    at once, and its joints then seem to jump."""
     from saurian_drake.scenario import load_scenario
     from saurian_drake.simulate import initial_state
 
     scenario = load_scenario(REALTIME)
     watchdog = scenario.hardware.watchdog
+    scenario.hardware.realtime_rate /= scale
     for name in SCALED:
         setattr(watchdog, name, scale * getattr(watchdog, name))
     if "overrun" not in armed:
         watchdog.max_missed_ticks = 1_000_000
         watchdog.max_lateness_s = 1.0
+    if "jump" not in armed:
+        watchdog.position_jump_rad = math.pi
     for name in {"reply_timeout_s", "boom_timeout_s"} - set(armed):
         setattr(watchdog, name, 0.05 * max(scale, 1.0))
     first = free_udp_ports(2 * len(scenario.hardware.buses))
@@ -211,7 +220,7 @@ def _stall(stack, scale):
 def _transmit_buffer_full(stack, scale):
     """Every host send refused for 15 ms (the emulator is another process)."""
     real_send = LoopbackBus.send
-    until = time.monotonic() + 0.015
+    until = time.monotonic() + 0.015 * scale
 
     def send(self, msg, timeout=None):
         if time.monotonic() < until:
@@ -255,7 +264,7 @@ CASES = [
     Case("random position, rate and torque bytes (`CorruptBytes`)",
          "a position jump, a rate or a torque beyond its bound",
          r"^drive k_l .*: implausible reply",
-         fault=CorruptBytes(joint="k_l", start_s=FAULT_START_S)),
+         fault=CorruptBytes(joint="k_l", start_s=FAULT_START_S), armed=JUMP),
     Case("random rate and torque bytes only (`first_byte: 3`)", "the rate and torque bounds",
          r"^drive k_l .*: implausible reply, (rate|torque) ",
          fault=CorruptBytes(joint="k_l", start_s=FAULT_START_S, first_byte=3)),
