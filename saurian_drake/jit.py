@@ -39,9 +39,14 @@ def cache_dir() -> Path:
 
 @functools.lru_cache(maxsize=None)
 def sources_hash() -> str:
+    """Hash of the compiled sources and of the robot's kernels (the control
+    tick has them compiled in: a URDF change must recompile it too)."""
+    from saurian_drake.kernels import kernel_key
+
     digest = hashlib.sha256()
     for name in COMPILED_SOURCES:
         digest.update((_PACKAGE / name).read_bytes())
+    digest.update(kernel_key().encode())
     return digest.hexdigest()
 
 

@@ -96,28 +96,39 @@ class WalkMonitor(LeafSystem):
         - nonfoot_contact (1: robot bodies other than the feet on the
           ground; read only with `check_nonfoot`)
 
-    Checks every `period_s` (a fall is seen within that time) and returns
+    Checks the state every `period_s` and the non-foot contact every
+    `contact_period_s` (a fall is seen within that time) and returns
     `EventStatus.ReachedTermination` with the reason: "steps done", or a
     message starting with `FALL_PREFIX`.
     """
 
     FALL_PREFIX = "fall: "
     # Falls take hundreds of ms; checking every tick would cost a Python
-    # callback per tick (the non-foot check sorts the contact results).
+    # callback per tick. The non-foot check sorts the contact results (about
+    # 50 µs): at 10 Hz it costs 0.5 µs per 1 ms step.
     PERIOD_S = 0.02
+    CONTACT_PERIOD_S = 0.1
 
     def __init__(
-        self, *, steps: int, limits, profile, check_nonfoot: bool, period_s: float = PERIOD_S
+        self,
+        *,
+        steps: int,
+        limits,
+        profile,
+        check_nonfoot: bool,
+        period_s: float = PERIOD_S,
+        contact_period_s: float = CONTACT_PERIOD_S,
     ):
         super().__init__()
         self._steps = steps
-        self._check_nonfoot = check_nonfoot
         self._limits = limits
         self._profile = profile
         self._state = self.DeclareVectorInputPort("measured_state", 14)
         self._phase = self.DeclareVectorInputPort("gait_phase", 3)
         self._nonfoot = self.DeclareVectorInputPort("nonfoot_contact", 1)
         self.DeclarePeriodicPublishEvent(period_s, 0.0, self._check)
+        if check_nonfoot:
+            self.DeclarePeriodicPublishEvent(contact_period_s, 0.0, self._check_contact)
         self._nothing = EventStatus.DidNothing()
 
     def fall_reason(self, context) -> str | None:
@@ -129,8 +140,6 @@ class WalkMonitor(LeafSystem):
             return f"hip {hip_height:.3f} m above the ground, below the limit"
         if abs(y[2]) > self._limits.max_torso_pitch_rad:
             return f"torso pitch {y[2]:.2f} rad beyond the limit"
-        if self._check_nonfoot and self._nonfoot.Eval(context)[0] > 0:
-            return "a link other than a foot touched the ground"
         return None
 
     def _check(self, context):
@@ -139,6 +148,13 @@ class WalkMonitor(LeafSystem):
             return EventStatus.ReachedTermination(self, self.FALL_PREFIX + reason)
         if self._phase.Eval(context)[2] >= self._steps:
             return EventStatus.ReachedTermination(self, "steps done")
+        return self._nothing
+
+    def _check_contact(self, context):
+        if self._nonfoot.Eval(context)[0] > 0:
+            return EventStatus.ReachedTermination(
+                self, self.FALL_PREFIX + "a link other than a foot touched the ground"
+            )
         return self._nothing
 
 

@@ -108,6 +108,15 @@ class ContactSensing:
 
 
 @jit
+def _put(destination, start, source):
+    """destination[start : start + len(source)] = source, as a loop: an
+    array's slice assignment makes numba compile its shape-mismatch error
+    message (string formatting), seconds of a cold start."""
+    for i in range(len(source)):
+        destination[start + i] = source[i]
+
+
+@jit
 def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, scales,
                  theta_poly, segments):  # fmt: skip
     """One control tick, in place on the state x (outputs, then memory).
@@ -133,7 +142,7 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
     else:
         forces = np.empty(4)
         forces[:] = np.nan
-    out[FOOT_FORCES] = forces
+    _put(out, FOOT_FORCES.start, forces)
     integrators = memory[INTEGRATORS].reshape(5, 4)
 
     # 1. The impact detector.
@@ -143,8 +152,8 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
         # trend from the measured joints and rates, zero tracking error, so
         # nothing kicks. (The robot starts just after an exchange.)
         q_s = role_values(y[:7], stance)
-        memory[Q_PLUS] = q_s[:4]
-        memory[V_PLUS] = role_values(y[7:], stance)[:4]
+        _put(memory, Q_PLUS.start, q_s[:4])
+        _put(memory, V_PLUS.start, role_values(y[7:], stance)[:4])
         memory[T0] = t
         integrators[:, :] = 0.0
     elif exchange:
@@ -154,7 +163,11 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
         eta_minus = angular_momentum(previous_terms, old, v_minus)
         record = out[LAST_STEP]
         record[0], record[1], record[2], record[3], record[4] = (
-            t, eta_minus, theta_minus, step, t - out[1]
+            t,
+            eta_minus,
+            theta_minus,
+            step,
+            t - out[1],
         )
         stance = 1 - old
         out[0] = stance
@@ -167,8 +180,8 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
         _, v_s_plus, _ = impact_map(previous_terms, old, v_minus)
         q_s = role_values(y[:7], stance)
         theta_plus, _ = theta_rate(terms, stance, y[7:])
-        memory[Q_PLUS] = q_s[:4]
-        memory[V_PLUS] = v_s_plus[:4]
+        _put(memory, Q_PLUS.start, q_s[:4])
+        _put(memory, V_PLUS.start, v_s_plus[:4])
         memory[T0] = t
         out[SL_R] = reset_step_length(c, scales, theta_poly, theta_plus, q_s[:4])
         integrators[:, :] = 0.0
@@ -199,8 +212,34 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
     # The step-length transition (56), exact over the period.
     if t > memory[T0]:
         out[SL_R] = sl_target + (out[SL_R] - sl_target) * parameters[_DECAY]
-    memory[PREVIOUS_STATE] = y
-    memory[PREVIOUS_TERMS] = terms
+    _put(memory, PREVIOUS_STATE.start, y)
+    _put(memory, PREVIOUS_TERMS.start, terms)
+
+
+# The robot's kernels, which `measured_tick` calls: bound (before its first
+# compilation) by the first ControlTick, see `_bind_kernels`.
+_mass_terms = _bias_terms = None
+
+
+def _bind_kernels():
+    """The robot's kernels, bound for `measured_tick`; returns their module."""
+    global _mass_terms, _bias_terms
+    module = kernels.load_kernels()
+    _mass_terms, _bias_terms = module.mass_terms, module.bias_terms
+    return module
+
+
+@jit
+def measured_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, theta_poly,
+                  segments):  # fmt: skip
+    """The kernels at the measured state (link scales p), then `control_tick`:
+    one call of compiled code a tick."""
+    terms = np.empty(kernels.TERMS_SIZE)
+    _mass_terms(inputs, p, terms)
+    bias = np.empty(kernels.BIAS_SIZE)
+    _bias_terms(inputs, inputs[7:14], p, bias)
+    control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, scales,
+                 theta_poly, segments)  # fmt: skip
 
 
 class ControlTick(LeafSystem):
@@ -216,13 +255,13 @@ class ControlTick(LeafSystem):
         - state (the outputs, `OUTPUTS_SIZE`, then the memory, `MEMORY_SIZE`)
 
     One input and one state vector, so that a tick costs one port evaluation
-    and one call of compiled code beside the kernels'.
+    and one call of compiled code (`measured_tick`, the kernels included).
     """
 
     def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
                  terrain_segments, initial_state, initial_step_length_m):  # fmt: skip
         super().__init__()
-        self._kernels = kernels.load_kernels()
+        self._kernels = _bind_kernels()
         self._p = kernels.parameter_vector(controller.internal_model)
         self._surfaces = SurfaceArrays.from_surfaces(library.surfaces)
         self._segments = np.ascontiguousarray(terrain_segments, dtype=float)
@@ -240,7 +279,6 @@ class ControlTick(LeafSystem):
         parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
 
         self._mass_terms = self._kernels.mass_terms
-        self._bias_terms = self._kernels.bias_terms
         self._constants = (
             parameters, self._surfaces.coefficients, self._surfaces.scales,
             self._surfaces.theta_range, self._segments,
@@ -279,8 +317,6 @@ class ControlTick(LeafSystem):
         y = np.asarray(y, float)
         terms = np.empty(kernels.TERMS_SIZE)
         self._mass_terms(y[:7], self._p, terms)
-        bias = np.empty(kernels.BIAS_SIZE)
-        self._bias_terms(y[:7], y[7:], self._p, bias)
         state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
         outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
         outputs[SL_R] = step_length_m
@@ -291,9 +327,9 @@ class ControlTick(LeafSystem):
         else:  # none yet: the first tick starts the step
             memory[T0] = np.nan
         warm = state.copy()
-        control_tick(
+        measured_tick(
             0.0, np.concatenate([y, np.zeros(7), [step_length_m]]), self._has_forces,
-            self._lagged, terms, bias, warm, *self._constants,
+            self._lagged, self._p, warm, *self._constants,
         )  # fmt: skip
         outputs[ACTUATION] = warm[ACTUATION]
         outputs[REFERENCES] = warm[REFERENCES]
@@ -302,14 +338,9 @@ class ControlTick(LeafSystem):
 
     def _update(self, context, discrete_state):
         # Every Python call here costs about 0.3-1 µs: this is all of them.
-        inputs = self._inputs.Eval(context)
-        terms = np.empty(kernels.TERMS_SIZE)
-        self._mass_terms(inputs, self._p, terms)
-        bias = np.empty(kernels.BIAS_SIZE)
-        self._bias_terms(inputs, inputs[7:14], self._p, bias)
-        control_tick(
-            context.get_time(), inputs, self._has_forces, self._lagged, terms, bias,
-            discrete_state.get_mutable_value(0), *self._constants,
+        measured_tick(
+            context.get_time(), self._inputs.Eval(context), self._has_forces, self._lagged,
+            self._p, discrete_state.get_mutable_value(0), *self._constants,
         )  # fmt: skip
         return self._succeeded
 
