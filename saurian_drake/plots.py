@@ -9,12 +9,14 @@ import numpy as np  # noqa: E402
 from saurian_drake.analysis import (  # noqa: E402
     TOUCHDOWN_WINDOW_S,
     stance_forces,
+    step_records,
     stick_points,
     theta_series,
     touchdown_mask,
 )
 from saurian_drake.campaign import FRICTION_MARGIN  # noqa: E402
 from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM  # noqa: E402
+from saurian_drake.schedule import SETTLED_TOLERANCE_M  # noqa: E402
 from saurian_drake.terrain import make_profile  # noqa: E402
 
 JOINT_LABELS = ("left hip $h_l$", "right hip $h_r$", "left knee $k_l$", "right knee $k_r$")
@@ -270,6 +272,79 @@ def phase_portrait_figure(arrays, path, parameters=None, title=None):
     return fig
 
 
+def step_axis(arrays) -> np.ndarray:
+    """The time of every sample as a step count: n at the n-th exchange,
+    linear in time between exchanges (the last step's duration past the last)."""
+    t = arrays["t"]
+    exchanges = np.concatenate([[t[0]], step_records(arrays)[:, 0]])
+    last = exchanges[-1] - exchanges[-2] if len(exchanges) > 1 else max(t[-1] - t[0], 1e-9)
+    exchanges = np.append(exchanges, exchanges[-1] + last)
+    count = np.interp(t, exchanges, np.arange(len(exchanges)))
+    beyond = t > exchanges[-1]  # a log that goes on (a fall) runs on at the last rate
+    count[beyond] = len(exchanges) - 1 + (t[beyond] - exchanges[-1]) / last
+    return count
+
+
+def step_lengths_figure(arrays, path, tolerance_m=SETTLED_TOLERANCE_M):
+    """The step length as the control input (Sec. 5.3, Fig. 4): the target
+    sl_d, the generator's sl_r and the measured step lengths against the step
+    count; each step's error against its target; the mean speed of each step.
+
+    Saves the figure to path and returns it (closed).
+    """
+    records = step_records(arrays)
+    x = step_axis(arrays)
+    steps = np.arange(1, len(records) + 1)
+    # Step k is taken under the target of step count k - 1 (sl_d of its start).
+    starts = np.searchsorted(arrays["step_count"], steps - 1, side="left")
+    starts = np.minimum(starts, len(x) - 1)
+    targets = arrays["step_length_target"][starts]
+    fig, axes = plt.subplots(
+        3,
+        1,
+        figsize=(9, 9),
+        sharex=True,
+        layout="constrained",
+        gridspec_kw={"height_ratios": [1.6, 1, 1]},
+    )
+    ax = axes[0]
+    ax.plot(x, arrays["step_length_target"], color="k", lw=1.6, label="target $sl_d$")
+    ax.plot(
+        x,
+        arrays["step_length_reference"],
+        color="tab:orange",
+        lw=1.0,
+        label="generator's $sl_r$ (reset law (55), then (56))",
+    )
+    ax.plot(steps, records[:, 3], "o", color="tab:blue", ms=5, label="measured step (at touchdown)")
+    ax.set_ylabel("step length (m)")
+    ax.set_title("The step length as the control input: target, reference and measured steps")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    ax.grid(True, alpha=0.3)
+    ax = axes[1]
+    ax.axhspan(
+        -1e3 * tolerance_m,
+        1e3 * tolerance_m,
+        color="tab:green",
+        alpha=0.15,
+        lw=0,
+        label=f"±{1e3 * tolerance_m:g} mm: settled",
+    )
+    ax.plot(steps, 1e3 * (records[:, 3] - targets), "o-", color="tab:blue", ms=4, lw=0.8)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_ylabel("measured − target\n(mm)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    ax.grid(True, alpha=0.3)
+    ax = axes[2]
+    ax.plot(steps, records[:, 3] / np.maximum(records[:, 4], 1e-9), "o-", color="tab:purple", ms=4)
+    ax.set_ylabel("mean hip speed\nover the step (m/s)")
+    ax.set_xlabel("step count (completed support-leg exchanges)")
+    ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return fig
+
+
 def walk_plots(result, output_dir, scenario=None) -> None:
     """The walk's figures; the limits drawn are the scenario's (or nominal)."""
     arrays = result.logs
@@ -281,6 +356,7 @@ def walk_plots(result, output_dir, scenario=None) -> None:
     terrain = make_profile(scenario.terrain) if scenario else None
     forces_figure(arrays, output_dir / "reaction_forces.png", friction, terrain)
     phase_portrait_figure(arrays, output_dir / "phase_portrait.png")
+    step_lengths_figure(arrays, output_dir / "step_lengths.png")
 
 
 def envelope_figure(results, path):

@@ -24,6 +24,7 @@ from saurian_drake.disturbances import Disturbances
 from saurian_drake.errors import ScenarioError
 from saurian_drake.hardware.config import CanHardware
 from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM, ModelParameters
+from saurian_drake.schedule import StepLengthChange
 
 
 @dataclasses.dataclass
@@ -167,6 +168,9 @@ class GaitConfig:
     step_length_m: float = 0.15
     # The gait whose fixed point starts the walk (m).
     initial_step_length_m: float = 0.15
+    # Changes of the target during the walk, e.g. [{after_step: 8,
+    # step_length_m: 0.19}]: after that many completed steps sl_d becomes it.
+    step_length_schedule: typing.List[StepLengthChange] = dataclasses.field(default_factory=list)
     trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
     detector: ImpactDetectorConfig = dataclasses.field(default_factory=ImpactDetectorConfig)
 
@@ -267,6 +271,10 @@ _NON_NEGATIVE = {
     "duration_s",
 }
 _NEGATIVE = {"roots"}
+# Where a field's rule is not its name's, by path (list indices left out).
+_NON_NEGATIVE_AT = {"gait.step_length_schedule.after_step"}
+# Lists whose entries' field must increase strictly, by the list's name.
+_INCREASING = {"step_length_schedule": "after_step"}
 _CHOICES = {
     "discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged"),
     "kind": ("contact", "rigid"),
@@ -310,6 +318,16 @@ def check_schema(schema, raw, path: str) -> None:
             raise ScenarioError(
                 f"{where}: expected {' or '.join(map(str, _LENGTHS[name]))} values, got {len(raw)}"
             )
+        if name in _INCREASING:
+            key = _INCREASING[name]
+            default = getattr(args[0](), key)
+            values = [item.get(key, default) for item in raw]
+            for i in range(1, len(values)):
+                if values[i] <= values[i - 1]:
+                    raise ScenarioError(
+                        f"field '{path}[{i}].{key}': {values[i]!r} does not come after "
+                        f"{values[i - 1]!r} (it must increase strictly)"
+                    )
         return
     if dataclasses.is_dataclass(schema):
         if raw is None:
@@ -342,9 +360,10 @@ def check_schema(schema, raw, path: str) -> None:
             raise ScenarioError(f"{where}: expected a whole number, got {raw!r}")
         if not math.isfinite(raw):
             raise ScenarioError(f"{where}: must be finite, got {raw!r}")
-        if name in _POSITIVE and raw <= 0:
+        non_negative = re.sub(r"\[\d+\]", "", path) in _NON_NEGATIVE_AT
+        if name in _POSITIVE and not non_negative and raw <= 0:
             raise ScenarioError(f"{where}: must be positive, got {raw!r}")
-        if name in _NON_NEGATIVE and raw < 0:
+        if (name in _NON_NEGATIVE or non_negative) and raw < 0:
             raise ScenarioError(f"{where}: must not be negative, got {raw!r}")
         if name in _NEGATIVE and raw >= 0:
             raise ScenarioError(f"{where}: must be negative (a stable root), got {raw!r}")

@@ -282,6 +282,8 @@ class ClosedLoopMap:
             raise StabilityError("the Poincaré map needs level ground (a periodic orbit)")
         if scenario.disturbances.impulses:
             raise StabilityError("the Poincaré map needs a loop without torque impulses")
+        if scenario.gait.step_length_schedule:
+            raise StabilityError("the Poincaré map needs one target (no step-length schedule)")
 
     # ---- the lift -------------------------------------------------------------
     def _soles(self, q_s):

@@ -131,6 +131,8 @@ class MeshcatControls(LeafSystem):
         - push (2: [F_x, F_z] on the hip while a push lasts, N)
 
     Polled at 20 Hz. Stop ends the simulation cleanly (ReachedTermination).
+    Without a `step_length_range_m` the page has no slider (a schedule sets
+    the target) and `step_length` holds `step_length_m`.
     """
 
     STEP_LENGTH = "target step length (m)"
@@ -149,8 +151,10 @@ class MeshcatControls(LeafSystem):
     ):
         super().__init__()
         self._meshcat = meshcat
-        lo, hi = step_length_range_m
-        meshcat.AddSlider(self.STEP_LENGTH, lo, hi, 0.005, step_length_m)
+        self._slider = step_length_range_m is not None
+        if self._slider:  # none when a schedule sets the target
+            lo, hi = step_length_range_m
+            meshcat.AddSlider(self.STEP_LENGTH, lo, hi, 0.005, step_length_m)
         meshcat.AddButton(self.PUSH)
         meshcat.AddButton(self.STOP)
         self._push_force = np.asarray(push_force_N, float)
@@ -165,7 +169,8 @@ class MeshcatControls(LeafSystem):
         if self._meshcat.GetButtonClicks(self.STOP) > 0:
             return EventStatus.ReachedTermination(self, self.STOPPED)
         x = context.get_discrete_state(self._x).value().copy()
-        x[0] = self._meshcat.GetSliderValue(self.STEP_LENGTH)
+        if self._slider:
+            x[0] = self._meshcat.GetSliderValue(self.STEP_LENGTH)
         clicks = self._meshcat.GetButtonClicks(self.PUSH)
         if clicks > x[2]:
             x[1], x[2] = context.get_time() + self._push_duration, clicks

@@ -23,7 +23,7 @@ from pydrake.systems.analysis import (
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
 
-from saurian_drake.analysis import walk_metrics
+from saurian_drake.analysis import step_records, walk_metrics
 from saurian_drake.arguments import non_negative_float, positive_int
 from saurian_drake.control import compound
 from saurian_drake.control.compound import CompoundController
@@ -39,6 +39,7 @@ from saurian_drake.outputs import (
     strict_json,
 )
 from saurian_drake.scenario import Scenario, load_scenario
+from saurian_drake.schedule import StepLengthSchedule, settling
 from saurian_drake.station import MakeSaurianStation, contact_sensing, set_station_state
 from saurian_drake.terrain import make_profile
 from saurian_drake.visualization import MeshcatControls
@@ -156,17 +157,24 @@ def build_walking_diagram(
     Returns a WalkingDiagram; the robot's state is not set yet (use
     `set_station_state` with its `initial_q`, `initial_v`).
 
-    The target step length is the scenario's constant or, with a `meshcat`
-    and `live_controls`, the page's slider (which also has push and stop
-    buttons). With `hardware`, the station is the CAN hardware branch: the
-    controller is the same, the detector then works from kinematics alone (no
-    foot forces are measured) and nothing pushes the hip. The monitor ends
-    the run after `steps` exchanges (default: the scenario's) or a fall.
+    The target step length is the scenario's constant, its
+    `gait.step_length_schedule` (a StepLengthSchedule on the step count) or,
+    with a `meshcat` and `live_controls` and no schedule, the page's slider
+    (the page also has push and stop buttons). With `hardware`, the station
+    is the CAN hardware branch: the controller is the same, the detector then
+    works from kinematics alone (no foot forces are measured) and nothing
+    pushes the hip. The monitor ends the run after `steps` exchanges
+    (default: the scenario's) or a fall.
     """
     library = library or load_library()
     lo, hi = library.surfaces.step_length_range_m
-    for name in ("step_length_m", "initial_step_length_m"):
-        value = getattr(scenario.gait, name)
+    schedule = scenario.gait.step_length_schedule
+    targets = [(n, getattr(scenario.gait, n)) for n in ("step_length_m", "initial_step_length_m")]
+    targets += [
+        (f"step_length_schedule[{i}].step_length_m", c.step_length_m)
+        for i, c in enumerate(schedule)
+    ]
+    for name, value in targets:
         if not lo - 1e-9 <= value <= hi + 1e-9:
             raise ScenarioError(
                 f"field 'gait.{name}': {value} m is outside the gait library's range [{lo}, {hi}] m"
@@ -218,22 +226,33 @@ def build_walking_diagram(
         hip_force = builder.AddNamedSystem(
             "hip_force", ConstantVectorSource(np.asarray(disturbances.hip_force_N, float))
         ).get_output_port()
+    slider = meshcat is not None and live_controls and not schedule
     if meshcat is not None and live_controls:
         controls = builder.AddNamedSystem(
             "meshcat_controls",
             MeshcatControls(
-                meshcat, step_length_m=scenario.gait.step_length_m, step_length_range_m=(lo, hi)
+                meshcat,
+                step_length_m=scenario.gait.step_length_m,
+                step_length_range_m=(lo, hi) if slider else None,
             ),
         )
-        builder.Connect(
-            controls.GetOutputPort("step_length"), controller.GetInputPort("step_length")
-        )
         builder.Connect(controls.GetOutputPort("push"), source.GetInputPort("push"))
+    target = None  # the port of a target that changes, logged
+    if slider:
+        target = controls.GetOutputPort("step_length")
+    elif schedule:  # sl_d from the step count: compiled primitives, no loop
+        scheduler = builder.AddNamedSystem(
+            "step_length_schedule", StepLengthSchedule(scenario.gait.step_length_m, schedule)
+        )
+        builder.Connect(phase, scheduler.GetInputPort("gait_phase"))
+        target = scheduler.GetOutputPort("step_length")
     else:
-        target = builder.AddNamedSystem(
+        constant = builder.AddNamedSystem(
             "target_step_length", ConstantVectorSource([scenario.gait.step_length_m])
         )
-        builder.Connect(target.get_output_port(), controller.GetInputPort("step_length"))
+        builder.Connect(constant.get_output_port(), controller.GetInputPort("step_length"))
+    if target is not None:
+        builder.Connect(target, controller.GetInputPort("step_length"))
     if simulated:
         builder.Connect(hip_force, station.GetInputPort("hip_force"))
 
@@ -259,6 +278,9 @@ def build_walking_diagram(
     builder.Connect(controller.GetOutputPort("outputs"), logged.get_input_port(1))
     loggers = {"walk": LogVectorOutput(logged.get_output_port(), builder, control.period_s)}
     loggers["walk"].set_name("log_walk")
+    if target is not None:
+        loggers["step_length_target"] = LogVectorOutput(target, builder, control.period_s)
+        loggers["step_length_target"].set_name("log_step_length_target")
     diagram = builder.Build()
     diagram.set_name("saurian_walking")
     return WalkingDiagram(diagram, station, controller, monitor, loggers, q0, v0)
@@ -272,15 +294,17 @@ class WalkResult:
     `hip_xz` (m), `q_T` (rad), `joints` ([h_l, h_r, k_l, k_r], rad),
     `hip_rates` (m/s), `q_T_rate` and `joint_rates` (rad/s), `torques` (N·m),
     `references` (the tracked joint positions, rad), `tracking_error` (q -
-    q_d of the joints at each tick, rad), `step_length_reference`
-    (m), `stance` (0 left, 1 right), `step_count`, `last_step` ([t (s), η₁⁻
-    (kg·m²/s), Θ⁻ (rad), step length (m), duration (s)] of the latest
-    exchange), `foot_forces` ((n, 2, 2): [F_x, F_z] on [left, right], N; NaN
-    on hardware) and `nonfoot_contact` (count). `metrics` is a JSON-ready dict
-    whose keys carry their units: `steps`, `fell`, `fall_reason`,
-    `distance_m`, `mean_speed_mps`, `mean_step_length_m`,
-    `max_abs_torque_Nm`, `min_normal_force_N`, `max_friction_ratio`,
-    `cost_of_transport`, `tracking_error_rms_rad`, `realtime_factor`, ...
+    q_d of the joints at each tick, rad), `step_length_reference` (sl_r, m),
+    `step_length_target` (sl_d, m), `stance` (0 left, 1 right),
+    `step_count`, `last_step` ([t (s), η₁⁻ (kg·m²/s), Θ⁻ (rad), step length
+    (m), duration (s)] of the latest exchange), `foot_forces` ((n, 2, 2):
+    [F_x, F_z] on [left, right], N; NaN on hardware) and `nonfoot_contact`
+    (count). `metrics` is a JSON-ready dict whose keys carry their units:
+    `steps`, `fell`, `fall_reason`, `distance_m`, `mean_speed_mps`,
+    `mean_step_length_m`, `max_abs_torque_Nm`, `min_normal_force_N`,
+    `max_friction_ratio`, `cost_of_transport`, `tracking_error_rms_rad`,
+    `realtime_factor`, `step_length_settling` (with a schedule,
+    `schedule.settling`'s), ...
     (`closed_loop_stability` is None: `saurian walk` fills it in).
     """
 
@@ -366,7 +390,11 @@ def walk(
         record_html.parent.mkdir(parents=True, exist_ok=True)
         record_html.write_text(meshcat.StaticHtml())
     log = walking.loggers["walk"].FindLog(context)
-    arrays = _arrays(log.sample_times(), log.data().T, steps)
+    if "step_length_target" in walking.loggers:
+        targets = walking.loggers["step_length_target"].FindLog(context).data()[0]
+    else:
+        targets = np.full(log.num_samples(), scenario.gait.step_length_m)
+    arrays = _arrays(log.sample_times(), log.data().T, targets, steps)
     completed = int(arrays["step_count"][-1]) if len(arrays["t"]) else 0
     terminated = (
         status is not None
@@ -392,17 +420,23 @@ def walk(
         steps=completed,
     )
     metrics["stop_reason"] = stop_reason
+    schedule = scenario.gait.step_length_schedule
+    # How the measured steps followed each change of the target.
+    metrics["step_length_settling"] = (
+        settling(step_records(arrays), scenario.gait.step_length_m, schedule) if schedule else None
+    )
     metrics["stopped_by_user"] = bool(stop_reason) and MeshcatControls.STOPPED in stop_reason
     return WalkResult(logs=arrays, metrics=metrics)
 
 
-def _arrays(t, data, steps: int) -> dict:
-    """The log as named arrays, up to the sample of the `steps`-th exchange."""
+def _arrays(t, data, targets, steps: int) -> dict:
+    """The log as named arrays, up to the sample of the `steps`-th exchange
+    (`targets`: sl_d at each sample, m)."""
     y, c = data[:, :14], data[:, 14:]
     count = c[:, compound.PHASE][:, 2]
     reached = np.flatnonzero(count >= steps)
     n = reached[0] + 1 if len(reached) else len(t)
-    t, y, c = t[:n], y[:n], c[:n]
+    t, y, c, targets = t[:n], y[:n], c[:n], targets[:n]
     return {
         "t": t,
         "hip_xz": y[:, :2],
@@ -415,6 +449,7 @@ def _arrays(t, data, steps: int) -> dict:
         "references": c[:, compound.REFERENCES][:, :4],
         "tracking_error": c[:, compound.TRACKING_ERROR],
         "step_length_reference": c[:, compound.SL_R],
+        "step_length_target": targets,
         "stance": c[:, compound.PHASE][:, 0],
         "step_count": c[:, compound.PHASE][:, 2],
         "last_step": c[:, compound.LAST_STEP],
@@ -431,6 +466,7 @@ OUTPUT_FILES = (
     "tracking_and_torques.png",
     "reaction_forces.png",
     "phase_portrait.png",
+    "step_lengths.png",
     "live_view.png",
     "recording_start.png",
     "recording_later.png",
@@ -461,6 +497,18 @@ def summary_line(m: dict, output: Path) -> str:
         if stability.get("analysed")
         else "n/a"
     )
+    changes = m.get("step_length_settling") or []
+    settled = (
+        "; step-length changes "
+        + ", ".join(
+            f"{c['from_m']:.3f}→{c['to_m']:.3f} m "
+            + (f"settled in {c['steps_to_settle']}" if c["steps_to_settle"] else "not settled")
+            + (f" (last step {1e3 * c['final_error_m']:+.1f} mm)" if c["steps"] else "")
+            for c in changes
+        )
+        if changes
+        else ""
+    )
     return (
         f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
         f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
@@ -468,7 +516,7 @@ def summary_line(m: dict, output: Path) -> str:
         f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
         f"min F_v {number('min_normal_force_N', '.1f')} N, "
         f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
-        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}; "
+        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}{settled}; "
         f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
     )
 
