@@ -18,6 +18,7 @@ from saurian_drake.schedule import (
     settling,
     step_length_targets,
 )
+from saurian_drake.visualization import MeshcatControls, make_meshcat
 from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, summary_line, walk
 from tests.test_cli import one_error_line
 from tests.test_scenario import DIAGRAMS
@@ -110,6 +111,14 @@ def test_without_a_schedule_the_walking_diagram_is_unchanged():
     scheduled = build_walking_diagram(load_scenario(SCHEDULE_WALK))  # no algebraic loop
     assert scheduled.diagram.HasSubsystemNamed("step_length_schedule")
     assert not scheduled.diagram.HasSubsystemNamed("target_step_length")
+
+
+def test_with_a_schedule_the_page_has_no_slider_but_keeps_push_and_stop():
+    meshcat = make_meshcat(announce=False)
+    dut = build_walking_diagram(load_scenario(SCHEDULE_WALK), meshcat=meshcat, live_controls=True)
+    assert dut.diagram.HasSubsystemNamed("step_length_schedule")
+    assert MeshcatControls.STEP_LENGTH not in meshcat.GetSliderNames()
+    assert {MeshcatControls.PUSH, MeshcatControls.STOP} <= set(meshcat.GetButtonNames())
 
 
 def test_settling_counts_the_steps_until_every_later_one_is_within_tolerance():
