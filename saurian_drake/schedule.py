@@ -10,8 +10,9 @@ after `after_step` completed support-leg exchanges it becomes
 
 where Δ_i is the i-th change of the target and a_i its `after_step` (n is a
 whole number, so each clamp is 0 before the change and 1 from it on). The
-system is made of Drake's compiled primitives: it costs a fraction of a µs a
-tick, where a Python system would cost about ten.
+system is made of Drake's compiled primitives: about 1 µs a tick or less
+(its Eval after a new input, against a PassThrough's, best of 15 runs on the
+shared machine: 0.5-1.1 µs), where a Python system costs about ten.
 """
 
 import dataclasses
