@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from saurian_drake.analysis import station_states, step_records, stick_points
+from saurian_drake.campaign import passed
 from saurian_drake.cli import main
 from saurian_drake.errors import ScenarioError
 from saurian_drake.plots import step_lengths_figure
@@ -157,6 +158,7 @@ def test_measured_steps_settle_to_each_target_within_three_steps_and_5_mm(schedu
     m = result.metrics
     assert not m["fell"], m["fall_reason"]
     assert m["steps"] == scenario.steps
+    assert passed(m, friction=scenario.plant.contact.friction)  # the contact constraints
     # Step k takes the foot from foothold k to k + 1, under the target of
     # step count k - 1 (the last step has no foothold after it).
     lengths = np.diff(_footholds(result.logs))
