@@ -30,6 +30,7 @@ from saurian_drake.gaits.design import DesignSettings, analyse_gait, design_gait
 from saurian_drake.gaits.library import load_library
 from saurian_drake.model import ModelParameters
 from saurian_drake.scenario import ControllerConfig, Scenario, load_scenario
+from saurian_drake.schedule import StepLengthChange, StepLengthSchedule
 from saurian_drake.stability import ClosedLoopMap, gait_stability
 from saurian_drake.station import MakeSaurianStation, contact_sensing, set_station_state
 from saurian_drake.visualization import make_meshcat
@@ -59,6 +60,9 @@ __all__ = [
     "TrajectoryConfig",
     "ContactSensing",
     "contact_sensing",
+    # The step length as the control input (Sec. 5.2-5.3).
+    "StepLengthChange",
+    "StepLengthSchedule",
     # Gaits.
     "load_library",
     "DesignSettings",
