@@ -12,6 +12,7 @@ stop is, by the wall clock, is `saurian bench --hardware`'s measurement on
 a quiet machine (the README's table), never a test's.
 """
 
+import gc
 import time
 import uuid
 
@@ -127,6 +128,25 @@ def test_the_station_holds_in_real_time():
     assert summary["slot_us"] == pytest.approx(1e3 * SCALE)
     assert summary["deadline_misses"] == int(np.sum(a["duration_s"] > summary["slot_us"] * 1e-6))
     assert np.all(a["lateness_s"] >= 0.0) and np.all(np.diff(a["start_s"]) > 0.0)
+
+
+def test_the_heap_is_frozen_while_the_loop_runs(monkeypatch):
+    """A full collection of Python's heap takes tens of ms: in real time the
+    loop runs with the heap frozen (nothing scanned again), and the
+    session's end unfreezes it."""
+    frozen = []
+    real = CanTransport.exchange
+
+    def exchange(self, *args, **kwargs):
+        frozen.append(gc.get_freeze_count())
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(CanTransport, "exchange", exchange)
+    assert gc.get_freeze_count() == 0
+    message, summary, _ = held_schedule(0.05, scale=SCALE)
+    assert message == "" and summary["ticks"] >= 49
+    assert len(frozen) >= 49 and min(frozen) > 100_000  # Drake's, numpy's, the diagram's
+    assert gc.get_freeze_count() == 0
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])

@@ -1,6 +1,7 @@
 """The CanHardwareInterface LeafSystem: the robot's drives and boom over CAN."""
 
 import atexit
+import gc
 import logging
 import time
 
@@ -146,6 +147,10 @@ class CanHardwareInterface(LeafSystem):
         book[_JOINTS_AT_CHANGE] = measured[3:7]
         discrete_state.set_value(self._measured, measured)
         discrete_state.set_value(self._book, book)
+        if self.timing.realtime:
+            # What exists now lives for the run: no collection scans it again
+            # (a full one takes tens of ms; see hardware.station).
+            gc.freeze()
         return EventStatus.Succeeded()
 
     def _tick(self, context, discrete_state):

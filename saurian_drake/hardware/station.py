@@ -20,10 +20,14 @@ ends, however it ends (normal end, fault, exception, Ctrl-C, SIGTERM,
 SIGHUP). Within the session SIGINT, SIGTERM and SIGHUP raise
 `hardware.signals.Interrupted`, and every log record is written by a thread
 of its own (never in the control loop: a blocked stderr cannot hold it up).
+In real time the interface freezes Python's heap when the loop starts (a
+full collection of the ~200,000 objects of Drake, numpy and the diagram
+takes about 65 ms, many periods); the session's end unfreezes it.
 """
 
 import contextlib
 import contextvars
+import gc
 import logging
 import logging.handlers
 import queue
@@ -104,6 +108,7 @@ def queued_logging():
 def hardware_session(capture_dir: Path | None = None):
     """The scope of a run on hardware (see the module docstring); yields it."""
     with contextlib.ExitStack() as stack:
+        stack.callback(gc.unfreeze)
         stack.enter_context(raise_on_signals())
         stack.enter_context(queued_logging())
         session = HardwareSession(stack, capture_dir)
