@@ -130,6 +130,7 @@ class CoordinateMap:
         self.q_index = np.array([plant.GetJointByName(n).position_start() for n in STATION_JOINTS])
         self.v_index = np.array([plant.GetJointByName(n).velocity_start() for n in STATION_JOINTS])
         self.num_positions = plant.num_positions()
+        self.num_velocities = plant.num_velocities()
         # Permutation P with x_station = P @ x_plant, for x = [q; v].
         n = len(STATION_JOINTS)
         self.state_permutation = np.zeros((2 * n, plant.num_multibody_states()))
@@ -143,7 +144,7 @@ class CoordinateMap:
             self.actuation_matrix[int(actuator.input_start()), j] = 1.0
 
         # Hip force [F_x, F_z] -> generalized forces (on hip_x and hip_z).
-        self.hip_force_matrix = np.zeros((len(self.v_index), 2))
+        self.hip_force_matrix = np.zeros((self.num_velocities, 2))
         self.hip_force_matrix[self.v_index[0], 0] = 1.0
         self.hip_force_matrix[self.v_index[1], 1] = 1.0
 
@@ -153,6 +154,6 @@ class CoordinateMap:
         return q
 
     def plant_v(self, v_station: np.ndarray) -> np.ndarray:
-        v = np.zeros(len(self.v_index))
+        v = np.zeros(self.num_velocities)
         v[self.v_index] = v_station
         return v

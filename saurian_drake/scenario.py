@@ -18,6 +18,8 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from saurian_drake import actuators
+from saurian_drake.actuators import Actuators
 from saurian_drake.control.impact import ImpactDetectorConfig
 from saurian_drake.control.trajectory import TrajectoryConfig
 from saurian_drake.disturbances import Disturbances
@@ -52,6 +54,8 @@ class PlantConfig:
     # Masses and inertias of the simulated robot (the real one, in studies).
     model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
     contact: ContactParameters = dataclasses.field(default_factory=ContactParameters)
+    # The physical robot's imperfections (Sec. 6.5), all off by default.
+    actuators: Actuators = dataclasses.field(default_factory=Actuators)
 
 
 @dataclasses.dataclass
@@ -157,6 +161,9 @@ class ControllerConfig:
     # The controller's own model (feedback linearization, z⁻); it stays
     # nominal when the simulated robot's masses change.
     internal_model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
+    # The drives' reflected inertia G²·J its model adds on each joint
+    # (kg·m²; `plant.actuators`); 0 is the paper's model, without rotors.
+    reflected_inertia_kg_m2: float = 0.0
 
 
 @dataclasses.dataclass
@@ -253,7 +260,7 @@ _POSITIVE = {
     "length_m",
     "segment_length_m",
     "duration_s",
-}
+} | actuators.POSITIVE_FIELDS
 _NON_NEGATIVE = {
     "extend_rad",
     "dissipation_s_per_m",
@@ -265,7 +272,7 @@ _NON_NEGATIVE = {
     "height_tolerance_m",
     "delay_s",
     "duration_s",
-}
+} | actuators.NON_NEGATIVE_FIELDS
 _NEGATIVE = {"roots"}
 _CHOICES = {
     "discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged"),
@@ -395,4 +402,9 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             result = yaml_load_typed(schema=schema, data=text, defaults=result)
         except (RuntimeError, ValueError) as e:  # what the check did not catch
             raise ScenarioError(f"{name}: {e}") from None
+    if isinstance(result, Scenario):
+        try:
+            actuators.check_actuators(result.plant)
+        except ScenarioError as e:
+            raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
     return result

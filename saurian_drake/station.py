@@ -45,6 +45,7 @@ from pydrake.multibody.plant import (
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
+from saurian_drake.actuators import add_drives, settle_drives
 from saurian_drake.control.compound import ContactSensing
 from saurian_drake.model import FOOT_BODIES, STATION_JOINTS, CoordinateMap, add_saurian, foot_sphere
 from saurian_drake.scenario import ContactParameters, Scenario
@@ -166,6 +167,7 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     plant.set_name("plant")
     plant.set_discrete_contact_approximation(_APPROXIMATIONS[config.discrete_contact_approximation])
     instance = add_saurian(plant, config.model)
+    drives = add_drives(plant, instance, scenario)
     properties = contact_properties(config.contact)
     _assign_robot_contact(plant, scene_graph, instance, properties)
     add_terrain(plant, make_profile(scenario.terrain), properties)
@@ -173,11 +175,15 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     coordinates = CoordinateMap(plant)
     actuation = builder.AddNamedSystem("actuation_order", MatrixGain(coordinates.actuation_matrix))
     builder.Connect(actuation.get_output_port(), plant.get_actuation_input_port())
-    builder.ExportInput(actuation.get_input_port(), "actuation")
-
+    actuation_input = actuation.get_input_port()
     state = builder.AddNamedSystem("state_order", MatrixGain(coordinates.state_permutation))
     builder.Connect(plant.get_state_output_port(), state.get_input_port())
-    builder.ExportOutput(state.get_output_port(), "measured_state")
+    measured = state.get_output_port()
+    if drives is not None:
+        actuation_input = drives.command(builder, actuation_input)
+        measured = drives.measurement(builder, plant, measured)
+    builder.ExportInput(actuation_input, "actuation")
+    builder.ExportOutput(measured, "measured_state")
 
     contact = builder.AddNamedSystem("foot_contact", FootContact(plant, instance))
     builder.Connect(plant.get_contact_results_output_port(), contact.get_input_port())
@@ -198,7 +204,10 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     # The boom's prismatic joints hip_x, hip_z act at the hip, so a hip force
     # [F_x, F_z] is exactly their generalized force.
     hip = builder.AddNamedSystem("hip_force", MatrixGain(coordinates.hip_force_matrix))
-    builder.Connect(hip.get_output_port(), plant.get_applied_generalized_force_input_port())
+    applied = hip.get_output_port()
+    if drives is not None:
+        applied = drives.forces(builder, plant, applied)
+    builder.Connect(applied, plant.get_applied_generalized_force_input_port())
     builder.ExportInput(hip.get_input_port(), "hip_force")
 
     if meshcat is not None:
@@ -247,3 +256,4 @@ def set_station_state(station, station_context, q_station, v_station, stance=0) 
     plant_context = station.GetMutableSubsystemContext(plant, station_context)
     plant.SetPositions(plant_context, coordinates.plant_q(q_station))
     plant.SetVelocities(plant_context, coordinates.plant_v(v_station))
+    settle_drives(station, station_context)

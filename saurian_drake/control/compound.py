@@ -203,6 +203,18 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
     memory[PREVIOUS_TERMS] = terms
 
 
+def _with_rotors(mass_terms, reflected_kg_m2: float):
+    """`mass_terms` whose M has the drives' reflected inertia G²·J (kg·m²)
+    on each actuated joint's diagonal, as the plant's `JointActuator` adds it."""
+    diagonal = np.array([kernels.M.start + i * (kernels.NUM_V + 1) for i in range(3, 7)])
+
+    def with_rotors(q, p, out):
+        mass_terms(q, p, out)
+        out[diagonal] += reflected_kg_m2
+
+    return with_rotors
+
+
 class ControlTick(LeafSystem):
     """The compound controller's sampled computation (inside CompoundController).
 
@@ -240,6 +252,8 @@ class ControlTick(LeafSystem):
         parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
 
         self._mass_terms = self._kernels.mass_terms
+        if controller.reflected_inertia_kg_m2 > 0:
+            self._mass_terms = _with_rotors(self._mass_terms, controller.reflected_inertia_kg_m2)
         self._bias_terms = self._kernels.bias_terms
         self._constants = (
             parameters, self._surfaces.coefficients, self._surfaces.scales,

@@ -1,0 +1,494 @@
+"""The physical robot's imperfections (Sec. 6.5): drives, sensing, the boom.
+
+`plant.actuators` of a scenario; every effect is off by default, and with
+all of them off the station is built exactly as without this module.
+
+- Drives: the rotor's inertia reflected through the gear (`JointActuator`
+  rotor inertia and gear ratio, G²·J on the joint's diagonal of the mass
+  matrix), viscous friction (Drake's joint damping, implicit in the step)
+  and Coulomb friction, regularised as F_c·tanh(v / v_s); a compliant or
+  backlashed transmission makes the rotor a body of its own on the link's
+  axis, joined to the link by a series spring k and damper c with a dead
+  band of the backlash's width, in which nothing is transmitted. The
+  friction then acts on the rotor, and the encoder reads the rotor.
+- Sensing: the MIT protocol's quantization of positions (16 bits) and rates
+  (12 bits) over `DriveRanges`, the boom node's units, measurement delay of
+  whole control periods, white noise with a seed; the torque command's 12
+  bits.
+- The boom: its mass felt at the hip and friction on the hip's travel.
+
+The forces are one `SymbolicVectorSystem` of the plant's state (evaluated
+in C++), quantization too; the delay is Drake's `DiscreteTimeDelay`; only
+the noise is a Python system, and it updates once a control period.
+"""
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pydrake.symbolic as sym
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RevoluteJoint, SpatialInertia, UnitInertia
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import Adder, DiscreteTimeDelay, MatrixGain, SymbolicVectorSystem
+
+from saurian_drake.errors import ScenarioError
+from saurian_drake.hardware.config import DriveRanges
+from saurian_drake.hardware.protocol import (
+    BOOM_HEIGHT_M,
+    BOOM_PITCH_RAD,
+    BOOM_TRAVEL_M,
+    FIELD_BITS,
+    POSITION_BITS,
+)
+from saurian_drake.model import ACTUATED_JOINTS, BOOM_JOINTS, STATION_JOINTS, add_saurian
+
+
+@dataclasses.dataclass
+class Sensing:
+    """What the encoders, the bus and the boom node do to the measurement."""
+
+    # Quantize joint angles and rates as the MIT protocol does (16 and 12
+    # bits over the AK80-9 ranges of `DriveRanges`), the boom's angles and
+    # travel to its node's units.
+    quantize_encoders: bool = False
+    # Quantize the torque command to the protocol's 12 bits over ±18 N·m.
+    quantize_torque: bool = False
+    # Whole control periods by which `measured_state` lags the robot.
+    delay_periods: int = 0
+    # Standard deviation of white noise on each measured angle (rad) and
+    # rate (rad/s) of the joints and the torso, drawn once a control period.
+    position_noise_rad: float = 0.0
+    velocity_noise_rad_per_s: float = 0.0
+    # Seed of the noise (the same seed gives the same noise).
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class Boom:
+    """The central bar the hip rides on."""
+
+    # The boom's mass felt at the hip (kg): its inertia along x and z and
+    # its weight.
+    mass_kg: float = 0.0
+    # Viscous friction on the hip's travel and height (N·s/m).
+    viscous_Ns_per_m: float = 0.0
+    # Coulomb friction on the hip's travel and height (N), regularised
+    # below `coulomb_velocity_m_per_s`.
+    coulomb_N: float = 0.0
+    coulomb_velocity_m_per_s: float = 0.01
+
+
+@dataclasses.dataclass
+class Actuators:
+    """The four drives, alike, and what the station measures (all off by default)."""
+
+    # The motor's rotor inertia, motor side (kg·m²), and the gear ratio
+    # (motor turns per joint turn): the joint feels G²·J.
+    rotor_inertia_kg_m2: float = 0.0
+    gear_ratio: float = 1.0
+    # Viscous friction (N·m·s/rad) and Coulomb friction (N·m), joint side.
+    viscous_Nms_per_rad: float = 0.0
+    coulomb_Nm: float = 0.0
+    # Coulomb friction is F_c·tanh(v / v_s) with this v_s (rad/s).
+    coulomb_velocity_rad_per_s: float = 0.05
+    # Total play between rotor and link (rad); needs a stiffness.
+    backlash_rad: float = 0.0
+    # Series stiffness (N·m/rad) and damping (N·m·s/rad) between rotor and
+    # link; 0 is a rigid transmission.
+    stiffness_Nm_per_rad: float = 0.0
+    damping_Nms_per_rad: float = 0.0
+    sensing: Sensing = dataclasses.field(default_factory=Sensing)
+    boom: Boom = dataclasses.field(default_factory=Boom)
+
+
+# Leaf names for the scenario's schema check (scenario.py).
+POSITIVE_FIELDS = {"gear_ratio", "coulomb_velocity_rad_per_s", "coulomb_velocity_m_per_s"}
+NON_NEGATIVE_FIELDS = {
+    "rotor_inertia_kg_m2",
+    "reflected_inertia_kg_m2",
+    "viscous_Nms_per_rad",
+    "coulomb_Nm",
+    "backlash_rad",
+    "stiffness_Nm_per_rad",
+    "damping_Nms_per_rad",
+    "delay_periods",
+    "position_noise_rad",
+    "velocity_noise_rad_per_s",
+    "mass_kg",
+    "viscous_Ns_per_m",
+    "coulomb_N",
+}
+
+# Explicit forces are stable at the step h while their stiffness (or slope)
+# K against the inertia J they act on keeps ω·h = sqrt(K/J)·h below this.
+_MAX_OMEGA_H = 0.5
+# And a damping (or slope of a velocity force) C below C·h/J of this.
+_MAX_DAMPING_H = 1.0
+
+_FIELD = "plant.actuators"
+
+
+def has_transmission(a: Actuators) -> bool:
+    """A compliant or backlashed drive: the rotor is a body of its own."""
+    return a.stiffness_Nm_per_rad > 0 or a.backlash_rad > 0
+
+
+def _has_forces(a: Actuators) -> bool:
+    return has_transmission(a) or a.coulomb_Nm > 0 or a.boom.coulomb_N > 0
+
+
+def _has_sensing(s: Sensing) -> bool:
+    return (
+        s.quantize_encoders
+        or s.delay_periods > 0
+        or s.position_noise_rad > 0
+        or s.velocity_noise_rad_per_s > 0
+    )
+
+
+def is_ideal(a: Actuators) -> bool:
+    """True when no effect is on (the station is then today's)."""
+    return not (
+        _has_forces(a)
+        or _has_sensing(a.sensing)
+        or a.sensing.quantize_torque
+        or a.rotor_inertia_kg_m2 > 0
+        or a.viscous_Nms_per_rad > 0
+        or a.boom.mass_kg > 0
+        or a.boom.viscous_Ns_per_m > 0
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _inertias(model_key: tuple) -> tuple[float, float]:
+    """(smallest diagonal of the actuated joints' mass matrix, robot mass)."""
+    from saurian_drake.model import LinkScale, ModelParameters
+
+    torso, thigh, shin = (LinkScale(*k) for k in model_key)
+    plant = MultibodyPlant(0.0)
+    add_saurian(plant, ModelParameters(torso=torso, thigh=thigh, shin=shin))
+    plant.Finalize()
+    mass = plant.CalcMassMatrix(plant.CreateDefaultContext())
+    joints = [plant.GetJointByName(n).velocity_start() for n in ACTUATED_JOINTS]
+    hip_x = plant.GetJointByName(BOOM_JOINTS[0]).velocity_start()
+    return float(min(mass[j, j] for j in joints)), float(mass[hip_x, hip_x])
+
+
+def check_actuators(plant_config) -> None:
+    """Raises ScenarioError("field 'plant.actuators.…': why") for a bad combination.
+
+    `plant_config` is the scenario's PlantConfig. Checks what one field
+    cannot say alone: the backlash needs a stiffness, a compliant drive a
+    rotor, and the explicit forces (spring, damper, Coulomb slopes) must be
+    stable at the plant's time step.
+    """
+    a: Actuators = plant_config.actuators
+    if is_ideal(a):
+        return
+    if plant_config.kind != "contact":
+        raise ScenarioError(f"field '{_FIELD}': only the contact plant models the drives")
+    h = plant_config.time_step_s
+    reflected = a.gear_ratio**2 * a.rotor_inertia_kg_m2
+    if a.backlash_rad > 0 and a.stiffness_Nm_per_rad == 0:
+        raise ScenarioError(
+            f"field '{_FIELD}.backlash_rad': needs stiffness_Nm_per_rad > 0 "
+            "(the gear mesh's, once the play is taken up)"
+        )
+    if has_transmission(a) and reflected == 0:
+        raise ScenarioError(
+            f"field '{_FIELD}.stiffness_Nm_per_rad': a compliant drive needs "
+            "rotor_inertia_kg_m2 > 0 (the motor side of the spring)"
+        )
+    link, robot_mass = _inertias(plant_config.model.key())
+    # What the explicit forces act on: the rotor with a transmission, else
+    # the lightest joint (with the rotor's reflected inertia).
+    inertia = reflected if has_transmission(a) else link + reflected
+    if has_transmission(a):
+        omega_h = math.sqrt(a.stiffness_Nm_per_rad / min(reflected, link)) * h
+        if omega_h > _MAX_OMEGA_H:
+            raise ScenarioError(
+                f"field '{_FIELD}.stiffness_Nm_per_rad': {a.stiffness_Nm_per_rad:g} N·m/rad "
+                f"against {min(reflected, link):.3g} kg·m² rings at ω·h = {omega_h:.2f} with "
+                f"the {h:g} s step (at most {_MAX_OMEGA_H}): lower it or the time step"
+            )
+        damping_h = a.damping_Nms_per_rad * h / min(reflected, link)
+        if damping_h > _MAX_DAMPING_H:
+            raise ScenarioError(
+                f"field '{_FIELD}.damping_Nms_per_rad': {a.damping_Nms_per_rad:g} N·m·s/rad "
+                f"against {min(reflected, link):.3g} kg·m² gives c·h/J = {damping_h:.2f} "
+                f"(at most {_MAX_DAMPING_H}): lower it or the time step"
+            )
+    slope_h = a.coulomb_Nm / a.coulomb_velocity_rad_per_s * h / inertia
+    if slope_h > _MAX_DAMPING_H:
+        raise ScenarioError(
+            f"field '{_FIELD}.coulomb_velocity_rad_per_s': {a.coulomb_velocity_rad_per_s:g} "
+            f"rad/s makes the friction's slope F_c/v_s·h/J = {slope_h:.2f} (at most "
+            f"{_MAX_DAMPING_H}) against {inertia:.3g} kg·m²: raise it"
+        )
+    boom = a.boom
+    boom_h = boom.coulomb_N / boom.coulomb_velocity_m_per_s * h / (robot_mass + boom.mass_kg)
+    if boom_h > _MAX_DAMPING_H:
+        raise ScenarioError(
+            f"field '{_FIELD}.boom.coulomb_velocity_m_per_s': {boom.coulomb_velocity_m_per_s:g} "
+            f"m/s makes the friction's slope F_c/v_s·h/m = {boom_h:.2f} (at most "
+            f"{_MAX_DAMPING_H}): raise it"
+        )
+
+
+def quantized(x, lo: float, hi: float, bits: int):
+    """x on the grid of an n-bit field over [lo, hi], as `protocol.float_to_uint`
+    then `uint_to_float` (floats or symbolic expressions)."""
+    top = (1 << bits) - 1
+    scale = (hi - lo) / top
+    floor, low, high = (
+        (sym.floor, sym.max, sym.min)
+        if isinstance(x, (sym.Expression, sym.Variable))
+        else (
+            math.floor,
+            max,
+            min,
+        )
+    )
+    code = floor((x - lo) / scale + 0.5)
+    return lo + high(low(code, 0), top) * scale
+
+
+def _on_grid(x, unit: float, bits: int):
+    """x in whole units of a signed n-bit integer field (the boom node's)."""
+    top = (1 << (bits - 1)) - 1
+    return unit * sym.min(sym.max(sym.floor(x / unit + 0.5), -top - 1), top)
+
+
+class MeasurementNoise(LeafSystem):
+    """White noise, drawn once a period; a function of (seed, tick) only.
+
+    .. pydrake_system::
+
+        name: MeasurementNoise
+        output_ports:
+        - noise (n: the noise of the current period, in the units of the
+          standard deviations)
+    """
+
+    _BLOCK = 1000  # ticks drawn at once
+
+    def __init__(self, std: np.ndarray, *, period_s: float, seed: int):
+        super().__init__()
+        self._std = np.asarray(std, dtype=float)
+        self._period = period_s
+        self._seed = seed
+        self._block = (-1, None)
+        state = self.DeclareDiscreteState(len(self._std))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._draw)
+        self.DeclareStateOutputPort("noise", state)
+
+    def _draw(self, context, discrete_state):
+        tick = round(context.get_time() / self._period)
+        block, row = divmod(tick, self._BLOCK)
+        if self._block[0] != block:
+            rng = np.random.default_rng([self._seed, block])
+            self._block = (block, rng.standard_normal((self._BLOCK, len(self._std))))
+        discrete_state.set_value(self._block[1][row] * self._std)
+
+
+@dataclasses.dataclass
+class Drives:
+    """What `add_drives` added to the plant, to wire after Finalize.
+
+    `rotor_joints` are the rotors' joints by actuated joint name (empty for
+    a rigid transmission).
+    """
+
+    config: Actuators
+    period_s: float
+    rotor_joints: dict
+
+    def _encoder_joints(self, plant):
+        """The plant joints the station measures, in station order."""
+        return [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in STATION_JOINTS]
+
+    def forces(self, builder, plant, hip_generalized):
+        """The generalized forces to apply: `hip_generalized` plus friction
+        and transmission (returns an output port)."""
+        a = self.config
+        if not _has_forces(a):
+            return hip_generalized
+        x = sym.MakeVectorVariable(plant.num_multibody_states(), "x")
+        nq = plant.num_positions()
+        forces = [sym.Expression(0.0)] * plant.num_velocities()
+
+        def q_v(joint):
+            return x[joint.position_start()], x[nq + joint.velocity_start()]
+
+        def add(joint, value):
+            forces[joint.velocity_start()] = forces[joint.velocity_start()] + value
+
+        half = a.backlash_rad / 2
+        for name in ACTUATED_JOINTS:
+            link = plant.GetJointByName(name)
+            rubbing = self.rotor_joints.get(name, link)
+            if a.coulomb_Nm > 0:
+                v = q_v(rubbing)[1]
+                add(rubbing, -a.coulomb_Nm * sym.tanh(v / a.coulomb_velocity_rad_per_s))
+            if name in self.rotor_joints:
+                (q_r, v_r), (q_l, v_l) = q_v(rubbing), q_v(link)
+                delta, rate = q_r - q_l, v_r - v_l
+                if half > 0:
+                    play = sym.if_then_else(
+                        delta > half,
+                        delta - half,
+                        sym.if_then_else(delta < -half, delta + half, sym.Expression(0.0)),
+                    )
+                    rate = sym.if_then_else(abs(delta) > half, rate, sym.Expression(0.0))
+                else:
+                    play = delta
+                torque = a.stiffness_Nm_per_rad * play + a.damping_Nms_per_rad * rate
+                add(link, torque)
+                add(rubbing, -torque)
+        if a.boom.coulomb_N > 0:
+            for name in BOOM_JOINTS[:2]:
+                joint = plant.GetJointByName(name)
+                v = q_v(joint)[1]
+                add(joint, -a.boom.coulomb_N * sym.tanh(v / a.boom.coulomb_velocity_m_per_s))
+        system = builder.AddNamedSystem(
+            "drive_forces", SymbolicVectorSystem(input=x, output=forces, time_period=0.0)
+        )
+        builder.Connect(plant.get_state_output_port(), system.get_input_port())
+        total = builder.AddNamedSystem("applied_forces", Adder(2, plant.num_velocities()))
+        builder.Connect(hip_generalized, total.get_input_port(0))
+        builder.Connect(system.get_output_port(), total.get_input_port(1))
+        return total.get_output_port()
+
+    def command(self, builder, actuation_input):
+        """The station's actuation input: `actuation_input` behind the
+        torque command's quantization, if on (returns an input port)."""
+        if not self.config.sensing.quantize_torque:
+            return actuation_input
+        u = sym.MakeVectorVariable(4, "u")
+        lo, hi = DriveRanges().torque_Nm
+        system = builder.AddNamedSystem(
+            "torque_quantization",
+            SymbolicVectorSystem(
+                input=u, output=[quantized(ui, lo, hi, FIELD_BITS) for ui in u], time_period=0.0
+            ),
+        )
+        builder.Connect(system.get_output_port(), actuation_input)
+        return system.get_input_port()
+
+    def measurement(self, builder, plant, true_state):
+        """`measured_state` (14, station order): `true_state` (the links'),
+        or the encoders' through noise, quantization and delay."""
+        s = self.config.sensing
+        if not (self.rotor_joints or _has_sensing(s)):
+            return true_state
+        port = true_state
+        if self.rotor_joints:
+            n = len(STATION_JOINTS)
+            order = np.zeros((2 * n, plant.num_multibody_states()))
+            for i, joint in enumerate(self._encoder_joints(plant)):
+                order[i, joint.position_start()] = 1.0
+                order[n + i, plant.num_positions() + joint.velocity_start()] = 1.0
+            encoders = builder.AddNamedSystem("encoder_order", MatrixGain(order))
+            builder.Connect(plant.get_state_output_port(), encoders.get_input_port())
+            port = encoders.get_output_port()
+        if s.position_noise_rad > 0 or s.velocity_noise_rad_per_s > 0:
+            std = np.zeros(14)
+            std[2:7] = s.position_noise_rad
+            std[9:14] = s.velocity_noise_rad_per_s
+            noise = builder.AddNamedSystem(
+                "measurement_noise", MeasurementNoise(std, period_s=self.period_s, seed=s.seed)
+            )
+            noisy = builder.AddNamedSystem("noisy_state", Adder(2, 14))
+            builder.Connect(port, noisy.get_input_port(0))
+            builder.Connect(noise.get_output_port(), noisy.get_input_port(1))
+            port = noisy.get_output_port()
+        if s.quantize_encoders:
+            y = sym.MakeVectorVariable(14, "y")
+            ranges = DriveRanges()
+            out = [
+                _on_grid(y[0], BOOM_TRAVEL_M, 32),
+                _on_grid(y[1], BOOM_HEIGHT_M, 16),
+                _on_grid(y[2], BOOM_PITCH_RAD, 16),
+                *(quantized(y[i], *ranges.position_rad, POSITION_BITS) for i in range(3, 7)),
+                *(y[i] for i in range(7, 10)),
+                *(quantized(y[i], *ranges.velocity_rad_per_s, FIELD_BITS) for i in range(10, 14)),
+            ]
+            system = builder.AddNamedSystem(
+                "encoder_quantization", SymbolicVectorSystem(input=y, output=out, time_period=0.0)
+            )
+            builder.Connect(port, system.get_input_port())
+            port = system.get_output_port()
+        if s.delay_periods > 0:
+            delay = builder.AddNamedSystem(
+                "measurement_delay", DiscreteTimeDelay(self.period_s, s.delay_periods, 14)
+            )
+            builder.Connect(port, delay.get_input_port())
+            port = delay.get_output_port()
+        return port
+
+
+def settle_drives(station, station_context) -> None:
+    """After the links' state is set: the rotors (if any) on the links, the
+    measurement delay's memory (if any) full of the present measurement."""
+    plant = station.GetSubsystemByName("plant")
+    plant_context = station.GetMutableSubsystemContext(plant, station_context)
+    for name in ACTUATED_JOINTS:
+        if plant.HasJointNamed(f"{name}_rotor"):
+            rotor, link = plant.GetJointByName(f"{name}_rotor"), plant.GetJointByName(name)
+            rotor.set_angle(plant_context, link.get_angle(plant_context))
+            rotor.set_angular_rate(plant_context, link.get_angular_rate(plant_context))
+    if station.HasSubsystemNamed("measurement_delay"):
+        delay = station.GetSubsystemByName("measurement_delay")
+        context = station.GetMutableSubsystemContext(delay, station_context)
+        now = delay.get_input_port().Eval(context)
+        periods = len(context.get_discrete_state_vector().value()) // len(now)
+        context.SetDiscreteState(np.tile(now, periods))
+
+
+def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
+    """Adds the drives' and the boom's imperfections to an unfinalized plant.
+
+    Returns None when `scenario.plant.actuators` is ideal (nothing added),
+    else the Drives to wire once the plant is finalized.
+    """
+    config = scenario.plant
+    a: Actuators = config.actuators
+    if is_ideal(a):
+        return None
+    check_actuators(config)
+    rotor_joints = {}
+    for name in ACTUATED_JOINTS:
+        link = plant.GetJointByName(name)
+        actuator = plant.GetJointActuatorByName(f"{name}_motor")
+        damped = link
+        if has_transmission(a):
+            limit = actuator.effort_limit()
+            plant.RemoveJointActuator(actuator)
+            rotor = plant.AddRigidBody(f"{name}_rotor", instance, SpatialInertia.Zero())
+            damped = plant.AddJoint(
+                RevoluteJoint(
+                    f"{name}_rotor", link.frame_on_parent(), rotor.body_frame(), [0.0, 1.0, 0.0]
+                )
+            )
+            actuator = plant.AddJointActuator(f"{name}_motor", damped, limit)
+            rotor_joints[name] = damped
+        actuator.set_default_rotor_inertia(a.rotor_inertia_kg_m2)
+        actuator.set_default_gear_ratio(a.gear_ratio)
+        damped.set_default_damping(a.viscous_Nms_per_rad)
+    boom = a.boom
+    if boom.mass_kg > 0:
+        body = plant.AddRigidBody(
+            "boom_mass",
+            instance,
+            SpatialInertia(boom.mass_kg, np.zeros(3), UnitInertia(0.0, 0.0, 0.0)),
+        )
+        plant.WeldFrames(plant.GetBodyByName("boom").body_frame(), body.body_frame())
+    for name in BOOM_JOINTS[:2]:
+        plant.GetJointByName(name).set_default_damping(boom.viscous_Ns_per_m)
+    return Drives(
+        config=a,
+        period_s=scenario.controller.period_s,
+        rotor_joints=rotor_joints,
+    )
