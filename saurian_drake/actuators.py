@@ -17,9 +17,12 @@ all of them off the station is built exactly as without this module.
   bits.
 - The boom: its mass felt at the hip and friction on the hip's travel.
 
-The forces are one `SymbolicVectorSystem` of the plant's state (evaluated
-in C++), quantization too; the delay is Drake's `DiscreteTimeDelay`; only
-the noise is a Python system, and it updates once a control period.
+The forces (friction, transmission) are one Python system of the plant's
+state and each quantization another, vectorized (Drake's primitives have no
+tanh, dead band or rounding; its SymbolicVectorSystem aborts the process in
+a diagram with continuous state, as `saurian simulate`'s joint hold has);
+the delay is Drake's `DiscreteTimeDelay`, the viscous friction Drake's
+joint damping; the noise updates once a control period.
 """
 
 import dataclasses
@@ -27,11 +30,10 @@ import functools
 import math
 
 import numpy as np
-import pydrake.symbolic as sym
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint, SpatialInertia, UnitInertia
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.primitives import Adder, DiscreteTimeDelay, MatrixGain, SymbolicVectorSystem
+from pydrake.systems.primitives import Adder, DiscreteTimeDelay, MatrixGain
 
 from saurian_drake.errors import ScenarioError
 from saurian_drake.hardware.config import DriveRanges
@@ -239,26 +241,90 @@ def check_actuators(plant_config) -> None:
 
 def quantized(x, lo: float, hi: float, bits: int):
     """x on the grid of an n-bit field over [lo, hi], as `protocol.float_to_uint`
-    then `uint_to_float` (floats or symbolic expressions)."""
+    then `uint_to_float` (numbers or arrays)."""
     top = (1 << bits) - 1
     scale = (hi - lo) / top
-    floor, low, high = (
-        (sym.floor, sym.max, sym.min)
-        if isinstance(x, (sym.Expression, sym.Variable))
-        else (
-            math.floor,
-            max,
-            min,
-        )
-    )
-    code = floor((x - lo) / scale + 0.5)
-    return lo + high(low(code, 0), top) * scale
+    return lo + np.clip(np.floor((np.asarray(x) - lo) / scale + 0.5), 0, top) * scale
 
 
 def _on_grid(x, unit: float, bits: int):
     """x in whole units of a signed n-bit integer field (the boom node's)."""
     top = (1 << (bits - 1)) - 1
-    return unit * sym.min(sym.max(sym.floor(x / unit + 0.5), -top - 1), top)
+    return unit * np.clip(np.floor(np.asarray(x) / unit + 0.5), -top - 1, top)
+
+
+class Quantizer(LeafSystem):
+    """Each entry of a vector on the grid of its field (others pass through).
+
+    .. pydrake_system::
+
+        name: Quantizer
+        input_ports:
+        - u (n)
+        output_ports:
+        - y (n: the same units)
+
+    `fields` maps index arrays to `(lo, hi, bits)` (an unsigned field over
+    [lo, hi]) or `(unit, bits)` (a signed integer count of `unit`).
+    """
+
+    def __init__(self, size: int, fields: list):
+        super().__init__()
+        self._fields = [(np.asarray(index), grid) for index, grid in fields]
+        self._input = self.DeclareVectorInputPort("u", size)
+        self.DeclareVectorOutputPort("y", size, self._calc)
+
+    def _calc(self, context, output):
+        y = np.array(self._input.Eval(context))
+        for index, grid in self._fields:
+            y[index] = quantized(y[index], *grid) if len(grid) == 3 else _on_grid(y[index], *grid)
+        output.SetFromVector(y)
+
+
+class DriveForces(LeafSystem):
+    """Coulomb friction and the transmissions' torques, from the plant's state.
+
+    .. pydrake_system::
+
+        name: DriveForces
+        input_ports:
+        - state (the plant's q, v)
+        output_ports:
+        - generalized_forces (the plant's velocities: N·m on joints, N on
+          the boom's travel and height)
+
+    Coulomb friction -F_c·tanh(v/v_s) on `coulomb` (velocity indices); each
+    transmission (link and rotor indices) passes τ = k·d + c·ḋ to the link
+    and -τ to the rotor, with d the rotor-link angle beyond half the
+    backlash (and no damping within it).
+    """
+
+    def __init__(self, *, num_positions, num_velocities, coulomb, transmission, a: Actuators):
+        super().__init__()
+        self._nq = num_positions
+        self._nv = num_velocities
+        self._coulomb = [(np.asarray(i, dtype=int), force, v_s) for i, force, v_s in coulomb]
+        self._pairs = [np.asarray(i, dtype=int) for i in transmission]  # q_r, q_l, v_r, v_l
+        self._a = a
+        self._input = self.DeclareVectorInputPort("state", num_positions + num_velocities)
+        self.DeclareVectorOutputPort("generalized_forces", num_velocities, self._calc)
+
+    def _calc(self, context, output):
+        x = self._input.Eval(context)
+        v = x[self._nq :]
+        forces = np.zeros(self._nv)
+        for index, force, v_s in self._coulomb:
+            forces[index] -= force * np.tanh(v[index] / v_s)
+        if self._pairs:
+            q_r, q_l, v_r, v_l = self._pairs
+            a, half = self._a, self._a.backlash_rad / 2
+            delta, rate = x[q_r] - x[q_l], v[v_r] - v[v_l]
+            play = delta - np.clip(delta, -half, half)
+            engaged = np.abs(delta) > half if half > 0 else True
+            torque = a.stiffness_Nm_per_rad * play + a.damping_Nms_per_rad * rate * engaged
+            forces[v_l] += torque
+            forces[v_r] -= torque
+        output.SetFromVector(forces)
 
 
 class MeasurementNoise(LeafSystem):
@@ -315,45 +381,29 @@ class Drives:
         a = self.config
         if not _has_forces(a):
             return hip_generalized
-        x = sym.MakeVectorVariable(plant.num_multibody_states(), "x")
-        nq = plant.num_positions()
-        forces = [sym.Expression(0.0)] * plant.num_velocities()
-
-        def q_v(joint):
-            return x[joint.position_start()], x[nq + joint.velocity_start()]
-
-        def add(joint, value):
-            forces[joint.velocity_start()] = forces[joint.velocity_start()] + value
-
-        half = a.backlash_rad / 2
-        for name in ACTUATED_JOINTS:
-            link = plant.GetJointByName(name)
-            rubbing = self.rotor_joints.get(name, link)
-            if a.coulomb_Nm > 0:
-                v = q_v(rubbing)[1]
-                add(rubbing, -a.coulomb_Nm * sym.tanh(v / a.coulomb_velocity_rad_per_s))
-            if name in self.rotor_joints:
-                (q_r, v_r), (q_l, v_l) = q_v(rubbing), q_v(link)
-                delta, rate = q_r - q_l, v_r - v_l
-                if half > 0:
-                    play = sym.if_then_else(
-                        delta > half,
-                        delta - half,
-                        sym.if_then_else(delta < -half, delta + half, sym.Expression(0.0)),
-                    )
-                    rate = sym.if_then_else(abs(delta) > half, rate, sym.Expression(0.0))
-                else:
-                    play = delta
-                torque = a.stiffness_Nm_per_rad * play + a.damping_Nms_per_rad * rate
-                add(link, torque)
-                add(rubbing, -torque)
+        coulomb, pairs = [], [[], [], [], []]
+        rubbing = [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in ACTUATED_JOINTS]
+        if a.coulomb_Nm > 0:
+            index = [j.velocity_start() for j in rubbing]
+            coulomb.append((index, a.coulomb_Nm, a.coulomb_velocity_rad_per_s))
         if a.boom.coulomb_N > 0:
-            for name in BOOM_JOINTS[:2]:
-                joint = plant.GetJointByName(name)
-                v = q_v(joint)[1]
-                add(joint, -a.boom.coulomb_N * sym.tanh(v / a.boom.coulomb_velocity_m_per_s))
+            index = [plant.GetJointByName(n).velocity_start() for n in BOOM_JOINTS[:2]]
+            coulomb.append((index, a.boom.coulomb_N, a.boom.coulomb_velocity_m_per_s))
+        for name, rotor in self.rotor_joints.items():
+            link = plant.GetJointByName(name)
+            starts = (rotor.position_start(), link.position_start())
+            starts += (rotor.velocity_start(), link.velocity_start())
+            for row, value in zip(pairs, starts):
+                row.append(value)
         system = builder.AddNamedSystem(
-            "drive_forces", SymbolicVectorSystem(input=x, output=forces, time_period=0.0)
+            "drive_forces",
+            DriveForces(
+                num_positions=plant.num_positions(),
+                num_velocities=plant.num_velocities(),
+                coulomb=coulomb,
+                transmission=pairs if self.rotor_joints else [],
+                a=a,
+            ),
         )
         builder.Connect(plant.get_state_output_port(), system.get_input_port())
         total = builder.AddNamedSystem("applied_forces", Adder(2, plant.num_velocities()))
@@ -366,13 +416,9 @@ class Drives:
         torque command's quantization, if on (returns an input port)."""
         if not self.config.sensing.quantize_torque:
             return actuation_input
-        u = sym.MakeVectorVariable(4, "u")
         lo, hi = DriveRanges().torque_Nm
         system = builder.AddNamedSystem(
-            "torque_quantization",
-            SymbolicVectorSystem(
-                input=u, output=[quantized(ui, lo, hi, FIELD_BITS) for ui in u], time_period=0.0
-            ),
+            "torque_quantization", Quantizer(4, [(np.arange(4), (lo, hi, FIELD_BITS))])
         )
         builder.Connect(system.get_output_port(), actuation_input)
         return system.get_input_port()
@@ -405,19 +451,16 @@ class Drives:
             builder.Connect(noise.get_output_port(), noisy.get_input_port(1))
             port = noisy.get_output_port()
         if s.quantize_encoders:
-            y = sym.MakeVectorVariable(14, "y")
             ranges = DriveRanges()
-            out = [
-                _on_grid(y[0], BOOM_TRAVEL_M, 32),
-                _on_grid(y[1], BOOM_HEIGHT_M, 16),
-                _on_grid(y[2], BOOM_PITCH_RAD, 16),
-                *(quantized(y[i], *ranges.position_rad, POSITION_BITS) for i in range(3, 7)),
-                *(y[i] for i in range(7, 10)),
-                *(quantized(y[i], *ranges.velocity_rad_per_s, FIELD_BITS) for i in range(10, 14)),
+            joints, rates = np.arange(3, 7), np.arange(10, 14)
+            fields = [
+                ([0], (BOOM_TRAVEL_M, 32)),
+                ([1], (BOOM_HEIGHT_M, 16)),
+                ([2], (BOOM_PITCH_RAD, 16)),
+                (joints, (*ranges.position_rad, POSITION_BITS)),
+                (rates, (*ranges.velocity_rad_per_s, FIELD_BITS)),
             ]
-            system = builder.AddNamedSystem(
-                "encoder_quantization", SymbolicVectorSystem(input=y, output=out, time_period=0.0)
-            )
+            system = builder.AddNamedSystem("encoder_quantization", Quantizer(14, fields))
             builder.Connect(port, system.get_input_port())
             port = system.get_output_port()
         if s.delay_periods > 0:

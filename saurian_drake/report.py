@@ -49,6 +49,11 @@ EXPERIMENTS = (
     Experiment("masses 80 %", "mass_80.yaml", "Fig. 11: walks"),
     Experiment("masses 120 %", "mass_120.yaml", "Fig. 11: walks"),
     Experiment(
+        "the physical robot: AK80-9 class drives, encoders, bus delay, the boom",
+        "physical.yaml",
+        "Sec. 6.5: the prototype walks (backlash, compliance, Coulomb friction, the bar)",
+    ),
+    Experiment(
         "all at once: slopes, stairs, push +0.4 N, impulses, masses 120 %",
         "everything.yaml",
         "— (not in the paper)",

@@ -7,14 +7,13 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from saurian_drake.campaign import passed
-from saurian_drake.errors import ScenarioError
 from saurian_drake.hardware.config import DriveRanges
 from saurian_drake.hardware.protocol import FIELD_BITS, POSITION_BITS, float_to_uint, uint_to_float
 from saurian_drake.model import ACTUATED_JOINTS
 from saurian_drake.scenario import Scenario, load_scenario
 from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.walk import walk
-from tests.test_scenario import DIAGRAMS
+from tests.test_scenario import DIAGRAMS, assert_one_line_naming
 
 # The station's systems today, with ideal drives.
 IDEAL_SYSTEMS = [
@@ -282,13 +281,7 @@ def test_boom_mass_and_friction_act_on_the_hip():
     ],
 )
 def test_bad_actuator_field_is_named_with_the_file(tmp_path, text, field):
-    path = tmp_path / "broken.yaml"
-    path.write_text(text)
-    with pytest.raises(ScenarioError) as info:
-        load_scenario(path)
-    message = str(info.value)
-    assert str(path) in message and f"'{field}'" in message
-    assert "\n" not in message
+    assert_one_line_naming(tmp_path, text, field)
 
 
 def test_physical_robot_walks_twenty_steps_within_the_constraints():
@@ -300,3 +293,20 @@ def test_physical_robot_walks_twenty_steps_within_the_constraints():
     assert m["min_normal_force_N"] > 0
     assert m["max_friction_ratio"] <= 0.6
     assert abs(m["mean_step_length_m"] - 0.15) < 0.01
+
+
+def test_the_can_emulator_is_the_physical_robot(tmp_path):
+    from tests.test_hardware_hil import hil_scenario, run_hil
+
+    scenario = hil_scenario()
+    scenario.plant.actuators = load_scenario(DIAGRAMS / "physical.yaml").plant.actuators
+    scenario.controller.reflected_inertia_kg_m2 = 4.9167e-3
+    hil, session, emulator = run_hil(scenario, tmp_path, steps=3)
+    assert session.fault is None
+    assert not hil.metrics["fell"] and hil.metrics["steps"] >= 3
+    # The emulator's robot is the station's: slowed by the boom as it is
+    # (0.29 against 0.32 m/s for the ideal robot over three steps).
+    direct = walk(scenario=scenario, steps=3).metrics["mean_speed_mps"]
+    ideal = walk(scenario=hil_scenario(), steps=3).metrics["mean_speed_mps"]
+    assert hil.metrics["mean_speed_mps"] == pytest.approx(direct, rel=0.03)
+    assert hil.metrics["mean_speed_mps"] < 0.95 * ideal

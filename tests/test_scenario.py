@@ -45,6 +45,11 @@ def test_override_merges_into_the_file():
     ],
 )
 def test_bad_field_is_named_with_the_file(tmp_path, text, field):
+    assert_one_line_naming(tmp_path, text, field)
+
+
+def assert_one_line_naming(tmp_path, text, field):
+    """Loading `text` from a file fails in one line naming the file and `field`."""
     path = tmp_path / "broken.yaml"
     path.write_text(text)
     with pytest.raises(ScenarioError) as info:

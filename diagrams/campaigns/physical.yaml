@@ -1,0 +1,79 @@
+# The physical robot's imperfections (Sec. 6.5), each alone on the nominal
+# walk with the unchanged controller: how much of each it takes
+# (`plant.actuators`, see diagrams/physical.yaml for the values of an
+# AK80-9 class robot). Run with
+#   saurian campaign diagrams/campaigns/physical.yaml --output results/campaign_physical
+# The rotor inertias are searched at gear ratio 1, so that the figure is the
+# reflected inertia G²·J the joint feels (the AK80-9's: 4.9e-3 kg·m²).
+scenario: ../walk.yaml
+steps: 12
+bisections:
+  - label: "reflected rotor inertia, unmodelled (kg·m²)"
+    fields: [plant.actuators.rotor_inertia_kg_m2]
+    start: 0.0
+    limit: 0.02
+    tolerance: 0.0001
+  - label: "reflected rotor inertia, in the controller's model (kg·m²)"
+    fields: [plant.actuators.rotor_inertia_kg_m2, controller.reflected_inertia_kg_m2]
+    start: 0.0
+    limit: 0.1
+    tolerance: 0.001
+  - label: "Coulomb friction, v_s 0.5 rad/s (N·m)"
+    fields: [plant.actuators.coulomb_Nm]
+    holding: {plant.actuators.coulomb_velocity_rad_per_s: 0.5}
+    start: 0.0
+    limit: 1.5
+    tolerance: 0.02
+  - label: "viscous friction (N·m·s/rad)"
+    fields: [plant.actuators.viscous_Nms_per_rad]
+    start: 0.0
+    limit: 2.0
+    tolerance: 0.01
+  - label: "measurement delay (control periods of 1 ms)"
+    fields: [plant.actuators.sensing.delay_periods]
+    start: 0
+    limit: 32
+    tolerance: 1
+  - label: "position noise, joints and torso (rad)"
+    fields: [plant.actuators.sensing.position_noise_rad]
+    start: 0.0
+    limit: 0.02
+    tolerance: 0.0002
+  - label: "velocity noise, joints and torso (rad/s)"
+    fields: [plant.actuators.sensing.velocity_noise_rad_per_s]
+    start: 0.0
+    limit: 2.0
+    tolerance: 0.02
+  - label: "boom mass at the hip (kg)"
+    fields: [plant.actuators.boom.mass_kg]
+    start: 0.0
+    limit: 3.0
+    tolerance: 0.05
+  - label: "boom Coulomb friction (N)"
+    fields: [plant.actuators.boom.coulomb_N]
+    start: 0.0
+    limit: 3.0
+    tolerance: 0.025
+  - label: "boom viscous friction (N·s/m)"
+    fields: [plant.actuators.boom.viscous_Ns_per_m]
+    start: 0.0
+    limit: 10.0
+    tolerance: 0.05
+# Switches, and what a compliant or backlashed drive does: with the AK80-9's
+# rotor (known to the controller), the stiffness up to what the explicit
+# spring allows at the 1 ms step, and the backlash with a 400 N·m/rad mesh.
+sweeps:
+  - label: "MIT protocol quantization of encoders and torque (off, on)"
+    fields: [plant.actuators.sensing.quantize_encoders, plant.actuators.sensing.quantize_torque]
+    values: [0, 1]
+  - label: "series stiffness, AK80-9 rotor (N·m/rad)"
+    fields: [plant.actuators.stiffness_Nm_per_rad]
+    values: [100, 200, 400, 800]
+    holding: {plant.actuators.rotor_inertia_kg_m2: 6.07e-5, plant.actuators.gear_ratio: 9.0,
+              controller.reflected_inertia_kg_m2: 4.9167e-3, plant.actuators.damping_Nms_per_rad: 0.1}
+  - label: "backlash, AK80-9 rotor, 400 N·m/rad mesh (rad)"
+    fields: [plant.actuators.backlash_rad]
+    values: [0.0005, 0.001, 0.002, 0.0035]
+    holding: {plant.actuators.rotor_inertia_kg_m2: 6.07e-5, plant.actuators.gear_ratio: 9.0,
+              controller.reflected_inertia_kg_m2: 4.9167e-3, plant.actuators.stiffness_Nm_per_rad: 400.0,
+              plant.actuators.damping_Nms_per_rad: 0.1}
