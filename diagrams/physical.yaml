@@ -50,10 +50,10 @@ plant:
     coulomb_velocity_rad_per_s: 0.05
     # Backlash (0.2°, 3.5 mrad) and a compliant transmission (300 N·m/rad)
     # are what this drive class has, and what the controller does NOT take:
-    # within the play, or above the rotor-link resonance, the rotor alone
-    # (4.9e-3 kg·m²) receives feedback scaled for the leg and the robot
-    # about the stance foot, ten to a hundred times heavier, and the loop
-    # sampled at 1 kHz rings and falls within 1-6 steps (the campaign's
+    # within the play, or above the rotor-link resonance, a hip's rotor
+    # alone (4.9e-3 kg·m²) receives feedback scaled for the leg and torso
+    # (8.6 times heavier), and the loop sampled at 1 kHz rings and falls
+    # within 1-6 steps (README, "The physical robot"; the campaign's
     # table). They stay off here until the controller closes that part of
     # the loop on the drive; set them to see it fall:
     #   backlash_rad: 0.0035
