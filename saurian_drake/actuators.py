@@ -208,19 +208,22 @@ def check_actuators(plant_config) -> None:
     # the lightest joint (with the rotor's reflected inertia).
     inertia = reflected if has_transmission(a) else link + reflected
     if has_transmission(a):
-        omega_h = math.sqrt(a.stiffness_Nm_per_rad / min(reflected, link)) * h
+        # The spring acts on the rotor and the lightest link in series.
+        pair = reflected * link / (reflected + link)
+        omega_h = math.sqrt(a.stiffness_Nm_per_rad / pair) * h
         if omega_h > _MAX_OMEGA_H:
             raise ScenarioError(
                 f"field '{_FIELD}.stiffness_Nm_per_rad': {a.stiffness_Nm_per_rad:g} N·m/rad "
-                f"against {min(reflected, link):.3g} kg·m² rings at ω·h = {omega_h:.2f} with "
-                f"the {h:g} s step (at most {_MAX_OMEGA_H}): lower it or the time step"
+                f"between rotor and link ({pair:.3g} kg·m² in series) rings at ω·h = "
+                f"{omega_h:.2f} with the {h:g} s step (at most {_MAX_OMEGA_H}): lower it or "
+                "the time step"
             )
-        damping_h = a.damping_Nms_per_rad * h / min(reflected, link)
+        damping_h = a.damping_Nms_per_rad * h / pair
         if damping_h > _MAX_DAMPING_H:
             raise ScenarioError(
                 f"field '{_FIELD}.damping_Nms_per_rad': {a.damping_Nms_per_rad:g} N·m·s/rad "
-                f"against {min(reflected, link):.3g} kg·m² gives c·h/J = {damping_h:.2f} "
-                f"(at most {_MAX_DAMPING_H}): lower it or the time step"
+                f"between rotor and link ({pair:.3g} kg·m² in series) gives c·h/J = "
+                f"{damping_h:.2f} (at most {_MAX_DAMPING_H}): lower it or the time step"
             )
     slope_h = a.coulomb_Nm / a.coulomb_velocity_rad_per_s * h / inertia
     if slope_h > _MAX_DAMPING_H:

@@ -61,14 +61,14 @@ bisections:
     tolerance: 0.05
 # Switches, and what a compliant or backlashed drive does: with the AK80-9's
 # rotor (known to the controller), the stiffness up to what the explicit
-# spring allows at the 1 ms step, and the backlash with a 400 N·m/rad mesh.
+# spring allows at the 1 ms step (about 480 N·m/rad), and the backlash with a 400 N·m/rad mesh.
 sweeps:
   - label: "MIT protocol quantization of encoders and torque (off, on)"
     fields: [plant.actuators.sensing.quantize_encoders, plant.actuators.sensing.quantize_torque]
     values: [0, 1]
   - label: "series stiffness, AK80-9 rotor (N·m/rad)"
     fields: [plant.actuators.stiffness_Nm_per_rad]
-    values: [100, 200, 400, 800]
+    values: [50, 100, 200, 400]
     holding: {plant.actuators.rotor_inertia_kg_m2: 6.07e-5, plant.actuators.gear_ratio: 9.0,
               controller.reflected_inertia_kg_m2: 4.9167e-3, plant.actuators.damping_Nms_per_rad: 0.1}
   - label: "backlash, AK80-9 rotor, 400 N·m/rad mesh (rad)"
