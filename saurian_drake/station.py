@@ -147,6 +147,10 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     connected or fixed) and `contact_forces` (4, N), `nonfoot_contact` (1) and
     `contact_results` out. With a `meshcat`, the robot is drawn there.
 
+    `scenario.plant.actuators` adds the physical robot's imperfections
+    (`saurian_drake.actuators`: drives, sensing, the boom) behind the same
+    ports; `measured_state` is then what the encoders read.
+
     With `hardware`, the robot over CAN instead (`hardware.station`), with
     the ports `actuation` and `measured_state` only. With
     `scenario.plant.kind == "rigid"` it is the pinned model with rigid
