@@ -18,8 +18,9 @@
 #   (0.15 N·m here) and 0.01-0.02 N·m·s/rad viscous at the joint;
 # - backlash: single-stage planetaries of this class have about 0.2° of
 #   play (3.5 mrad, total);
-# - stiffness: a small planetary with its coupling and an aluminium link,
-#   about 300 N·m/rad (a 5 N·m torque winds it 17 mrad), lightly damped;
+# - stiffness: precision single-stage planetaries of 80 mm are rated about
+#   5-7 N·m/arcmin, 20000 N·m/rad (a 5 N·m torque winds it 0.25 mrad); the
+#   series damping no datasheet gives;
 # - sensing: the MIT protocol's own quantization (16-bit position over
 #   ±12.5 rad: 0.38 mrad; 12-bit velocity over ±25.64 rad/s: 12.5 mrad/s;
 #   12-bit torque over ±18 N·m: 8.8 mN·m), one control period of bus
@@ -48,17 +49,18 @@ plant:
     viscous_Nms_per_rad: 0.015
     coulomb_Nm: 0.15
     coulomb_velocity_rad_per_s: 0.05
-    # Backlash (0.2°, 3.5 mrad) and a compliant transmission (300 N·m/rad)
-    # are what this drive class has, and what the controller does NOT take:
-    # within the play, or above the rotor-link resonance, a hip's rotor
-    # alone (4.9e-3 kg·m²) receives feedback scaled for the leg and torso
-    # (8.6 times heavier), and the loop sampled at 1 kHz rings and falls
-    # within 1-6 steps (README, "The physical robot"; the campaign's
-    # table). They stay off here until the controller closes that part of
-    # the loop on the drive; set them to see it fall:
+    # Backlash (0.2°, 3.5 mrad) and the compliance of the gear are what
+    # this drive class has, and what the controller does not take (README,
+    # "The physical robot"; the campaign's table): a soft spring puts the
+    # rotor-link resonance in the controller's band; a stiff one (20000
+    # N·m/rad, needing a 0.125 ms plant step) walks only with a series
+    # damping of at least 2.1 N·m·s/rad, which no datasheet gives; the
+    # backlash it takes is 0.25 mrad. They stay off here until the
+    # controller closes that part of the loop on the drive; set them to see
+    # it fall:
     #   backlash_rad: 0.0035
-    #   stiffness_Nm_per_rad: 300.0
-    #   damping_Nms_per_rad: 0.1
+    #   stiffness_Nm_per_rad: 20000.0   # with plant.time_step_s: 0.000125
+    #   damping_Nms_per_rad: 1.0
     sensing:
       quantize_encoders: true
       quantize_torque: true

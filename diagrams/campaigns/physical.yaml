@@ -59,6 +59,34 @@ bisections:
     start: 0.0
     limit: 10.0
     tolerance: 0.05
+# A stiff drive (20000 N·m/rad, the class of precision planetaries of
+# 80 mm) rings at about 510 Hz, which the plant resolves only at a finer
+# step (0.125 ms; the walk itself is unchanged there): how little series
+# damping, how soft a spring (at that damping) and how much backlash it takes.
+  - label: "series damping at 20000 N·m/rad, AK80-9 rotor, 0.125 ms step (N·m·s/rad)"
+    fields: [plant.actuators.damping_Nms_per_rad]
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 6.07e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.9167e-3,
+              plant.actuators.stiffness_Nm_per_rad: 20000.0}
+    start: 4.0
+    limit: 0.0
+    tolerance: 0.1
+  - label: "series stiffness at 4 N·m·s/rad, AK80-9 rotor, 0.125 ms step (N·m/rad)"
+    fields: [plant.actuators.stiffness_Nm_per_rad]
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 6.07e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.9167e-3,
+              plant.actuators.damping_Nms_per_rad: 4.0}
+    start: 20000.0
+    limit: 1000.0
+    tolerance: 500.0
+  - label: "backlash at 20000 N·m/rad and 4 N·m·s/rad, AK80-9 rotor, 0.125 ms step (rad)"
+    fields: [plant.actuators.backlash_rad]
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 6.07e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.9167e-3,
+              plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 4.0}
+    start: 0.0
+    limit: 0.004
+    tolerance: 0.0001
 # Switches, and what a compliant or backlashed drive does: with the AK80-9's
 # rotor (known to the controller), the stiffness up to what the explicit
 # spring allows at the 1 ms step (about 480 N·m/rad), and the backlash with a 400 N·m/rad mesh.
