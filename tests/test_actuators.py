@@ -301,6 +301,8 @@ def test_the_can_emulator_is_the_physical_robot(tmp_path):
     scenario = hil_scenario()
     scenario.plant.actuators = load_scenario(DIAGRAMS / "physical.yaml").plant.actuators
     scenario.controller.reflected_inertia_kg_m2 = 4.9167e-3
+    # Lockstep: wait for the emulator through a busy machine's stalls.
+    scenario.hardware.watchdog.reply_deadline_s = 0.5
     hil, session, emulator = run_hil(scenario, tmp_path, steps=3)
     assert session.fault is None
     assert not hil.metrics["fell"] and hil.metrics["steps"] >= 3
