@@ -18,6 +18,8 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from saurian_drake import actuators
+from saurian_drake.actuators import Actuators
 from saurian_drake.control.impact import ImpactDetectorConfig
 from saurian_drake.control.trajectory import TrajectoryConfig
 from saurian_drake.disturbances import Disturbances
@@ -53,6 +55,8 @@ class PlantConfig:
     # Masses and inertias of the simulated robot (the real one, in studies).
     model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
     contact: ContactParameters = dataclasses.field(default_factory=ContactParameters)
+    # The physical robot's imperfections (Sec. 6.5), all off by default.
+    actuators: Actuators = dataclasses.field(default_factory=Actuators)
 
 
 @dataclasses.dataclass
@@ -158,6 +162,9 @@ class ControllerConfig:
     # The controller's own model (feedback linearization, z⁻); it stays
     # nominal when the simulated robot's masses change.
     internal_model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
+    # The drives' reflected inertia G²·J its model adds on each joint
+    # (kg·m²; `plant.actuators`); 0 is the paper's model, without rotors.
+    reflected_inertia_kg_m2: float = 0.0
 
 
 @dataclasses.dataclass
@@ -257,7 +264,7 @@ _POSITIVE = {
     "length_m",
     "segment_length_m",
     "duration_s",
-}
+} | actuators.POSITIVE_FIELDS
 _NON_NEGATIVE = {
     "extend_rad",
     "dissipation_s_per_m",
@@ -269,7 +276,7 @@ _NON_NEGATIVE = {
     "height_tolerance_m",
     "delay_s",
     "duration_s",
-}
+} | actuators.NON_NEGATIVE_FIELDS
 _NEGATIVE = {"roots"}
 # Where a field's rule is not its name's, by path (list indices left out).
 _NON_NEGATIVE_AT = {"gait.step_length_schedule.after_step"}
@@ -414,4 +421,9 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             result = yaml_load_typed(schema=schema, data=text, defaults=result)
         except (RuntimeError, ValueError) as e:  # what the check did not catch
             raise ScenarioError(f"{name}: {e}") from None
+    if isinstance(result, Scenario):
+        try:
+            actuators.check_actuators(result.plant)
+        except ScenarioError as e:
+            raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
     return result

@@ -89,7 +89,8 @@ _DETECTOR = slice(0, 4)
 _GENERATOR = slice(4, 8)
 _GAINS = slice(8, 14)
 _PERIOD, _LIMIT, _RADIUS, _CENTER, _DECAY = 14, 15, 16, 17, 18
-_PARAMETERS_SIZE = 19
+_ROTOR = 19  # the drives' reflected inertia G²·J in the model (kg·m²)
+_PARAMETERS_SIZE = 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,12 +222,23 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
 _mass_terms = _bias_terms = None
 
 
-def _bind_kernels():
-    """The robot's kernels, bound for `measured_tick`; returns their module."""
+def _bind_kernels() -> None:
+    """The robot's kernels, bound for `measured_tick`."""
     global _mass_terms, _bias_terms
     module = kernels.load_kernels()
     _mass_terms, _bias_terms = module.mass_terms, module.bias_terms
-    return module
+
+
+@jit
+def model_terms(q, p, rotor_kg_m2):
+    """The kernels' mass terms at q (link scales p), with the drives'
+    reflected inertia on each actuated joint's diagonal of M, as the plant's
+    `JointActuator` adds it."""
+    terms = np.empty(kernels.TERMS_SIZE)
+    _mass_terms(q, p, terms)
+    for i in range(3, 7):
+        terms[kernels.M.start + i * (kernels.NUM_V + 1)] += rotor_kg_m2
+    return terms
 
 
 @jit
@@ -234,8 +246,7 @@ def measured_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, th
                   segments):  # fmt: skip
     """The kernels at the measured state (link scales p), then `control_tick`:
     one call of compiled code a tick."""
-    terms = np.empty(kernels.TERMS_SIZE)
-    _mass_terms(inputs, p, terms)
+    terms = model_terms(inputs, p, parameters[_ROTOR])
     bias = np.empty(kernels.BIAS_SIZE)
     _bias_terms(inputs, inputs[7:14], p, bias)
     control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, scales,
@@ -261,7 +272,7 @@ class ControlTick(LeafSystem):
     def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
                  terrain_segments, initial_state, initial_step_length_m):  # fmt: skip
         super().__init__()
-        self._kernels = _bind_kernels()
+        _bind_kernels()
         self._p = kernels.parameter_vector(controller.internal_model)
         self._surfaces = SurfaceArrays.from_surfaces(library.surfaces)
         self._segments = np.ascontiguousarray(terrain_segments, dtype=float)
@@ -277,8 +288,8 @@ class ControlTick(LeafSystem):
         parameters[_RADIUS] = sensing.radius_m
         parameters[_CENTER] = sensing.center_m
         parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
+        parameters[_ROTOR] = controller.reflected_inertia_kg_m2
 
-        self._mass_terms = self._kernels.mass_terms
         self._constants = (
             parameters, self._surfaces.coefficients, self._surfaces.scales,
             self._surfaces.theta_range, self._segments,
@@ -315,8 +326,7 @@ class ControlTick(LeafSystem):
         the references at its posture.
         """
         y = np.asarray(y, float)
-        terms = np.empty(kernels.TERMS_SIZE)
-        self._mass_terms(y[:7], self._p, terms)
+        terms = model_terms(y[:7], self._p, self._constants[0][_ROTOR])
         state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
         outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
         outputs[SL_R] = step_length_m
