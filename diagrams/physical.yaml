@@ -9,10 +9,11 @@
 # how much of each the controller takes: diagrams/campaigns/physical.yaml.
 #
 # Sources of the values:
-# - rotor inertia and gear: the AK80-9 datasheet (CubeMars, AK Series
-#   Actuator Driver Manual, spec table: rotor inertia 607 g·cm², reduction
-#   ratio 9:1), so the joint feels 81 × 6.07e-5 = 4.9e-3 kg·m², more than
-#   the shin's own 3.2e-3 kg·m² about the knee;
+# - rotor inertia and gear: the AK80-9's spec table (CubeMars, AK Series
+#   Actuator Driver Manual: rotor inertia 607 g·cm², reduction ratio 9:1;
+#   quoted as recalled, not re-checked against the sheet in this project),
+#   so the joint feels 81 × 6.07e-5 = 4.9e-3 kg·m², more than the shin's
+#   own 3.2e-3 kg·m² about the knee;
 # - friction: the vendor gives none; quasi-direct-drive actuators of this
 #   class are identified at about 1 % of peak torque in Coulomb friction
 #   (0.15 N·m here) and 0.01-0.02 N·m·s/rad viscous at the joint;
