@@ -95,7 +95,7 @@ def realtime_scenario(*faults, armed=NEITHER, scale: float = 1.0):
     robot's real time). Only the rules under study are the real robot's: the loop-overrun rule
     (unless `armed` has "overrun"), the position-jump rule (unless it has
     "jump") and of the silence and age timeouts those not `armed` are
-    loosened (to a second, to π rad and to 50 ms), so that a shared
+    loosened (to a second, to π rad and to a second), so that a shared
     machine's hiccups cannot end a run before the fault it measures: an
     emulator's process held up for a few ms catches up by stepping its plant
     at once, and its joints then seem to jump."""
@@ -113,7 +113,7 @@ def realtime_scenario(*faults, armed=NEITHER, scale: float = 1.0):
     if "jump" not in armed:
         watchdog.position_jump_rad = math.pi
     for name in {"reply_timeout_s", "boom_timeout_s"} - set(armed):
-        setattr(watchdog, name, 0.05 * max(scale, 1.0))
+        setattr(watchdog, name, 1.0 * max(scale, 1.0))
     first = free_udp_ports(2 * len(scenario.hardware.buses))
     for i, bus in enumerate(scenario.hardware.buses):
         bus.channel = str(first + 2 * i)
