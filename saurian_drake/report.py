@@ -6,9 +6,15 @@ EXPERIMENTS (in worker processes), then writes `report.md` and
 fail) and the figures like the paper's Figs. 8-11, plus the cost of
 transport against Table 2. With `--campaign DIR` (repeatable) the page also
 lists the limits and sweeps that `saurian campaign` wrote to DIR.
+
+`--library NAME` walks every experiment on that gait library (`efficient`,
+the default, or `paper`, the paper's 0.42 m/s); each run also leaves its
+results in `experiments_NAME.json`, and the page puts every library run into
+the same folder side by side.
 """
 
 import dataclasses
+import functools
 import html
 import json
 import logging
@@ -20,6 +26,7 @@ import numpy as np
 from saurian_drake.arguments import positive_int
 from saurian_drake.campaign import PASS_CRITERION, Engine, passed
 from saurian_drake.errors import ScenarioError
+from saurian_drake.gaits.library import DEFAULT_LIBRARY, LIBRARIES, PAPER_SPEED_MPS
 from saurian_drake.outputs import check_output_folder, staged_folder
 
 log = logging.getLogger(__name__)
@@ -56,8 +63,14 @@ EXPERIMENTS = (
 )
 
 
-def run_experiment(scenario_path: str) -> dict:
-    """Walks one scenario; returns its metrics, pass and thinned logs."""
+# The nominal walk on the `paper` library passes only within this share of
+# the paper's speed.
+PAPER_SPEED_TOLERANCE = 0.03
+
+
+def run_experiment(scenario_path: str, library: str | None = None) -> dict:
+    """Walks one scenario (on `library`, a gait library's name or file, if
+    given); returns its metrics, pass and thinned logs."""
     logging.disable(logging.WARNING)
     from saurian_drake.analysis import station_states, step_records, theta_series
     from saurian_drake.scenario import load_scenario
@@ -65,6 +78,10 @@ def run_experiment(scenario_path: str) -> dict:
     from saurian_drake.walk import walk
 
     scenario = load_scenario(scenario_path)
+    if library is not None:
+        scenario = dataclasses.replace(
+            scenario, gait=dataclasses.replace(scenario.gait, library=library)
+        )
     result = walk(scenario=scenario)
     if not result.metrics["fell"]:
         result.metrics["closed_loop_stability"] = scenario_stability(scenario)
@@ -76,6 +93,8 @@ def run_experiment(scenario_path: str) -> dict:
         passed(result.metrics, scenario.plant.contact.friction)
         and result.metrics["steps"] == scenario.steps
     )
+    if library == "paper" and Path(scenario_path).name == "walk.yaml":
+        ok = ok and paper_speed_met(result.metrics["mean_speed_mps"])
     return {
         "metrics": result.metrics,
         "passed": bool(ok),
@@ -85,6 +104,11 @@ def run_experiment(scenario_path: str) -> dict:
         "theta_dot": theta_dot[every],
         "records": records,
     }
+
+
+def paper_speed_met(speed_mps: float) -> bool:
+    """The walk is within PAPER_SPEED_TOLERANCE of the paper's 0.42 m/s."""
+    return abs(speed_mps - PAPER_SPEED_MPS) <= PAPER_SPEED_TOLERANCE * PAPER_SPEED_MPS
 
 
 def _recovered(run: dict, before_step: int = 10) -> tuple[float, float]:
@@ -194,12 +218,82 @@ def limits_html(campaigns: list) -> str:
     return "".join(parts)
 
 
-def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) -> Path:
+def library_label(library: str) -> str:
+    """A library's name, or its file's stem: what the report calls it."""
+    return library if library in LIBRARIES else Path(library).stem
+
+
+def summary_file(library: str) -> str:
+    return f"experiments_{library_label(library)}.json"
+
+
+def library_summary(runs: dict, library: str) -> dict:
+    """One library's results as the side-by-side table shows them (JSON)."""
+    nominal = runs["walk.yaml"]["metrics"]
+    stability = nominal.get("closed_loop_stability") or {}
+    return {
+        "library": library_label(library),
+        "experiments": {
+            e.name: {"ours": _ours(e, runs[e.scenario]), "passed": runs[e.scenario]["passed"]}
+            for e in EXPERIMENTS
+        },
+        "nominal": {
+            "mean_speed_mps": nominal["mean_speed_mps"],
+            "cost_of_transport": nominal["cost_of_transport"],
+            "closed_loop_eigenvalues_abs": stability.get("closed_loop_eigenvalues_abs"),
+        },
+    }
+
+
+def side_by_side(summaries: list) -> tuple[tuple, list]:
+    """(head, rows) of every library's result per experiment."""
+    head = ("experiment", "the paper")
+    for summary in summaries:
+        head += (f"{summary['library']}: ours", f"{summary['library']}: result")
+    rows = []
+    for e in EXPERIMENTS:
+        row = (e.name, e.paper)
+        for summary in summaries:
+            got = summary["experiments"].get(e.name)
+            row += (got["ours"], "pass" if got["passed"] else "FAIL") if got else ("—", "—")
+        rows.append(row)
+    return head, rows
+
+
+_SIDE_TITLE = "The gait libraries side by side"
+_SIDE_INTRO = (
+    "Every library whose experiments were run into this folder (`saurian report "
+    "--library NAME`); `efficient` walks at its least-effort speed, `paper` at the "
+    f"paper's {PAPER_SPEED_MPS} m/s (its nominal walk passes only within "
+    f"{PAPER_SPEED_TOLERANCE:.0%} of it)."
+)
+
+
+def _order(summary: dict) -> tuple:
+    """The shipped libraries first, in their order, then files by name."""
+    name = summary["library"]
+    return (list(LIBRARIES).index(name) if name in LIBRARIES else len(LIBRARIES), name)
+
+
+def write_report(
+    runs: dict,
+    output: Path,
+    wall_s: float,
+    campaigns: list = (),
+    library: str = DEFAULT_LIBRARY,
+    others: list = (),
+) -> Path:
+    """report.md, report.html, the figures and this library's summary JSON
+    into output; `others` are other libraries' summaries to set beside it."""
     from saurian_drake.plots import report_figures
 
     output.mkdir(parents=True, exist_ok=True)
+    label = library_label(library)
     figures = report_figures(runs, output)
-    nominal = runs["walk.yaml"]["metrics"]
+    if label != DEFAULT_LIBRARY:  # each library's figures beside the others'
+        for name, _ in figures:
+            (output / name).replace(output / f"{label}_{name}")
+        figures = [(f"{label}_{name}", caption) for name, caption in figures]
     rows = [
         (
             e.name,
@@ -209,15 +303,31 @@ def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) 
         )
         for e in EXPERIMENTS
     ]
+    summary = library_summary(runs, library)
+    (output / summary_file(library)).write_text(json.dumps(summary, indent=1) + "\n")
+    summaries = sorted([summary, *[o for o in others if o["library"] != label]], key=_order)
+    side_head, side_rows = side_by_side(summaries) if len(summaries) > 1 else ((), [])
     cot_rows = [(k, f"{v:.3f}") for k, v in TABLE_2.items()]
-    cot_rows.append(("Saurian in Drake (this run)", f"{nominal['cost_of_transport']:.3f}"))
+    for x in summaries:
+        this = " (this run)" if x is summary else ""
+        cot_rows.append(
+            (
+                f"Saurian in Drake, library {x['library']}{this}",
+                f"{x['nominal']['cost_of_transport']:.3f}",
+            )
+        )
+    title = f"Saurian in Drake: the experiments of Sec. 6 against the paper (library {label})"
     lines = [
-        "# Saurian in Drake: the experiments of Sec. 6 against the paper",
+        f"# {title}",
         "",
         PASS_CRITERION,
         "",
         *_md_table(("experiment", "the paper", "ours", "result"), rows),
         "",
+    ]
+    if side_rows:
+        lines += [f"## {_SIDE_TITLE}", "", _SIDE_INTRO, "", *_md_table(side_head, side_rows), ""]
+    lines += [
         "## Cost of transport (Table 2)",
         "",
         *_md_table(("testbed", "C_T"), cot_rows),
@@ -242,15 +352,21 @@ def write_report(runs: dict, output: Path, wall_s: float, campaigns: list = ()) 
         for n, c in figures
     )
     limits = limits_html(list(campaigns))
+    side = (
+        f"<h2>{html.escape(_SIDE_TITLE)}</h2><p>{html.escape(_SIDE_INTRO)}</p>"
+        + _html_table(side_head, side_rows)
+        if side_rows
+        else ""
+    )
     (output / "report.html").write_text(
         "<!doctype html><html><head><meta charset='utf-8'><title>Saurian in Drake: report"
         "</title><style>body{font-family:sans-serif;max-width:1000px;margin:auto}"
         "td,th{border:1px solid #ccc;padding:4px}table{border-collapse:collapse}"
         ".pass{color:green}.fail{color:#b00}img{max-width:100%}</style></head><body>"
-        "<h1>Saurian in Drake: the experiments of Sec. 6 against the paper</h1>"
+        f"<h1>{html.escape(title)}</h1>"
         f"<p>{html.escape(PASS_CRITERION)}</p>"
         f"<table><tr><th>experiment</th><th>the paper</th><th>ours</th><th>result</th></tr>"
-        f"{table}</table><h2>Cost of transport (Table 2)</h2>"
+        f"{table}</table>{side}<h2>Cost of transport (Table 2)</h2>"
         f"{_html_table(('testbed', 'C_T'), cot_rows)}"
         f"{limits}<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
         f"{wall_s:.0f} s.</p></body></html>\n"
@@ -269,20 +385,41 @@ def _run(args) -> int:
                 f"--campaign {folder}: no results.json there (run saurian campaign)"
             )
         campaigns.append(json.loads(path.read_text()))
+    library = args.library
+    if library not in LIBRARIES and not Path(library).is_file():
+        raise ScenarioError(
+            f"--library {library!r}: neither a shipped library ({', '.join(LIBRARIES)}) "
+            "nor a library file"
+        )
+    output = Path(args.output)
+    # The other libraries' results from earlier runs into this folder.
+    others = []
+    for path in sorted(output.glob("experiments_*.json")):
+        if path.name != summary_file(library):
+            try:
+                others.append(json.loads(path.read_text()))
+            except (OSError, json.JSONDecodeError):
+                log.warning("%s: unreadable, left out of the side-by-side table", path)
     engine = Engine(workers=args.workers, in_process=args.workers == 1)
     try:
         paths = [str(DIAGRAMS / e.scenario) for e in EXPERIMENTS]
-        results = engine.map(run_experiment, paths, "experiments")
+        experiment = functools.partial(
+            run_experiment, library=None if library == DEFAULT_LIBRARY else library
+        )
+        results = engine.map(experiment, paths, "experiments")
     finally:
         engine.close()
     runs = {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
-    output = Path(args.output)
-    with staged_folder(output, ("report.md", "report.html")) as staging:
-        write_report(runs, staging, time.perf_counter() - start, campaigns)
+    names = ("report.md", "report.html", summary_file(library))
+    with staged_folder(output, names) as staging:
+        write_report(
+            runs, staging, time.perf_counter() - start, campaigns, library=library, others=others
+        )
     page = output / "report.html"
     failed = [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]
     print(
-        f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass"
+        f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass "
+        f"on the {library_label(library)} library"
         + (f" (failing: {', '.join(failed)})" if failed else "")
         + f"; report in {page}"
     )
@@ -306,6 +443,13 @@ def register(subparsers) -> None:
         action="append",
         metavar="DIR",
         help="a `saurian campaign` output folder whose limits the report lists (repeatable)",
+    )
+    parser.add_argument(
+        "--library",
+        default=DEFAULT_LIBRARY,
+        metavar="NAME|FILE.json",
+        help=f"the gait library every experiment walks on: {', '.join(LIBRARIES)} "
+        f"(default {DEFAULT_LIBRARY}) or a library file",
     )
     parser.add_argument(
         "--workers",

@@ -22,6 +22,7 @@ from saurian_drake.control.impact import ImpactDetectorConfig
 from saurian_drake.control.trajectory import TrajectoryConfig
 from saurian_drake.disturbances import Disturbances
 from saurian_drake.errors import ScenarioError
+from saurian_drake.gaits.library import LIBRARIES, GaitLibraryError, read_library
 from saurian_drake.hardware.config import CanHardware
 from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM, ModelParameters
 
@@ -167,6 +168,10 @@ class GaitConfig:
     step_length_m: float = 0.15
     # The gait whose fixed point starts the walk (m).
     initial_step_length_m: float = 0.15
+    # The gait library: a shipped one, `efficient` (the least effort, 0.31-
+    # 0.37 m/s) or `paper` (every gait at the paper's 0.42 m/s), or a library
+    # file (relative to the working directory) that `saurian design-gaits` wrote.
+    library: str = "efficient"
     trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
     detector: ImpactDetectorConfig = dataclasses.field(default_factory=ImpactDetectorConfig)
 
@@ -334,6 +339,8 @@ def check_schema(schema, raw, path: str) -> None:
             raise ScenarioError(f"{where}: expected text, got {raw!r}")
         if name in _CHOICES and raw not in _CHOICES[name]:
             raise ScenarioError(f"{where}: {raw!r} is not one of {', '.join(_CHOICES[name])}")
+        if path == "gait.library":
+            _check_library(raw, where)
         return
     if schema in (float, int):
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
@@ -351,6 +358,21 @@ def check_schema(schema, raw, path: str) -> None:
         return
     if schema is bool and not isinstance(raw, bool):
         raise ScenarioError(f"{where}: expected true or false, got {raw!r}")
+
+
+def _check_library(name: str, where: str) -> None:
+    """A shipped library's name or a readable library file."""
+    if name in LIBRARIES:
+        return
+    if not Path(name).is_file():
+        raise ScenarioError(
+            f"{where}: {name!r} is neither a shipped library ({', '.join(LIBRARIES)}) "
+            "nor a library file"
+        )
+    try:
+        read_library(name)
+    except GaitLibraryError as e:
+        raise ScenarioError(f"{where}: {e}") from None
 
 
 def load_scenario(filename=None, *, data=None, schema=Scenario):

@@ -222,7 +222,7 @@ class ClosedLoopMap:
 
     def __init__(self, scenario: Scenario, library=None):
         self.check(scenario)
-        self._library = library or load_library()
+        self._library = library or load_library(scenario.gait.library)
         self._scenario = scenario
         self._rigid = scenario.plant.kind == "rigid"
         parameters = scenario.plant.model
@@ -467,7 +467,7 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
     `fixed_point` z⁻*, the finite-difference steps and the paper's figures.
     Raises StabilityError where the loop has no periodic orbit or falls.
     """
-    library = library or load_library()
+    library = library or load_library(scenario.gait.library)
     sl = scenario.gait.step_length_m
     gait = library.gait(sl)
     # From the library gait's η₁⁻ at the surfaces' guard.
@@ -521,7 +521,7 @@ def scenario_stability(scenario: Scenario, library=None) -> dict | None:
 
 def library_stability(scenario: Scenario, library=None, step_lengths=None, progress=False):
     """`gait_stability` for each gait of the library (or the step lengths given)."""
-    library = library or load_library()
+    library = library or load_library(scenario.gait.library)
     lengths = step_lengths or [g.step_length_m for g in library.gaits]
     return [
         gait_stability(for_gait(scenario, sl), library)
@@ -555,7 +555,7 @@ def _run(args) -> int:
         )
     lengths = parse_step_lengths(args.step_lengths) if args.step_lengths else None
     if lengths:
-        lo, hi = load_library().surfaces.step_length_range_m
+        lo, hi = load_library(scenario.gait.library).surfaces.step_length_range_m
         outside = [sl for sl in lengths if not lo - 1e-9 <= sl <= hi + 1e-9]
         if outside:
             raise StabilityError(

@@ -163,7 +163,7 @@ def build_walking_diagram(
     foot forces are measured) and nothing pushes the hip. The monitor ends
     the run after `steps` exchanges (default: the scenario's) or a fall.
     """
-    library = library or load_library()
+    library = library or load_library(scenario.gait.library)
     lo, hi = library.surfaces.step_length_range_m
     for name in ("step_length_m", "initial_step_length_m"):
         value = getattr(scenario.gait, name)
@@ -310,7 +310,7 @@ def walk(
     With `hardware`, the station is the CAN branch (see build_walking_diagram);
     its robot is not set to the initial state (it is where it is).
     """
-    library = library or load_library()
+    library = library or load_library(scenario.gait.library)
     steps = steps if steps is not None else scenario.steps
     walking = build_walking_diagram(
         scenario,

@@ -15,8 +15,12 @@ from matplotlib.figure import Figure
 from saurian_drake.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.library import (
+    DEFAULT_LIBRARY,
+    LIBRARIES,
     LIBRARY_PATH,
+    PAPER_SPEED_MPS,
     GaitLibrary,
+    library_path,
     load_library,
     read_library,
     save_library,
@@ -33,6 +37,14 @@ PAPER_EIGENVALUES_ABS = (0.2754, 0.7753)
 
 class StepLengthError(SaurianError):
     """--step-lengths is not a list or a start:stop:step range."""
+
+
+# What each shipped library is designed with, beyond the defaults: the speed
+# target (m/s; None: free) and the surfaces' degree.
+SHIPPED_SETTINGS = {
+    "efficient": {"speed_target": None, "surface_degree": 4},
+    "paper": {"speed_target": PAPER_SPEED_MPS, "surface_degree": 7},
+}
 
 
 def parse_step_lengths(text: str) -> list[float]:
@@ -64,8 +76,10 @@ def register(subparsers) -> None:
         "the behavioural constraint, checks each with the ODE zero dynamics, fits "
         "the q_d_aux(Θ, sl) surfaces and writes the library file: to --output "
         f"({DEFAULT_OUTPUT} by default; `saurian gaits --library FILE` shows it). "
-        "The library that the walks use, saurian_drake/data/gait_library.json, "
-        "is replaced only with --update-shipped.",
+        "The shipped libraries that the walks use (`efficient`, "
+        "saurian_drake/data/gait_library.json, and `paper`, every gait at 0.42 m/s, "
+        "saurian_drake/data/gait_library_paper.json) are replaced only with "
+        "--update-shipped [NAME].",
     )
     target = design.add_mutually_exclusive_group()
     target.add_argument(
@@ -77,8 +91,13 @@ def register(subparsers) -> None:
     )
     target.add_argument(
         "--update-shipped",
-        action="store_true",
-        help=f"overwrite the shipped library {LIBRARY_PATH} instead, which every walk uses",
+        nargs="?",
+        const=DEFAULT_LIBRARY,
+        choices=sorted(LIBRARIES),
+        metavar="NAME",
+        help="overwrite a shipped library instead, which the walks use: "
+        f"{DEFAULT_LIBRARY} (the default, {LIBRARY_PATH.name}) or paper (designed "
+        f"with --speed-target {PAPER_SPEED_MPS} --surface-degree 7)",
     )
     design.add_argument(
         "--degree", type=positive_int, help="Bézier degree M (default: DesignSettings.degree, 4)"
@@ -87,6 +106,20 @@ def register(subparsers) -> None:
         "--step-lengths",
         default=DEFAULT_STEP_LENGTHS,
         help="start:stop:step (inclusive) or a comma list, m",
+    )
+    design.add_argument(
+        "--speed-target",
+        type=positive_float,
+        metavar="MPS",
+        help="average forward speed over a step, m/s, a constraint like the step length "
+        "(where the constraints do not allow it, each gait takes the nearest they do); "
+        "default: free, the least effort",
+    )
+    design.add_argument(
+        "--surface-degree",
+        type=positive_int,
+        help="degree of the q_d_aux(Θ, sl) surfaces in Θ and in sl "
+        "(default: DesignSettings.surface_degree, 4)",
     )
     design.add_argument(
         "--friction",
@@ -115,10 +148,10 @@ def register(subparsers) -> None:
     show.add_argument("--plot", type=Path, metavar="DIR", help="draw the figures into DIR")
     show.add_argument(
         "--library",
-        type=Path,
-        default=LIBRARY_PATH,
-        metavar="FILE.json",
-        help="library file to read",
+        default=DEFAULT_LIBRARY,
+        metavar="NAME|FILE.json",
+        help=f"a shipped library ({', '.join(LIBRARIES)}; default {DEFAULT_LIBRARY}) "
+        "or a library file",
     )
     show.set_defaults(func=gaits_command)
 
@@ -126,13 +159,27 @@ def register(subparsers) -> None:
 def design_gaits_command(args: argparse.Namespace) -> int:
     from saurian_drake.gaits.design import DesignSettings, design_library
 
+    chosen = {"speed_target": args.speed_target, "surface_degree": args.surface_degree}
+    if args.update_shipped is not None:
+        shipped = SHIPPED_SETTINGS[args.update_shipped]
+        for name, value in chosen.items():
+            if value is not None and value != shipped[name]:
+                option = "--" + name.replace("_", "-")
+                raise SaurianError(
+                    f"--update-shipped {args.update_shipped}: that library is designed with "
+                    f"{option} {shipped[name]}, not {value}"
+                )
+        chosen = shipped
     settings = DesignSettings(
         degree=args.degree or DesignSettings.degree,
         friction_coefficient=args.friction,
         torque_limit_Nm=args.torque_limit,
+        speed_target_mps=chosen["speed_target"],
+        surface_degree=chosen["surface_degree"] or DesignSettings.surface_degree,
     )
     step_lengths = parse_step_lengths(args.step_lengths)
-    output = check_output_file(LIBRARY_PATH if args.update_shipped else args.output)
+    shipped_path = None if args.update_shipped is None else LIBRARIES[args.update_shipped]
+    output = check_output_file(shipped_path or args.output)
     start = time.perf_counter()
     library = design_library(step_lengths, settings, progress=True)
     path = save_library(library, output)
@@ -141,8 +188,8 @@ def design_gaits_command(args: argparse.Namespace) -> int:
     log.info("wrote %s (%.1f kB)", path, path.stat().st_size / 1e3)
     print(format_table(library))
     print(f"design wall time: {wall:.1f} s")
-    if not args.update_shipped:
-        log.info("the walks still use %s (--update-shipped replaces it)", LIBRARY_PATH)
+    if args.update_shipped is None:
+        log.info("the walks still use the shipped libraries (--update-shipped [NAME] replaces one)")
     return 0
 
 
@@ -154,7 +201,13 @@ PLOT_FILES = (
 
 
 def gaits_command(args: argparse.Namespace) -> int:
-    library = read_library(args.library)
+    path = library_path(args.library)
+    if args.library not in LIBRARIES and not path.is_file():
+        raise SaurianError(
+            f"--library {args.library!r}: neither a shipped library "
+            f"({', '.join(LIBRARIES)}) nor a file"
+        )
+    library = read_library(path)
     if args.plot is not None:
         check_output_folder(args.plot, "--plot")
     if args.json:
@@ -176,6 +229,7 @@ def format_table(library: GaitLibrary) -> str:
         f"{'|Fh/Fv|':>7} {'CoT':>6} {'|λ1|':>7} {'|λ2|':>9} {'|q̇| rad/s':>10}"
     )
     rows = [head]
+    target = library.settings.get("speed_target_mps")
     for g in library.gaits:
         lam = g.poincare_eigenvalues_abs
         rows.append(
@@ -183,6 +237,17 @@ def format_table(library: GaitLibrary) -> str:
             f"{g.max_torque_Nm:8.2f} {g.min_normal_force_N:8.1f} "
             f"{g.max_friction_ratio:7.3f} {g.cost_of_transport:6.3f} "
             f"{lam[0]:7.4f} {lam[1]:9.2e} {g.max_joint_rate_radps:10.2f}"
+        )
+    if target is not None:
+        short = [g for g in library.gaits if abs(g.speed_mps - target) > 1e-3]
+        rows.append(
+            f"speed target {target} m/s: "
+            + (
+                "every gait walks at it"
+                if not short
+                else "not reached at "
+                + ", ".join(f"{g.step_length_m:.3f} m ({g.speed_mps:.3f} m/s)" for g in short)
+            )
         )
     s = library.surfaces
     rows.append(

@@ -19,6 +19,8 @@ chosen gait is then re-analysed with one (`analyse_gait`).
 Constraints, all on the grid (g ≥ 0 unless equality):
   step_length, foot_height        swing foot at (sl, 0) at s = 1 (46)-(49);
                                   at s = 0 it is at (-sl, 0) by symmetry
+  speed                           sl / T = v_target, the average forward speed
+                                  over the step (only with a speed target)
   normal_force                    F_v ≥ F_min (50)
   friction                        |F_h| ≤ μ F_v (51)
   torque                          |u| ≤ τ_N (52)
@@ -85,6 +87,8 @@ log = logging.getLogger(__name__)
 
 # The step lengths of the paper's library (m).
 PAPER_RANGE_M = (0.13, 0.20)
+# How far the ODE re-analysis may put a gait's speed from its target (m/s).
+SPEED_TOLERANCE_MPS = 1e-3
 
 
 @dataclasses.dataclass
@@ -158,12 +162,26 @@ class DesignSettings:
     grid_points: int = 33
     # SLSQP iterations.
     max_iterations: int = 200
+    # Average forward speed over a step, sl / T (m/s), imposed like the step
+    # length; None leaves it free (the shipped `efficient` library). Where
+    # the other constraints do not allow it, `design_library` takes the
+    # nearest speed they allow (`closest_speed`).
+    speed_target_mps: float | None = None
+    # Degree of the q_d_aux(Θ, sl) surfaces in Θ and in sl. 4 (5x5) for the
+    # `efficient` library. The walking robot tracks the surfaces, not the
+    # gaits, and its speed is that of the surfaces' zero dynamics: at the
+    # paper's 0.42 m/s the 5x5 fit (error 0.036 rad) walks at 0.38-0.47 m/s
+    # across 0.13-0.20 m (0.393 m/s at 0.15 m, and so did the walk), while
+    # 7 (8x8, interpolating the eight gaits in sl) walks at 0.417-0.422 m/s,
+    # between the gaits too. The `paper` library uses 7.
+    surface_degree: int = 4
 
 
 # Units in which the elastic phase weighs each constraint's violation.
 _VIOLATION_SCALE = {
     "step_length": 0.01,  # m
     "foot_height": 0.01,  # m
+    "speed": 0.01,  # m/s
     "normal_force": 10.0,  # N
     "friction": 10.0,  # N
     "torque": 1.0,  # N·m
@@ -312,6 +330,8 @@ class GaitProblem:
         # Time along the step: dt = dΘ/Θ̇ = span ds/Θ̇ (both negative).
         dt_ds = span / theta_dot
         effort = self.grid.cumulative[-1] @ (np.sum(u**2, axis=0) * dt_ds)
+        # The step's duration; over a periodic step the hip advances by sl.
+        speed = self.step_length_m / (self.grid.cumulative[-1] @ dt_ds)
         rate_minus = theta_dot[-1]
         v_minus = closure.dq_minus * rate_minus
         v_plus = closure.v_plus * rate_minus
@@ -331,6 +351,8 @@ class GaitProblem:
             "step_length": np.array([foot[-1, 0] - self.step_length_m]),
             "foot_height": np.array([foot[-1, 1]]),
         }
+        if st.speed_target_mps is not None:
+            equalities["speed"] = np.array([speed - st.speed_target_mps])
         inequalities = {
             "normal_force": force[:, 1] - lim["normal_force"],
             "friction": np.concatenate(
@@ -372,6 +394,7 @@ class GaitProblem:
             "friction": np.max(np.abs(force[:, 0]) / np.maximum(force[:, 1], 1e-9)),
             "step_length": foot[-1, 0],
             "foot_height": foot[-1, 1],
+            "speed": speed,
             "joint_bounds": -min(inequalities["joint_bounds"].min(), 0.0),
             "swing_clearance": -min(clearance.min(), 0.0),
             "swing_height": foot[:, 1].max(),
@@ -407,11 +430,13 @@ class GaitProblem:
 
     def describe(self, name: str, ev: Evaluation) -> str:
         """One failing constraint in words, with its value and limit."""
-        d, lim = ev.details, self.limits
+        d, lim, st = ev.details, self.limits, self.settings
         text = {
             "step_length": f"swing foot lands at x = {d['step_length']:.4f} m, "
             f"not at the step length {self.step_length_m:.4f} m (46)-(47)",
             "foot_height": f"swing foot lands at z = {d['foot_height']:.4f} m, not 0 (48)-(49)",
+            "speed": f"average speed {d['speed']:.4f} m/s, not the target "
+            f"{st.speed_target_mps} m/s",
             "normal_force": f"min normal force {d['normal_force']:.2f} N < "
             f"{lim['normal_force']:.2f} N (50)",
             "friction": (
@@ -647,9 +672,15 @@ def analyse_gait(problem: GaitProblem, x) -> Gait:
     friction = float(np.max(np.abs(profile.stance_force[0] / profile.stance_force[1])))
     z_dot_minus = model.swing_foot_velocity(*hzd.lift(z_star))[1]
     z_dot_plus = model.swing_foot_velocity(q_plus, v_plus)[1]
+    speed = float((profile.hip[0, -1] - profile.hip[0, 0]) / step.duration_s)
     margins = {
         "fixed_point_residual": 1e-8 - residual,
         "step_length_m": 1e-6 - abs(profile.swing_foot[0, -1] - problem.step_length_m),
+        **(
+            {}
+            if st.speed_target_mps is None
+            else {"speed_mps": SPEED_TOLERANCE_MPS - abs(speed - st.speed_target_mps)}
+        ),
         "foot_height_m": 1e-6 - max(abs(foot_z[0]), abs(foot_z[-1])),
         "torque_Nm": st.torque_limit_Nm - max_torque,
         "joint_rate_radps": st.max_joint_rate_radps - max_rate,
@@ -687,7 +718,7 @@ def analyse_gait(problem: GaitProblem, x) -> Gait:
         poincare_eigenvalues_abs=eig,
         momentum_ratio=closure.delta,
         period_s=step.duration_s,
-        speed_mps=float((profile.hip[0, -1] - profile.hip[0, 0]) / step.duration_s),
+        speed_mps=speed,
         max_torque_Nm=max_torque,
         max_joint_rate_radps=max_rate,
         min_normal_force_N=min_fv,
@@ -721,6 +752,54 @@ def starting_point(problem: GaitProblem) -> np.ndarray:
     return problem.pack(vc.theta_minus, vc.coefficients[:, 2:])
 
 
+def closest_speed(
+    step_length_m: float,
+    settings: DesignSettings,
+    x0: np.ndarray | None = None,
+    tolerance_mps: float = 0.002,
+):
+    """`design_gait` at the settings' speed target, or as near to it as the
+    other constraints allow; returns (x, problem).
+
+    If the target is infeasible, the gait with a free speed is designed and
+    the speed bisected between its speed and the target to within
+    `tolerance_mps` (m/s); the problem returned carries the speed reached
+    (`problem.settings.speed_target_mps`). Raises InfeasibleGaitError if even
+    the free-speed gait is infeasible.
+    """
+    target = settings.speed_target_mps
+    try:
+        return design_gait(step_length_m, settings, x0=x0)
+    except InfeasibleGaitError as e:
+        if target is None:
+            raise
+        reason = str(e)
+    free = dataclasses.replace(settings, speed_target_mps=None)
+    best = design_gait(step_length_m, free, x0=x0)
+    reached = float(best[1].evaluate(best[0]).details["speed"])
+    best = design_gait(
+        step_length_m, dataclasses.replace(settings, speed_target_mps=reached), best[0]
+    )
+    near, far = reached, target
+    while abs(far - near) > tolerance_mps:
+        middle = 0.5 * (near + far)
+        try:
+            best = design_gait(
+                step_length_m, dataclasses.replace(settings, speed_target_mps=middle), best[0]
+            )
+            near = middle
+        except InfeasibleGaitError:
+            far = middle
+    log.warning(
+        "sl %.3f m: %.3f m/s is out of reach, %.3f m/s is the nearest (%s)",
+        step_length_m,
+        target,
+        near,
+        reason,
+    )
+    return best
+
+
 def design_library(
     step_lengths_m,
     settings: DesignSettings | None = None,
@@ -728,6 +807,8 @@ def design_library(
 ) -> GaitLibrary:
     """Designs one gait per step length, warm-starting each from its neighbour.
 
+    With a speed target, each gait walks at it or at the nearest speed the
+    constraints allow (`closest_speed`; the gait's `speed_mps` says which).
     Every gait is designed and checked before anything is returned, so an
     infeasible request raises InfeasibleGaitError and nothing is written.
     """
@@ -738,8 +819,10 @@ def design_library(
     for sl in tqdm(step_lengths_m, desc="designing gaits", unit="gait", disable=not progress):
         if x is None:
             x = starting_point(GaitProblem(sl, settings))
-        x, problem = design_gait(sl, settings, x0=x)
+        x, problem = closest_speed(sl, settings, x0=x)
         gaits.append(analyse_gait(problem, x))
     return GaitLibrary(
-        gaits=gaits, surfaces=fit_surfaces(gaits), settings=dataclasses.asdict(settings)
+        gaits=gaits,
+        surfaces=fit_surfaces(gaits, degree=settings.surface_degree),
+        settings=dataclasses.asdict(settings),
     )

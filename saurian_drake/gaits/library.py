@@ -1,6 +1,10 @@
 """The gait library: one Bézier gait per step length and the surfaces of Sec. 5.2.
 
-The shipped file `saurian_drake/data/gait_library.json` holds, per gait, the
+Two libraries ship, chosen by name (a scenario's `gait.library`):
+`efficient`, `saurian_drake/data/gait_library.json`, the least torque effort
+per metre at whatever speed that gives (0.31-0.37 m/s), and `paper`,
+`saurian_drake/data/gait_library_paper.json`, the same design with every gait
+walking at the paper's 0.42 m/s (Sec. 6.1). Each file holds, per gait, the
 coefficients, the fixed point of the Poincaré map and its Jacobian, and the
 figures a user checks (period, speed, torques, joint rates, forces, cost of
 transport);
@@ -25,8 +29,15 @@ from saurian_drake.gaits.bezier import VirtualConstraints
 # 2: gaits designed with a joint-rate bound, and max_joint_rate_radps stored.
 FORMAT_VERSION = 2
 LIBRARY_PATH = Path(__file__).resolve().parent.parent / "data" / "gait_library.json"
+PAPER_LIBRARY_PATH = LIBRARY_PATH.with_name("gait_library_paper.json")
+# The shipped libraries by name; `efficient` is the default.
+LIBRARIES = {"efficient": LIBRARY_PATH, "paper": PAPER_LIBRARY_PATH}
+DEFAULT_LIBRARY = "efficient"
+# The paper's walking speed (Sec. 6.1), the `paper` library's target (m/s).
+PAPER_SPEED_MPS = 0.42
 JOINT_ORDER = ("h_stance", "h_swing", "k_stance", "k_swing")
-SURFACE_DEGREE = 4  # 5x5 coefficients per joint
+# The surfaces' default degree in Θ and in sl: 5x5 coefficients per joint.
+SURFACE_DEGREE = 4
 
 
 class GaitLibraryError(SaurianError):
@@ -210,8 +221,15 @@ class GaitSurfaces:
         )
 
 
-def fit_surfaces(gaits: list[Gait], samples: int = 41, check_samples: int = 601) -> GaitSurfaces:
-    """Least-squares 5x5 surfaces over (Θ, sl) samples of every gait.
+def fit_surfaces(
+    gaits: list[Gait],
+    samples: int = 41,
+    check_samples: int = 601,
+    degree: int = SURFACE_DEGREE,
+) -> GaitSurfaces:
+    """Least-squares surfaces of `degree` in Θ and in sl ((degree + 1)² per
+    joint, 5x5 by default) over (Θ, sl) samples of every gait; with
+    len(gaits) - 1 they interpolate the gaits in sl.
 
     The stated errors are the maxima over `check_samples` evenly spaced Θ per
     gait (601: every 0.1-0.2 mrad of Θ, a superset of 301 and 201 samples).
@@ -234,13 +252,13 @@ def fit_surfaces(gaits: list[Gait], samples: int = 41, check_samples: int = 601)
         values = np.hstack([g.constraints.q_b(t) for g, t in zip(gaits, thetas)])
         x = (np.concatenate(thetas) - scales["theta_center"]) / scales["theta_scale"]
         y = (np.repeat(sl, n) - scales["step_center"]) / scales["step_scale"]
-        return polynomial.polyvander2d(x, y, [SURFACE_DEGREE, SURFACE_DEGREE]), values
+        return polynomial.polyvander2d(x, y, [degree, degree]), values
 
-    deg = min(SURFACE_DEGREE, len(gaits) - 1)
+    deg = min(degree, len(gaits) - 1)
     vander, values = samples_of(samples)
-    shape = (SURFACE_DEGREE + 1, SURFACE_DEGREE + 1)
-    # With fewer gaits than 5, drop the sl powers that the data cannot fix.
-    keep = (np.arange(vander.shape[1]) % (SURFACE_DEGREE + 1)) <= deg
+    shape = (degree + 1, degree + 1)
+    # With fewer gaits than degree + 1, drop the sl powers the data cannot fix.
+    keep = (np.arange(vander.shape[1]) % (degree + 1)) <= deg
     coefficients = np.zeros((4,) + shape)
     for j in range(4):
         c = np.zeros(vander.shape[1])
@@ -316,9 +334,16 @@ def save_library(library: GaitLibrary, path: Path | str = LIBRARY_PATH) -> Path:
     return path
 
 
+def library_path(library: Path | str) -> Path:
+    """The file of a library: a shipped one's name (`LIBRARIES`) or a path."""
+    if isinstance(library, str) and library in LIBRARIES:
+        return LIBRARIES[library]
+    return Path(library)
+
+
 def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
-    """Reads a library file (not cached)."""
-    path = Path(path)
+    """Reads a library file, or a shipped library by name (not cached)."""
+    path = library_path(path)
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -333,7 +358,8 @@ def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
 
 @functools.lru_cache(maxsize=4)
 def load_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
-    """Returns the (cached) GaitLibrary; the shipped one by default.
+    """Returns the (cached) GaitLibrary: `path` is a file or the name of a
+    shipped library (`efficient`, the default, or `paper`).
 
     `gaits` holds one Gait per step length (`gait(step_length_m)` picks the
     nearest), each with its Bézier virtual constraints (rad), fixed point

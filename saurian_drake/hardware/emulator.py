@@ -160,7 +160,7 @@ class CanRobotEmulator:
         q, v = (
             initial_state
             if initial_state is not None
-            else initial_walking_state(scenario, load_library())
+            else initial_walking_state(scenario, load_library(scenario.gait.library))
         )
         set_station_state(self._station, self._context, np.asarray(q), np.asarray(v))
         self._station.GetInputPort("hip_force").FixValue(
