@@ -24,6 +24,7 @@ from saurian_drake.gaits.design import (
 from saurian_drake.gaits.library import (
     FORMAT_VERSION,
     LIBRARY_PATH,
+    PAPER_SPEED_MPS,
     GaitLibraryError,
     load_library,
     read_library,
@@ -33,12 +34,27 @@ from saurian_drake.gaits.zero_dynamics import (
     StanceLegGeometry,
 )
 from saurian_drake.model import GRAVITY
+from saurian_drake.stability import SurfaceConstraints
 
 LIBRARY = load_library()
-SETTINGS = DesignSettings(
-    **{k: tuple(v) if isinstance(v, list) else v for k, v in LIBRARY.settings.items()}
-)
+
+
+def settings_of(library) -> DesignSettings:
+    """The DesignSettings that designed a library, from its file."""
+    return DesignSettings(
+        **{k: tuple(v) if isinstance(v, list) else v for k, v in library.settings.items()}
+    )
+
+
+SETTINGS = settings_of(LIBRARY)
 GAIT_IDS = [f"sl={g.step_length_m:.2f}" for g in LIBRARY.gaits]
+# The `paper` library: every gait at the paper's 0.42 m/s.
+PAPER = load_library("paper")
+PAPER_SETTINGS = settings_of(PAPER)
+PAPER_IDS = [f"paper-sl={g.step_length_m:.2f}" for g in PAPER.gaits]
+# Both libraries' gaits, each with its library's settings.
+BOTH = [(g, SETTINGS) for g in LIBRARY.gaits] + [(g, PAPER_SETTINGS) for g in PAPER.gaits]
+BOTH_IDS = GAIT_IDS + PAPER_IDS
 
 
 def run_command(argv: list[str]) -> int:
@@ -174,7 +190,7 @@ def feet_by_plant(model, q, v):
     ]
 
 
-@pytest.mark.parametrize("gait", LIBRARY.gaits, ids=GAIT_IDS)
+@pytest.mark.parametrize("gait", LIBRARY.gaits + PAPER.gaits, ids=BOTH_IDS)
 def test_gait_returns_to_its_fixed_point(gait):
     """The zero dynamics, integrated by an ODE solver from the stored
     coefficients, close the orbit: impact, one step, and back to z⁻*."""
@@ -190,8 +206,11 @@ def test_gait_returns_to_its_fixed_point(gait):
     assert step.duration_s == pytest.approx(gait.period_s, abs=1e-6)
 
 
-@pytest.mark.parametrize("gait", LIBRARY.gaits, ids=GAIT_IDS)
-def test_gait_meets_its_constraints_in_the_full_closed_loop(gait):
+@pytest.mark.parametrize("gait, settings", BOTH, ids=BOTH_IDS)
+def test_gait_meets_its_constraints_in_the_full_closed_loop(gait, settings):
+    """The full closed loop over one step, ODE-integrated from the stored
+    coefficients, meets every constraint of its library's design (eqs. 46-54),
+    at the library's speed target if it has one."""
     model = pinned_model()
     dut = gait
     t, x, control, (q_minus, v_minus, q_plus, v_plus, impulse) = closed_loop_step(dut, model)
@@ -215,31 +234,31 @@ def test_gait_meets_its_constraints_in_the_full_closed_loop(gait):
     np.testing.assert_allclose(x[:, -1], np.concatenate([q_minus, v_minus]), atol=1e-6)
     assert t[-1] == pytest.approx(dut.period_s, abs=1e-6)
     # (52) torques, (50) normal force, (51) friction, with the stored figures.
-    assert np.abs(u).max() <= SETTINGS.torque_limit_Nm
+    assert np.abs(u).max() <= settings.torque_limit_Nm
     assert np.abs(u).max() == pytest.approx(dut.max_torque_Nm, abs=0.02)
-    assert force[1].min() >= SETTINGS.min_normal_force_N
+    assert force[1].min() >= settings.min_normal_force_N
     assert force[1].min() == pytest.approx(dut.min_normal_force_N, abs=0.1)
     ratio = np.abs(force[0] / force[1]).max()
-    assert ratio <= SETTINGS.friction_coefficient
+    assert ratio <= settings.friction_coefficient
     assert ratio == pytest.approx(dut.max_friction_ratio, abs=2e-3)
     # (53)-(54) joint bounds.
-    lower = [SETTINGS.hip_bounds_rad[0]] * 2 + [SETTINGS.knee_bounds_rad[0]] * 2
-    upper = [SETTINGS.hip_bounds_rad[1]] * 2 + [SETTINGS.knee_bounds_rad[1]] * 2
+    lower = [settings.hip_bounds_rad[0]] * 2 + [settings.knee_bounds_rad[0]] * 2
+    upper = [settings.hip_bounds_rad[1]] * 2 + [settings.knee_bounds_rad[1]] * 2
     assert np.all(x[:4].min(axis=1) >= lower) and np.all(x[:4].max(axis=1) <= upper)
     # The swing foot clears the ground inside the step, under its ceiling.
     s = dut.constraints.phase(geometry.theta(x[:5]))
     inner = (s > 0.02) & (s < 0.98)
-    clearance = 4 * SETTINGS.clearance_m * s * (1 - s)
+    clearance = 4 * settings.clearance_m * s * (1 - s)
     assert np.all(swing_z[inner] >= clearance[inner])
-    assert swing_z.max() <= SETTINGS.max_swing_foot_height_m
+    assert swing_z.max() <= settings.max_swing_foot_height_m
     # The old stance foot lifts off, the swing foot comes down, and the impact
     # pushes into the ground inside the friction cone.
-    assert model.swing_foot_velocity(q_plus, v_plus)[1] >= SETTINGS.min_foot_speed_mps
+    assert model.swing_foot_velocity(q_plus, v_plus)[1] >= settings.min_foot_speed_mps
     touchdown_speed = model.swing_foot_velocity(q_minus, v_minus)[1]
-    assert -SETTINGS.max_touchdown_speed_mps <= touchdown_speed
-    assert touchdown_speed <= -SETTINGS.min_foot_speed_mps
+    assert -settings.max_touchdown_speed_mps <= touchdown_speed
+    assert touchdown_speed <= -settings.min_foot_speed_mps
     assert impulse[1] > 0
-    assert abs(impulse[0]) <= SETTINGS.friction_coefficient * impulse[1]
+    assert abs(impulse[0]) <= settings.friction_coefficient * impulse[1]
     # Every stored margin is met.
     assert all(m >= 0 for m in dut.margins.values()), dut.margins
     # Cost of transport (66)-(67) and the speed, from this trajectory.
@@ -248,6 +267,10 @@ def test_gait_meets_its_constraints_in_the_full_closed_loop(gait):
     cot = np.trapezoid(power, t) / (model.total_mass * GRAVITY * (hip[1, 0] - hip[0, 0]))
     assert cot == pytest.approx(dut.cost_of_transport, rel=0.02)
     assert (hip[1, 0] - hip[0, 0]) / t[-1] == pytest.approx(dut.speed_mps, rel=1e-6)
+    # The hip advances by one step length over the step.
+    assert hip[1, 0] - hip[0, 0] == pytest.approx(dut.step_length_m, abs=1e-6)
+    if settings.speed_target_mps is not None:
+        assert (hip[1, 0] - hip[0, 0]) / t[-1] == pytest.approx(settings.speed_target_mps, abs=1e-3)
 
 
 def closed_loop_joint_rates(gait, model):
@@ -349,7 +372,9 @@ def test_feet_and_step_length_by_the_plant_kinematics(gait):
     assert hip[0][0] < 0 < hip[1][0]
 
 
-@pytest.mark.parametrize("gait", LIBRARY.gaits[::3], ids=GAIT_IDS[::3])
+@pytest.mark.parametrize(
+    "gait", LIBRARY.gaits[::3] + PAPER.gaits[::3], ids=GAIT_IDS[::3] + PAPER_IDS[::3]
+)
 def test_poincare_jacobian_and_eigenvalues(gait):
     dut = HybridZeroDynamics(gait.constraints)
     phi = dut.poincare_jacobian(gait.fixed_point)
@@ -363,9 +388,13 @@ def test_poincare_jacobian_and_eigenvalues(gait):
 
 
 # ---- surfaces ------------------------------------------------------------------
-@pytest.mark.parametrize("gait", LIBRARY.gaits, ids=GAIT_IDS)
-def test_surfaces_reproduce_each_gait(gait):
-    dut = LIBRARY.surfaces
+@pytest.mark.parametrize(
+    "library, gait",
+    [(LIBRARY, g) for g in LIBRARY.gaits] + [(PAPER, g) for g in PAPER.gaits],
+    ids=BOTH_IDS,
+)
+def test_surfaces_reproduce_each_gait(library, gait):
+    dut = library.surfaces
     vc = gait.constraints
     theta = np.linspace(vc.theta_plus, vc.theta_minus, 301)
     error = np.abs(dut.q_d(theta, gait.step_length_m) - vc.q_b(theta))
@@ -387,6 +416,24 @@ def test_surface_derivatives_in_theta():
     fd2 = (dut.dq_d(theta + h, sl) - dut.dq_d(theta - h, sl)) / (2 * h)
     np.testing.assert_allclose(dut.ddq_d(theta, sl), fd2, atol=1e-5)
     assert dut.max_error_rad < 0.05
+
+
+def test_the_paper_library_walks_at_the_paper_speed_between_its_gaits_too():
+    """The robot tracks the surfaces, not the gaits: the zero dynamics of the
+    paper library's surfaces halfway between two gaits, ODE-integrated to
+    their own periodic orbit, walk at 0.42 m/s too (the 5x5 fit of the same
+    gaits walked at 0.43 m/s there, and at 0.38-0.47 m/s across the range)."""
+    assert PAPER_SETTINGS.speed_target_mps == PAPER_SPEED_MPS
+    assert all(g.speed_mps == pytest.approx(PAPER_SPEED_MPS, abs=1e-3) for g in PAPER.gaits)
+    sl = 0.145
+    dut = HybridZeroDynamics(SurfaceConstraints(PAPER.surfaces, sl))
+    z_minus = dut.fixed_point(eta1_guess=PAPER.gait(0.14).fixed_point[0])
+    step = dut.integrate_step(dut.impact(z_minus))
+    np.testing.assert_allclose(step.z_minus, z_minus, atol=1e-6)
+    q_start, q_end = (dut.configuration(theta)[0][:, 0] for theta in step.z[1][[0, -1]])
+    advance = dut.model.hip_position(q_end)[0] - dut.model.hip_position(q_start)[0]
+    assert advance == pytest.approx(sl, abs=2e-3)
+    assert advance / step.duration_s == pytest.approx(PAPER_SPEED_MPS, rel=0.01)
 
 
 # ---- the file and the commands -------------------------------------------------
