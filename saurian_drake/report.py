@@ -66,6 +66,16 @@ EXPERIMENTS = (
 # The nominal walk on the `paper` library passes only within this share of
 # the paper's speed.
 PAPER_SPEED_TOLERANCE = 0.03
+# The nominal walk of a library, where it is not walk.yaml on that library
+# (walk_paper.yaml: a shorter blend for the paper's shorter steps).
+NOMINAL_SCENARIOS = {"paper": "walk_paper.yaml"}
+
+
+def scenario_file(experiment: Experiment, library: str) -> Path:
+    """The scenario an experiment walks on `library`."""
+    if experiment.scenario == "walk.yaml":
+        return DIAGRAMS / NOMINAL_SCENARIOS.get(library, experiment.scenario)
+    return DIAGRAMS / experiment.scenario
 
 
 def run_experiment(scenario_path: str, library: str | None = None) -> dict:
@@ -93,7 +103,7 @@ def run_experiment(scenario_path: str, library: str | None = None) -> dict:
         passed(result.metrics, scenario.plant.contact.friction)
         and result.metrics["steps"] == scenario.steps
     )
-    if library == "paper" and Path(scenario_path).name == "walk.yaml":
+    if library == "paper" and Path(scenario_path).name in ("walk.yaml", "walk_paper.yaml"):
         ok = ok and paper_speed_met(result.metrics["mean_speed_mps"])
     return {
         "metrics": result.metrics,
@@ -402,7 +412,7 @@ def _run(args) -> int:
                 log.warning("%s: unreadable, left out of the side-by-side table", path)
     engine = Engine(workers=args.workers, in_process=args.workers == 1)
     try:
-        paths = [str(DIAGRAMS / e.scenario) for e in EXPERIMENTS]
+        paths = [str(scenario_file(e, library)) for e in EXPERIMENTS]
         experiment = functools.partial(
             run_experiment, library=None if library == DEFAULT_LIBRARY else library
         )

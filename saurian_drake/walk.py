@@ -461,6 +461,14 @@ def summary_line(m: dict, output: Path) -> str:
         if stability.get("analysed")
         else "n/a"
     )
+    theirs = m.get("paper")  # the paper's figures, beside ours
+    paper = (
+        f" (the paper: {theirs['speed_mps']} m/s, C_T {theirs['cost_of_transport']}, |λ(Φ)| "
+        + ", ".join(map(str, theirs["closed_loop_eigenvalues_abs"]))
+        + ")"
+        if theirs
+        else ""
+    )
     return (
         f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
         f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
@@ -468,7 +476,7 @@ def summary_line(m: dict, output: Path) -> str:
         f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
         f"min F_v {number('min_normal_force_N', '.1f')} N, "
         f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
-        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}; "
+        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}{paper}; "
         f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
     )
 

@@ -17,7 +17,7 @@ import pytest
 from saurian_drake.analysis import step_records
 from saurian_drake.cli import main
 from saurian_drake.gaits import commands as gait_commands
-from saurian_drake.gaits.library import LIBRARY_PATH, read_library
+from saurian_drake.gaits.library import LIBRARY_PATH, PAPER_LIBRARY_PATH, read_library
 from saurian_drake.scenario import load_scenario
 from saurian_drake.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
 from tests.test_scenario import DIAGRAMS
@@ -139,6 +139,66 @@ def test_a_bad_scenario_file_is_one_line_before_any_walk(
     assert main(["walk", str(path), "--output", str(out)]) == 2
     one_error_line(capsys, path, why)
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "library, why",
+    [
+        ("fast", "neither a shipped library (efficient, paper) nor a library file"),
+        ("nowhere/gaits.json", "neither a shipped library"),
+        ("{scenario}", "not valid JSON"),
+    ],
+    ids=["unknown name", "missing file", "not a library"],
+)
+def test_a_bad_gait_library_is_one_line_naming_field_and_file(
+    library, why, tmp_path, capsys, no_simulation
+):
+    path = tmp_path / "library.yaml"
+    library = library.format(scenario=path)
+    path.write_text(f"gait: {{library: '{library}'}}\n")
+    out = tmp_path / "out"
+    assert main(["walk", str(path), "--output", str(out)]) == 2
+    one_error_line(capsys, path, "field 'gait.library'", library, why)
+    assert not out.exists()
+
+
+def test_a_scenario_chooses_its_gait_library_by_name_or_file(tmp_path):
+    assert load_scenario().gait.library == "efficient"
+    assert load_scenario(DIAGRAMS / "walk_paper.yaml").gait.library == "paper"
+    copy = tmp_path / "mine.json"
+    copy.write_bytes(PAPER_LIBRARY_PATH.read_bytes())
+    dut = load_scenario(data=f"gait: {{library: '{copy}'}}")
+    # The walk's own gait (its first step's orbit and its target) is the file's.
+    gait = walk_module.load_library(dut.gait.library).gait(dut.gait.step_length_m)
+    assert gait.speed_mps == pytest.approx(0.42, abs=1e-3)
+    q_paper, _ = walk_module.initial_walking_state(
+        load_scenario(DIAGRAMS / "walk_paper.yaml"), walk_module.load_library("paper")
+    )
+    q_file, _ = walk_module.initial_walking_state(dut, walk_module.load_library(dut.gait.library))
+    q_efficient, _ = walk_module.initial_walking_state(
+        load_scenario(), walk_module.load_library("efficient")
+    )
+    np.testing.assert_allclose(q_file, q_paper)
+    assert np.abs(q_file - q_efficient).max() > 1e-3
+
+
+def test_gaits_shows_either_library_by_name_or_file(capsys):
+    assert main(["gaits", "--library", "paper", "--json"]) == 0
+    by_name = json.loads(capsys.readouterr().out)
+    assert [g["step_length_m"] for g in by_name] == pytest.approx(
+        [0.13, 0.14, 0.15, 0.16, 0.17, 0.18, 0.19, 0.20]
+    )
+    assert all(g["speed_mps"] == pytest.approx(0.42, abs=1e-3) for g in by_name)
+    assert main(["gaits", "--library", str(PAPER_LIBRARY_PATH), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == by_name
+    assert main(["gaits", "--json"]) == 0
+    efficient = json.loads(capsys.readouterr().out)
+    assert efficient[0].keys() == by_name[0].keys()
+    assert all(g["speed_mps"] < 0.4 for g in efficient)
+    assert main(["gaits", "--library", "paper"]) == 0
+    assert "speed target 0.42 m/s: every gait walks at it" in capsys.readouterr().out
+    assert main(["gaits", "--library", "quick"]) == 2
+    one_error_line(capsys, "--library", "quick", "efficient, paper")
 
 
 def test_a_step_length_outside_the_library_names_the_file(tmp_path, capsys):
@@ -332,13 +392,21 @@ def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
     import saurian_drake.gaits.design as design
 
     library = read_library(LIBRARY_PATH)
+    requested = []
+
+    def design_library(step_lengths, settings, **kwargs):
+        requested.append(settings)
+        return library
+
     # The design itself is tested in test_gaits.py; here it returns the library.
-    monkeypatch.setattr(design, "design_library", lambda *args, **kwargs: library)
-    shipped = tmp_path / "package" / "gait_library.json"  # stands in for the shipped file
+    monkeypatch.setattr(design, "design_library", design_library)
+    shipped = tmp_path / "package" / "gait_library.json"  # stands in for the shipped files
     shipped.parent.mkdir()
     shipped.write_text("placeholder\n")
-    monkeypatch.setattr(gait_commands, "LIBRARY_PATH", shipped)
-    real_shipped = LIBRARY_PATH.read_bytes()
+    paper = shipped.with_name("gait_library_paper.json")
+    monkeypatch.setitem(gait_commands.LIBRARIES, "efficient", shipped)
+    monkeypatch.setitem(gait_commands.LIBRARIES, "paper", paper)
+    real_shipped = LIBRARY_PATH.read_bytes(), PAPER_LIBRARY_PATH.read_bytes()
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
@@ -350,7 +418,18 @@ def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
     assert len(read_library(shipped).gaits) == len(library.gaits)
     assert main(["design-gaits", "--update-shipped", "--output", "x.json"]) == 2
     one_error_line(capsys, "--output", "--update-shipped")
-    assert LIBRARY_PATH.read_bytes() == real_shipped
+    assert requested[-1].speed_target_mps is None and requested[-1].surface_degree == 4
+    # The paper library: designed at 0.42 m/s, with the surfaces that keep it.
+    assert main(["design-gaits", "--update-shipped", "paper"]) == 0
+    assert requested[-1].speed_target_mps == 0.42 and requested[-1].surface_degree == 7
+    assert read_library(paper).gaits
+    assert main(["design-gaits", "--speed-target", "0.4", "--output", "fast.json"]) == 0
+    assert requested[-1].speed_target_mps == 0.4
+    count = len(requested)
+    assert main(["design-gaits", "--update-shipped", "paper", "--speed-target", "0.3"]) == 2
+    one_error_line(capsys, "--update-shipped paper", "--speed-target 0.42", "0.3")
+    assert len(requested) == count
+    assert (LIBRARY_PATH.read_bytes(), PAPER_LIBRARY_PATH.read_bytes()) == real_shipped
 
 
 # ---- help texts --------------------------------------------------------------

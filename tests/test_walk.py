@@ -56,6 +56,21 @@ def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):
     assert set(np.unique(stance)) == {0.0, 1.0}
 
 
+def test_the_paper_library_walks_at_the_paper_speed_within_the_constraints():
+    """diagrams/walk_paper.yaml: the nominal walk on the `paper` library, on
+    the contact plant, at 0.42 m/s ± 3 % with every contact constraint."""
+    scenario = load_scenario(DIAGRAMS / "walk_paper.yaml")
+    m = walk(scenario=scenario).metrics
+    assert not m["fell"], m["fall_reason"]
+    assert m["steps"] == scenario.steps == 20
+    assert m["library_gait"]["speed_mps"] == pytest.approx(0.42, abs=1e-3)
+    assert m["mean_speed_mps"] == pytest.approx(0.42, rel=0.03)
+    assert m["min_normal_force_N"] > 0
+    assert m["max_friction_ratio"] <= scenario.plant.contact.friction
+    assert m["max_abs_torque_Nm"] <= scenario.controller.torque_limit_Nm
+    assert passed(m, friction=scenario.plant.contact.friction)
+
+
 def test_contact_walk_matches_the_library_gait(contact_walk):
     m = contact_walk.metrics
     gait = load_library().gait(0.15)
