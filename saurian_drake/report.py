@@ -79,8 +79,12 @@ def scenario_file(experiment: Experiment, library: str) -> Path:
 
 
 def run_experiment(scenario_path: str, library: str | None = None) -> dict:
-    """Walks one scenario (on `library`, a gait library's name or file, if
-    given); returns its metrics, pass and thinned logs."""
+    """Walks one scenario; returns its metrics, pass and thinned logs.
+
+    With `library` (a gait library's name or file) the scenario walks on that
+    library, with the trajectory generator of the library's nominal walk
+    (`NOMINAL_SCENARIOS`; the experiments' files leave both at the defaults).
+    """
     logging.disable(logging.WARNING)
     from saurian_drake.analysis import station_states, step_records, theta_series
     from saurian_drake.scenario import load_scenario
@@ -89,9 +93,11 @@ def run_experiment(scenario_path: str, library: str | None = None) -> dict:
 
     scenario = load_scenario(scenario_path)
     if library is not None:
-        scenario = dataclasses.replace(
-            scenario, gait=dataclasses.replace(scenario.gait, library=library)
+        nominal = load_scenario(DIAGRAMS / NOMINAL_SCENARIOS.get(library, "walk.yaml"))
+        gait = dataclasses.replace(
+            scenario.gait, library=library, trajectory=nominal.gait.trajectory
         )
+        scenario = dataclasses.replace(scenario, gait=gait)
     result = walk(scenario=scenario)
     if not result.metrics["fell"]:
         result.metrics["closed_loop_stability"] = scenario_stability(scenario)
@@ -275,7 +281,8 @@ _SIDE_INTRO = (
     "Every library whose experiments were run into this folder (`saurian report "
     "--library NAME`); `efficient` walks at its least-effort speed, `paper` at the "
     f"paper's {PAPER_SPEED_MPS} m/s (its nominal walk passes only within "
-    f"{PAPER_SPEED_TOLERANCE:.0%} of it)."
+    f"{PAPER_SPEED_TOLERANCE:.0%} of it), every experiment with the trajectory "
+    "generator of walk_paper.yaml (a blend of 1/8 s for its shorter steps)."
 )
 
 

@@ -127,3 +127,37 @@ def test_report_refuses_a_campaign_folder_without_results(tmp_path):
     )
     assert run.returncode == 2 and "no results.json" in run.stderr
     assert "Traceback" not in run.stderr and not (tmp_path / "out").exists()
+
+
+def test_report_sets_the_gait_libraries_side_by_side():
+    from saurian_drake.report import (
+        EXPERIMENTS,
+        paper_speed_met,
+        scenario_file,
+        side_by_side,
+    )
+
+    names = [e.name for e in EXPERIMENTS]
+    efficient = {
+        "library": "efficient",
+        "experiments": {n: {"ours": f"e{i}", "passed": True} for i, n in enumerate(names)},
+    }
+    paper = {"library": "paper", "experiments": {names[0]: {"ours": "p0", "passed": False}}}
+    head, rows = side_by_side([efficient, paper])
+    assert head == (
+        "experiment",
+        "the paper",
+        "efficient: ours",
+        "efficient: result",
+        "paper: ours",
+        "paper: result",
+    )
+    assert len(rows) == len(EXPERIMENTS)
+    assert rows[0] == (names[0], EXPERIMENTS[0].paper, "e0", "pass", "p0", "FAIL")
+    assert rows[1][2:] == ("e1", "pass", "—", "—")  # not run on the paper library
+    # The nominal walk of each library, and the paper's speed criterion (±3 %).
+    assert scenario_file(EXPERIMENTS[0], "efficient").name == "walk.yaml"
+    assert scenario_file(EXPERIMENTS[0], "paper").name == "walk_paper.yaml"
+    assert scenario_file(EXPERIMENTS[1], "paper").name == EXPERIMENTS[1].scenario
+    assert paper_speed_met(0.408) and paper_speed_met(0.432)
+    assert not paper_speed_met(0.406) and not paper_speed_met(0.434)

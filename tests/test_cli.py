@@ -201,6 +201,13 @@ def test_gaits_shows_either_library_by_name_or_file(capsys):
     one_error_line(capsys, "--library", "quick", "efficient, paper")
 
 
+def test_report_on_an_unknown_library_is_one_line_before_any_walk(tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["report", "--library", "fast", "--output", str(out)]) == 2
+    one_error_line(capsys, "--library", "fast", "efficient, paper")
+    assert not out.exists()
+
+
 def test_a_step_length_outside_the_library_names_the_file(tmp_path, capsys):
     path = tmp_path / "far.yaml"
     path.write_text("gait: {step_length_m: 0.30}\n")
