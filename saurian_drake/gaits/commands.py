@@ -259,6 +259,11 @@ def format_table(library: GaitLibrary) -> str:
         f"surface fit error (max over the library): {s.max_error_rad:.4f} rad "
         f"(per joint {np.array2string(s.max_error_per_joint_rad, precision=4)}); "
         f"Θ± fits {s.max_theta_range_error_rad:.1e} rad"
+        + (
+            "; the surfaces interpolate the gaits in sl (0 there by construction)"
+            if s.coefficients.shape[-1] >= len(library.gaits)
+            else ""
+        )
     )
     return "\n".join(rows)
 
