@@ -206,7 +206,7 @@ def bench(
     scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000, repeats: int = 3
 ) -> dict:
     scenario = load_scenario(scenario_path)
-    library = load_library()
+    library = load_library(scenario.gait.library)
     walking = build_walking_diagram(scenario, library=library)
     # The walk and the bare station alternate, and each keeps its fastest
     # run: what a shared machine's load adds is noise, not cost.

@@ -182,7 +182,7 @@ def build_walking_diagram(
     pushes the hip. The monitor ends the run after `steps` exchanges
     (default: the scenario's) or a fall.
     """
-    library = library or load_library()
+    library = library or load_library(scenario.gait.library)
     lo, hi = library.surfaces.step_length_range_m
     schedule = scenario.gait.step_length_schedule
     targets = [(n, getattr(scenario.gait, n)) for n in ("step_length_m", "initial_step_length_m")]
@@ -350,7 +350,7 @@ def walk(
     With `hardware`, the station is the CAN branch (see build_walking_diagram);
     its robot is not set to the initial state (it is where it is).
     """
-    library = library or load_library()
+    library = library or load_library(scenario.gait.library)
     steps = steps if steps is not None else scenario.steps
     walking = build_walking_diagram(
         scenario,
@@ -525,6 +525,14 @@ def summary_line(m: dict, output: Path) -> str:
         if changes
         else ""
     )
+    theirs = m.get("paper")  # the paper's figures, beside ours
+    paper = (
+        f" (the paper: {theirs['speed_mps']} m/s, C_T {theirs['cost_of_transport']}, |λ(Φ)| "
+        + ", ".join(map(str, theirs["closed_loop_eigenvalues_abs"]))
+        + ")"
+        if theirs
+        else ""
+    )
     return (
         f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
         f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
@@ -532,7 +540,8 @@ def summary_line(m: dict, output: Path) -> str:
         f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
         f"min F_v {number('min_normal_force_N', '.1f')} N, "
         f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
-        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}{settled}; "
+        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}{paper}"
+        f"{settled}; "
         f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
     )
 
