@@ -117,14 +117,43 @@ def _put(destination, start, source):
         destination[start + i] = source[i]
 
 
+# The robot's kernels, which `control_tick` calls: bound (before its first
+# compilation) by the first ControlTick, see `_bind_kernels`.
+_mass_terms = _bias_terms = None
+
+
+def _bind_kernels() -> None:
+    """The robot's kernels, bound for `control_tick`."""
+    global _mass_terms, _bias_terms
+    module = kernels.load_kernels()
+    _mass_terms, _bias_terms = module.mass_terms, module.bias_terms
+
+
 @jit
-def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, scales,
-                 theta_poly, segments):  # fmt: skip
+def model_terms(q, p, rotor_kg_m2):
+    """The kernels' mass terms at q (link scales p), with the drives'
+    reflected inertia on each actuated joint's diagonal of M, as the plant's
+    `JointActuator` adds it."""
+    terms = np.empty(kernels.TERMS_SIZE)
+    _mass_terms(q, p, terms)
+    for i in range(3, 7):
+        terms[kernels.M.start + i * (kernels.NUM_V + 1)] += rotor_kg_m2
+    return terms
+
+
+@jit
+def control_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, theta_poly,
+                 segments):  # fmt: skip
     """One control tick, in place on the state x (outputs, then memory).
 
     `inputs` is [measured state (14), generalized contact forces (7), target
-    step length]; `terms` and `bias` the kernels' at the measured state.
+    step length]; the kernels are evaluated here, at the measured state with
+    the link scales p (one call of compiled code a tick: a wrapper around it
+    would cost its own link of every callee, about 1 s of a cold start).
     """
+    terms = model_terms(inputs, p, parameters[_ROTOR])
+    bias = np.empty(kernels.BIAS_SIZE)
+    _bias_terms(inputs, inputs[7:14], p, bias)
     y, tau_c, sl_target = inputs[:14], inputs[14:21], inputs[21]
     out, memory = x[:OUTPUTS_SIZE], x[OUTPUTS_SIZE:]
     previous_y = memory[PREVIOUS_STATE]
@@ -217,42 +246,6 @@ def control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, s
     _put(memory, PREVIOUS_TERMS.start, terms)
 
 
-# The robot's kernels, which `measured_tick` calls: bound (before its first
-# compilation) by the first ControlTick, see `_bind_kernels`.
-_mass_terms = _bias_terms = None
-
-
-def _bind_kernels() -> None:
-    """The robot's kernels, bound for `measured_tick`."""
-    global _mass_terms, _bias_terms
-    module = kernels.load_kernels()
-    _mass_terms, _bias_terms = module.mass_terms, module.bias_terms
-
-
-@jit
-def model_terms(q, p, rotor_kg_m2):
-    """The kernels' mass terms at q (link scales p), with the drives'
-    reflected inertia on each actuated joint's diagonal of M, as the plant's
-    `JointActuator` adds it."""
-    terms = np.empty(kernels.TERMS_SIZE)
-    _mass_terms(q, p, terms)
-    for i in range(3, 7):
-        terms[kernels.M.start + i * (kernels.NUM_V + 1)] += rotor_kg_m2
-    return terms
-
-
-@jit
-def measured_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, theta_poly,
-                  segments):  # fmt: skip
-    """The kernels at the measured state (link scales p), then `control_tick`:
-    one call of compiled code a tick."""
-    terms = model_terms(inputs, p, parameters[_ROTOR])
-    bias = np.empty(kernels.BIAS_SIZE)
-    _bias_terms(inputs, inputs[7:14], p, bias)
-    control_tick(t, inputs, has_forces, lagged, terms, bias, x, parameters, c, scales,
-                 theta_poly, segments)  # fmt: skip
-
-
 class ControlTick(LeafSystem):
     """The compound controller's sampled computation (inside CompoundController).
 
@@ -266,7 +259,7 @@ class ControlTick(LeafSystem):
         - state (the outputs, `OUTPUTS_SIZE`, then the memory, `MEMORY_SIZE`)
 
     One input and one state vector, so that a tick costs one port evaluation
-    and one call of compiled code (`measured_tick`, the kernels included).
+    and one call of compiled code (`control_tick`, the kernels included).
     """
 
     def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
@@ -337,7 +330,7 @@ class ControlTick(LeafSystem):
         else:  # none yet: the first tick starts the step
             memory[T0] = np.nan
         warm = state.copy()
-        measured_tick(
+        control_tick(
             0.0, np.concatenate([y, np.zeros(7), [step_length_m]]), self._has_forces,
             self._lagged, self._p, warm, *self._constants,
         )  # fmt: skip
@@ -348,7 +341,7 @@ class ControlTick(LeafSystem):
 
     def _update(self, context, discrete_state):
         # Every Python call here costs about 0.3-1 µs: this is all of them.
-        measured_tick(
+        control_tick(
             context.get_time(), self._inputs.Eval(context), self._has_forces, self._lagged,
             self._p, discrete_state.get_mutable_value(0), *self._constants,
         )  # fmt: skip
