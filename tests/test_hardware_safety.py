@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from saurian_drake.hardware import signals
 from saurian_drake.hardware.config import JOINTS, drive_of
 from saurian_drake.hardware.protocol import (
     CAN_ERR_BUSOFF,
@@ -29,7 +30,12 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
-from saurian_drake.hardware.signals import Interrupted, raise_on_signals, raised_signal
+from saurian_drake.hardware.signals import (
+    Interrupted,
+    last_scope_signal,
+    raise_on_signals,
+    raised_signal,
+)
 from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
 from saurian_drake.hardware.transport import CanTransport
 from tests.test_hardware_interface import (
@@ -418,7 +424,8 @@ def test_a_signal_swallowed_by_another_error_is_still_known():
     """A signal that lands while a C extension converts arguments reaches
     Python as that call's TypeError (pybind's "incompatible function
     arguments"); the command asks `raised_signal` so that it still exits as
-    the signal says (143 for SIGTERM), not as an internal error."""
+    the signal says (143 for SIGTERM), not as an internal error; a transport
+    after the scope no longer sees it."""
     with raise_on_signals():
         try:
             os.kill(os.getpid(), signal.SIGTERM)
@@ -427,5 +434,29 @@ def test_a_signal_swallowed_by_another_error_is_still_known():
         except Interrupted:
             pass  # swallowed, as the conversion does
         assert raised_signal() is not None and raised_signal().exit_code == 143
+    assert raised_signal() is None  # the scope's end clears it ...
+    assert last_scope_signal().exit_code == 143  # ... for the command to read
     with raise_on_signals():  # a new scope starts clean
         assert raised_signal() is None
+
+
+def _signal_now(signum):
+    os.kill(os.getpid(), signum)
+    for _ in range(1000):  # the handler runs between bytecodes
+        time.sleep(0)
+
+
+def test_repeats_of_a_signal_do_not_raise_again_while_the_run_unwinds(monkeypatch):
+    """The first signal raises; repeats within REPEAT_WINDOW_S are recorded
+    only (an exception raised again could cut the unwinding short anywhere);
+    a signal after the window, a person pressing Ctrl-C again, raises again."""
+    with raise_on_signals():
+        with pytest.raises(Interrupted):
+            _signal_now(signal.SIGINT)
+        for _ in range(5):  # the rest of a burst: no exception
+            _signal_now(signal.SIGINT)
+        _signal_now(signal.SIGTERM)
+        assert raised_signal().exit_code == 130  # the first names the run's end
+        monkeypatch.setattr(signals, "REPEAT_WINDOW_S", 0.0)
+        with pytest.raises(Interrupted):
+            _signal_now(signal.SIGINT)

@@ -16,7 +16,7 @@ from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.hardware import loopback
 from saurian_drake.hardware.budget import bus_loads, overloaded
 from saurian_drake.hardware.config import JOINTS, bus_of, check_hardware, drive_of
-from saurian_drake.hardware.signals import Interrupted, raised_signal
+from saurian_drake.hardware.signals import Interrupted, last_scope_signal
 from saurian_drake.hardware.transport import CanFault
 
 log = logging.getLogger(__name__)
@@ -152,9 +152,9 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         except (SaurianError, Interrupted):
             raise
         except Exception as e:  # a signal's exception may surface as another error
-            if raised_signal() is None:
+            if last_scope_signal() is None:
                 raise
-            raise raised_signal() from e
+            raise last_scope_signal() from e
     except Interrupted as e:
         fault = _fault_of(session)
         after = f" (after the safe stop: {fault})" if fault and e.reason not in fault else ""

@@ -2,7 +2,8 @@
 
 - `raise_on_signals()` (the scope of a hardware session) makes each of the
   three signals raise `Interrupted`, a KeyboardInterrupt that names its
-  signal: the run unwinds through the transports' safe stop exactly as on
+  signal (repeats within `REPEAT_WINDOW_S` of the first are only recorded):
+  the run unwinds through the transports' safe stop exactly as on
   Ctrl-C, and the command exits with 128 + the signal's number (130, 143,
   129) and its name.
 - `deferred_signals()` (the scope of a safe stop) only records them: no
@@ -19,6 +20,7 @@ nature, so the deferral's state is this module's.
 import contextlib
 import signal
 import threading
+import time
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -40,21 +42,44 @@ class Interrupted(KeyboardInterrupt):
         return "interrupted (SIGINT)" if self.signum == signal.SIGINT else f"terminated by {name}"
 
 
-# The signals raised in the current `raise_on_signals` scope, first first.
-# A signal's exception can surface as another error: raised while a C
-# extension converts arguments, pybind reports a TypeError instead; the
-# command asks `raised_signal()` to still exit as the signal says.
+# The signals raised in the current `raise_on_signals` scope, first first,
+# and those of the last scope that ended. A signal's exception can surface as
+# another error: raised while a C extension converts arguments, pybind
+# reports a TypeError instead; the transport (within the scope) asks
+# `raised_signal()`, the command (after it) `last_scope_signal()`, to still
+# name the signal.
 _RAISED: list[int] = []
+_LAST_SCOPE: list[int] = []
+
+
+# Repeats of a signal within this time of the first (a burst of Ctrl-C, a
+# supervisor's SIGTERM then SIGINT) only add to `_RAISED`: the run is already
+# unwinding, and an exception raised again could cut its unwinding short
+# anywhere (in contextlib's code between two cleanups, say). A later one,
+# a person pressing Ctrl-C again, raises again.
+REPEAT_WINDOW_S = 0.5
+_FIRST_AT = [0.0]
 
 
 def _raise(signum, frame):
+    now = time.monotonic()
+    if _RAISED and now - _FIRST_AT[0] < REPEAT_WINDOW_S:
+        _RAISED.append(signum)
+        return
+    if not _RAISED:
+        _FIRST_AT[0] = now
     _RAISED.append(signum)
     raise Interrupted(signum)
 
 
 def raised_signal() -> Interrupted | None:
-    """The first signal raised in this scope, as its Interrupted, or None."""
+    """The first signal raised in the current scope, as its Interrupted, or None."""
     return Interrupted(_RAISED[0]) if _RAISED else None
+
+
+def last_scope_signal() -> Interrupted | None:
+    """The first signal raised in the last scope that ended, or None."""
+    return Interrupted(_LAST_SCOPE[0]) if _LAST_SCOPE else None
 
 
 class _Deferral:
@@ -93,6 +118,8 @@ def raise_on_signals():
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        _LAST_SCOPE[:] = _RAISED
+        _RAISED.clear()
 
 
 @contextlib.contextmanager
