@@ -150,6 +150,12 @@ def _has_sensing(s: Sensing) -> bool:
     )
 
 
+def adds_state(a: Actuators) -> bool:
+    """Whether the effects add state that a robot's [q, v] does not carry: a
+    sensing delay, noise, quantization, or a rotor body of its own."""
+    return has_transmission(a) or _has_sensing(a.sensing) or a.sensing.quantize_torque
+
+
 def is_ideal(a: Actuators) -> bool:
     """True when no effect is on (the station is then today's)."""
     return not (

@@ -53,6 +53,7 @@ from scipy.optimize import brentq
 from tqdm import tqdm
 
 from saurian_drake import kernels
+from saurian_drake.actuators import adds_state
 from saurian_drake.analysis import PAPER
 from saurian_drake.dynamics import pinned_model
 from saurian_drake.errors import SaurianError
@@ -284,6 +285,12 @@ class ClosedLoopMap:
             raise StabilityError("the Poincaré map needs a loop without torque impulses")
         if scenario.gait.step_length_schedule:
             raise StabilityError("the Poincaré map needs one target (no step-length schedule)")
+        if adds_state(scenario.plant.actuators):
+            raise StabilityError(
+                "the Poincaré map needs a robot whose state is [q, v] (plant.actuators: a "
+                "sensing delay, noise, quantization or a compliant drive add state it does "
+                "not carry)"
+            )
 
     # ---- the lift -------------------------------------------------------------
     def _soles(self, q_s):

@@ -9,7 +9,7 @@ from pydrake.systems.analysis import Simulator
 from saurian_drake.campaign import passed
 from saurian_drake.hardware.config import DriveRanges
 from saurian_drake.hardware.protocol import FIELD_BITS, POSITION_BITS, float_to_uint, uint_to_float
-from saurian_drake.model import ACTUATED_JOINTS
+from saurian_drake.model import ACTUATED_JOINTS, STATION_JOINTS
 from saurian_drake.scenario import Scenario, load_scenario
 from saurian_drake.station import MakeSaurianStation, set_station_state
 from saurian_drake.walk import walk
@@ -88,9 +88,8 @@ def test_the_controllers_model_adds_the_plants_reflected_inertia():
         compound.model_terms(Q_AIR, p, gear**2 * rotor) - compound.model_terms(Q_AIR, p, 0.0)
     )[kernels.M].reshape(7, 7)
     np.testing.assert_allclose(model_added, np.diag([0, 0, 0] + 4 * [gear**2 * rotor]), atol=1e-15)
-    np.testing.assert_allclose(
-        np.sort(np.diag(model_added)), np.sort(np.diag(plant_added)), atol=1e-12
-    )
+    v = [dut.GetJointByName(name).velocity_start() for name in STATION_JOINTS]
+    np.testing.assert_allclose(model_added, plant_added[np.ix_(v, v)], atol=1e-12)
 
 
 STEP_S = 1e-4  # a fine step: the scheme's own dissipation is small

@@ -174,6 +174,7 @@ def test_measured_steps_settle_to_each_target_within_three_steps_and_5_mm(schedu
         assert settled.max() < 0.005, (start, error[start:stop])
     # The recorded figures say the same.
     for change in m["step_length_settling"]:
+        assert change["steps_to_settle"] is not None, change  # settled at all
         assert change["steps_to_settle"] <= 3 and abs(change["final_error_m"]) < 0.005
     np.testing.assert_allclose(step_records(result.logs)[:-1, 3], lengths, atol=1e-3)
 

@@ -178,6 +178,7 @@ def test_stability_json_per_gait(capsys, rigid_fixed_point):
         (["stability", str(DIAGRAMS / "slopes.yaml")], "level ground"),
         (["stability", str(DIAGRAMS / "torque_impulse.yaml")], "impulses"),
         (["stability", str(DIAGRAMS / "step_length_changes.yaml")], "step-length schedule"),
+        (["stability", str(DIAGRAMS / "physical.yaml")], "plant.actuators"),
         (["stability", "--step-lengths", "0.3"], "outside the gait library's range"),
         (["stability", "--plant", "soft"], "--plant"),
     ],

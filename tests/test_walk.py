@@ -135,3 +135,32 @@ def test_walk_cli_writes_its_outputs_and_reports_a_fall(tmp_path):
     n = len(log["t"])
     assert log["hip_xz"].shape == (n, 2) and log["foot_forces"].shape == (n, 2, 2)
     assert log["joints"].shape == log["torques"].shape == log["references"].shape == (n, 4)
+
+
+@pytest.mark.parametrize("touching, expected", [(1.0, "fall: a link other than a foot"), (0.0, "")])
+def test_the_monitor_ends_the_walk_when_a_link_other_than_a_foot_touches(touching, expected):
+    """A non-foot body on the ground (the station's count) is a fall, seen
+    within the monitor's contact period; none, and the walk goes on."""
+    from pydrake.systems.analysis import Simulator
+
+    from saurian_drake.terrain import make_profile
+    from saurian_drake.walk import WalkMonitor
+
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    dut = WalkMonitor(
+        steps=20, limits=scenario.fall, profile=make_profile(scenario.terrain), check_nonfoot=True
+    )
+    context = dut.CreateDefaultContext()
+    upright = np.zeros(14)
+    upright[1] = 0.8  # the hip well above the ground, the torso upright
+    dut.GetInputPort("measured_state").FixValue(context, upright)
+    dut.GetInputPort("gait_phase").FixValue(context, [0.0, 0.0, 3.0])
+    dut.GetInputPort("nonfoot_contact").FixValue(context, [touching])
+    simulator = Simulator(dut, context)
+    simulator.Initialize()
+    status = simulator.AdvanceTo(0.35)
+    assert status.message().startswith(expected)
+    if touching:
+        assert context.get_time() <= WalkMonitor.CONTACT_PERIOD_S + 1e-9
+    else:
+        assert context.get_time() == pytest.approx(0.35)

@@ -116,7 +116,8 @@ class CanHardwareInterface(LeafSystem):
     # ---- events ---------------------------------------------------------
 
     def _start(self, context, discrete_state):
-        if not self._transport.is_open:
+        in_session = self._transport.is_open  # hardware_session opened it
+        if not in_session:
             log.warning(
                 "the CAN station was built outside hardware_session(): "
                 "a normal end leaves the drives in motor mode until exit"
@@ -147,9 +148,9 @@ class CanHardwareInterface(LeafSystem):
         book[_JOINTS_AT_CHANGE] = measured[3:7]
         discrete_state.set_value(self._measured, measured)
         discrete_state.set_value(self._book, book)
-        if self.timing.realtime:
+        if self.timing.realtime and in_session:
             # What exists now lives for the run: no collection scans it again
-            # (a full one takes tens of ms; see hardware.station).
+            # (a full one takes tens of ms); the session's end unfreezes it.
             gc.freeze()
         return EventStatus.Succeeded()
 

@@ -353,6 +353,8 @@ def run_case(case: Case, scale: float = 1.0, duration_s: float = RUN_S) -> Outco
                 message = simulator.AdvanceTo(duration_s).message()
         except KeyboardInterrupt:
             message = "interrupted"
+        except RuntimeError as e:  # the start failed (Drake reports its event's status)
+            message = str(e).strip().splitlines()[-1]
     if case.fault is not None:
         began, note = emulator.fault_time, "the run stopped before the fault acted"
     elif case.host is not None:
@@ -376,10 +378,13 @@ def held_schedule(duration_s: float = 2.0, scale: float = 1.0) -> tuple[str, dic
     """(status message, timing summary, per-tick arrays) of the station held in real time."""
     scenario, x0 = realtime_scenario(scale=scale)
     with EmulatorProcess(scenario, initial_state=x0):
-        with hardware_session() as session:
-            simulator = Simulator(held_station(scenario))
-            simulator.Initialize()
-            message = simulator.AdvanceTo(duration_s).message()
+        try:
+            with hardware_session() as session:
+                simulator = Simulator(held_station(scenario))
+                simulator.Initialize()
+                message = simulator.AdvanceTo(duration_s).message()
+        except RuntimeError as e:  # the start failed (Drake reports its event's status)
+            message = str(e).strip().splitlines()[-1]
     timing = session.interfaces[0].timing
     return message or (session.fault or ""), timing.summary(), timing.arrays()
 

@@ -112,6 +112,7 @@ def raise_on_signals():
         yield
         return
     _RAISED.clear()
+    _LAST_SCOPE.clear()
     previous = {s: signal.signal(s, _raise) for s in SIGNALS}
     try:
         yield
