@@ -131,23 +131,25 @@ def test_the_station_holds_in_real_time():
 
 
 def test_the_heap_is_frozen_while_the_loop_runs(monkeypatch):
-    """A full collection of Python's heap takes tens of ms: in real time the
-    loop runs with the heap frozen (nothing scanned again), and the
-    session's end unfreezes it."""
-    frozen, calls = [], [0]
-    real = CanTransport.exchange
+    """A full collection of Python's heap takes tens of ms: the loop runs
+    with the heap frozen (nothing scanned again), and the session's end
+    unfreezes it (counting the frozen objects walks them all, ~10 ms: once)."""
+    calls, frozen, exchanges = [], [], [0]
+    real_freeze, real_unfreeze, real = gc.freeze, gc.unfreeze, CanTransport.exchange
+    monkeypatch.setattr(gc, "freeze", lambda: (calls.append("freeze"), real_freeze()))
+    monkeypatch.setattr(gc, "unfreeze", lambda: (calls.append("unfreeze"), real_unfreeze()))
 
     def exchange(self, *args, **kwargs):
-        calls[0] += 1
-        if calls[0] == 20:  # once: counting the frozen objects takes ~10 ms
+        exchanges[0] += 1
+        if exchanges[0] == 20:
             frozen.append(gc.get_freeze_count())
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(CanTransport, "exchange", exchange)
-    assert gc.get_freeze_count() == 0
     message, summary, _ = held_schedule(0.05, scale=SCALE)
     assert message == "" and summary["ticks"] >= 49
-    assert frozen[0] > 100_000  # Drake's, numpy's, the diagram's
+    assert calls == ["freeze", "unfreeze"]
+    assert frozen[0] > 0.5 * len(gc.get_objects())  # most of the heap: Drake's, numpy's
     assert gc.get_freeze_count() == 0
 
 

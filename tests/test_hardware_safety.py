@@ -442,14 +442,14 @@ def test_a_signal_swallowed_by_another_error_is_still_known():
 
 def _signal_now(signum):
     os.kill(os.getpid(), signum)
-    for _ in range(1000):  # the handler runs between bytecodes
-        time.sleep(0)
+    time.sleep(0.01)  # interrupted by the signal: its handler runs here
 
 
 def test_repeats_of_a_signal_do_not_raise_again_while_the_run_unwinds(monkeypatch):
     """The first signal raises; repeats within REPEAT_WINDOW_S are recorded
     only (an exception raised again could cut the unwinding short anywhere);
     a signal after the window, a person pressing Ctrl-C again, raises again."""
+    monkeypatch.setattr(signals, "REPEAT_WINDOW_S", 60.0)  # however slow the machine
     with raise_on_signals():
         with pytest.raises(Interrupted):
             _signal_now(signal.SIGINT)
@@ -460,3 +460,21 @@ def test_repeats_of_a_signal_do_not_raise_again_while_the_run_unwinds(monkeypatc
         monkeypatch.setattr(signals, "REPEAT_WINDOW_S", 0.0)
         with pytest.raises(Interrupted):
             _signal_now(signal.SIGINT)
+
+
+def test_the_heap_is_frozen_in_lockstep_too(config, robot, monkeypatch):
+    """Silences count in wall-clock time in lockstep as well, and a full
+    collection of the heap (tens of ms) would outlast a reply deadline: the
+    lockstep loop also runs with the heap frozen, unfrozen at the end."""
+    import gc
+
+    calls = []
+    real_freeze, real_unfreeze = gc.freeze, gc.unfreeze
+    monkeypatch.setattr(gc, "freeze", lambda: (calls.append("freeze"), real_freeze()))
+    monkeypatch.setattr(gc, "unfreeze", lambda: (calls.append("unfreeze"), real_unfreeze()))
+    ticks = []
+    _on_host_exchange(monkeypatch, 5, lambda: ticks.append(list(calls)))
+    message, _, _ = _run(config, np.zeros(4), duration_s=0.01)
+    assert message == ""
+    assert ticks == [["freeze"]]  # frozen before the loop's ticks
+    assert calls == ["freeze", "unfreeze"]

@@ -148,9 +148,10 @@ class CanHardwareInterface(LeafSystem):
         book[_JOINTS_AT_CHANGE] = measured[3:7]
         discrete_state.set_value(self._measured, measured)
         discrete_state.set_value(self._book, book)
-        if self.timing.realtime and in_session:
+        if in_session:
             # What exists now lives for the run: no collection scans it again
-            # (a full one takes tens of ms); the session's end unfreezes it.
+            # (a full one takes tens of ms, beyond a reply deadline, in
+            # lockstep too); the session's end unfreezes it.
             gc.freeze()
         return EventStatus.Succeeded()
 

@@ -20,9 +20,10 @@ ends, however it ends (normal end, fault, exception, Ctrl-C, SIGTERM,
 SIGHUP). Within the session SIGINT, SIGTERM and SIGHUP raise
 `hardware.signals.Interrupted`, and every log record is written by a thread
 of its own (never in the control loop: a blocked stderr cannot hold it up).
-In real time the interface freezes Python's heap when the loop starts (a
-full collection of the ~200,000 objects of Drake, numpy and the diagram
-takes about 65 ms, many periods); the session's end unfreezes it.
+The interface freezes Python's heap when the loop starts (a full
+collection of the ~200,000 objects of Drake, numpy and the diagram takes
+about 65 ms: many periods, and beyond a reply deadline even in lockstep);
+the session's end unfreezes it.
 """
 
 import contextlib
