@@ -1,13 +1,17 @@
 """`saurian bench`: what our systems cost, measured in one run.
 
 - `walk_realtime_factor`: the full walking diagram (station, compound
-  controller, monitor, loggers) over a walk of the given steps;
+  controller, monitor, loggers) over a walk of the given steps (its fastest
+  run);
 - `plant_only_realtime_factor`: the bare station with zero torque over the
-  same simulated time, from the same initial state;
-- `overhead_ratio`: their ratio, the cost of our systems (goal <= 1.5); the
-  walk and the bare station alternate `--repeats` times and each keeps its
-  fastest run (`overhead_ratio_each_run` has every pair);
-- `plant_step_us`: the bare station's µs per 1 ms step;
+  same simulated time, from the same initial state (its fastest run);
+- `overhead_ratio`: their ratio of wall-clock times, the cost of our
+  systems (goal <= 1.5): the median of `--repeats` runs
+  (`overhead_ratio_each_run`), in each of which the walk and the bare
+  station advance in turn by 50 ms of simulated time, so that both see the
+  same machine (a shared machine's speed drifts by tens of % within
+  seconds: runs one after the other gave pairs from 1.03 to 2.35);
+- `plant_step_us`: the bare station's µs per 1 ms step (its fastest run);
 - `tick_us_median`, `tick_us_p99`, `tick_us_max`: one control tick (the
   controller's whole discrete update), timed where the simulator calls it,
   over every tick of a second walk; `tick_us_exchange_max` the slowest tick
@@ -37,7 +41,7 @@ import tempfile
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -59,9 +63,18 @@ from saurian_drake.pinned import (
 )
 from saurian_drake.scenario import load_scenario
 from saurian_drake.station import MakeSaurianStation, set_station_state
-from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
+from saurian_drake.walk import (
+    DEFAULT_SCENARIO,
+    build_walking_diagram,
+    walk,
+    walk_time_limit,
+    walking_simulator,
+)
 
 log = logging.getLogger(__name__)
+
+# How far the walk and the bare station advance in turn (s of simulated time).
+_SLICE_S = 0.05
 
 # Run in a fresh interpreter to time a first compilation.
 _COMPILE_SCRIPT = """
@@ -80,20 +93,43 @@ print(time.perf_counter() - start)
 """
 
 
-def _plant_only_rtf(scenario, q0, v0, duration_s) -> float:
+def _bare_station_simulator(scenario, q0, v0) -> Simulator:
+    """The bare station with zero torque and no hip force, at (q0, v0)."""
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", MakeSaurianStation(scenario))
     for name, size in (("actuation", 4), ("hip_force", 2)):
         source = builder.AddSystem(ConstantVectorSource(np.zeros(size)))
         builder.Connect(source.get_output_port(), station.GetInputPort(name))
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
+    simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
     set_station_state(station, station.GetMyMutableContextFromRoot(context), q0, v0)
-    simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(duration_s)
-    return duration_s / (time.perf_counter() - start)
+    return simulator
+
+
+def _interleaved_seconds(scenario, library, steps: int) -> tuple[float, float, float]:
+    """A walk and the bare station from the same initial state, advanced in
+    turn by `_SLICE_S` of simulated time until the walk ends: the wall-clock
+    seconds of each and the simulated time (s)."""
+    walking = build_walking_diagram(scenario, library=library, steps=steps)
+    walk_sim = walking_simulator(walking, scenario)
+    bare_sim = _bare_station_simulator(scenario, walking.initial_q, walking.initial_v)
+    walk_sim.Initialize()
+    bare_sim.Initialize()
+    end = walk_time_limit(scenario, library, steps)
+    walk_s = bare_s = 0.0
+    t = 0.0
+    while t < end:
+        target = min(t + _SLICE_S, end)
+        start = time.perf_counter()
+        status = walk_sim.AdvanceTo(target)
+        middle = time.perf_counter()
+        t = walk_sim.get_context().get_time()  # earlier if the walk ended
+        bare_sim.AdvanceTo(t)
+        walk_s += middle - start
+        bare_s += time.perf_counter() - middle
+        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+            break
+    return walk_s, bare_s, t
 
 
 def _replayed_rows(logs, samples: int) -> np.ndarray:
@@ -207,28 +243,21 @@ def bench(
 ) -> dict:
     scenario = load_scenario(scenario_path)
     library = load_library(scenario.gait.library)
-    walking = build_walking_diagram(scenario, library=library)
-    # The walk and the bare station alternate, and each keeps its fastest
-    # run: what a shared machine's load adds is noise, not cost.
-    walk_rtf, plant_rtf = [], []
-    for _ in range(repeats):
-        result = walk(scenario=scenario, steps=steps, library=library)
-        m = result.metrics
-        walk_rtf.append(m["realtime_factor"])
-        plant_rtf.append(
-            _plant_only_rtf(scenario, walking.initial_q, walking.initial_v, m["sim_time_s"])
-        )
+    result = walk(scenario=scenario, steps=steps, library=library)  # metrics, logs, warm-up
+    m = result.metrics
+    runs = [_interleaved_seconds(scenario, library, steps) for _ in range(repeats)]
+    ratios = [walk_s / bare_s for walk_s, bare_s, _ in runs]
     ticks, exchanges = _tick_times_us(scenario, library, steps)
-    plant_step_us = 1e6 * scenario.plant.time_step_s / max(plant_rtf)
+    plant_step_us = 1e6 * scenario.plant.time_step_s * min(b / t for _, b, t in runs)
     return {
         "scenario": str(scenario_path),
         "steps": m["steps"],
         "sim_time_s": m["sim_time_s"],
         "repeats": repeats,
-        "walk_realtime_factor": max(walk_rtf),
-        "plant_only_realtime_factor": max(plant_rtf),
-        "overhead_ratio": max(plant_rtf) / max(walk_rtf),
-        "overhead_ratio_each_run": [p / w for p, w in zip(plant_rtf, walk_rtf)],
+        "walk_realtime_factor": max(t / w for w, _, t in runs),
+        "plant_only_realtime_factor": max(t / b for _, b, t in runs),
+        "overhead_ratio": float(np.median(ratios)),
+        "overhead_ratio_each_run": ratios,
         "plant_step_us": plant_step_us,
         "tick_us_median": float(np.median(ticks)),
         "tick_us_p99": float(np.percentile(ticks, 99)),

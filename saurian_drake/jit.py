@@ -20,6 +20,7 @@ _PACKAGE = Path(__file__).resolve().parent
 COMPILED_SOURCES = (
     "jit.py",
     "kernels.py",
+    "falls.py",
     "pinned.py",
     "control/compound.py",
     "control/gpi.py",

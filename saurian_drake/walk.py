@@ -9,7 +9,6 @@ requested number of support-leg exchanges or a fall, and returns a
 
 import dataclasses
 import logging
-import math
 import time
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from saurian_drake.control.compound import CompoundController
 from saurian_drake.disturbances import DisturbanceSource
 from saurian_drake.dynamics import pinned_model
 from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.falls import fall_code, fall_message
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics, post_impact_state
 from saurian_drake.outputs import (
@@ -105,8 +105,9 @@ class WalkMonitor(LeafSystem):
 
     FALL_PREFIX = "fall: "
     # Falls take hundreds of ms; checking every tick would cost a Python
-    # callback per tick. The non-foot check sorts the contact results (about
-    # 50 µs): at 10 Hz it costs 0.5 µs per 1 ms step.
+    # callback per tick. The state check (`falls.fall_code`, compiled) costs
+    # a few µs; the non-foot check sorts the contact results (about 60 µs in
+    # a walk): at 10 Hz it costs 0.6 µs per 1 ms step.
     PERIOD_S = 0.02
     CONTACT_PERIOD_S = 0.1
 
@@ -122,8 +123,9 @@ class WalkMonitor(LeafSystem):
     ):
         super().__init__()
         self._steps = steps
-        self._limits = limits
-        self._profile = profile
+        self._segments = np.ascontiguousarray(profile.segments, dtype=float)
+        self._min_hip_height = float(limits.min_hip_height_m)
+        self._max_torso_pitch = float(limits.max_torso_pitch_rad)
         self._state = self.DeclareVectorInputPort("measured_state", 14)
         self._phase = self.DeclareVectorInputPort("gait_phase", 3)
         self._nonfoot = self.DeclareVectorInputPort("nonfoot_contact", 1)
@@ -133,15 +135,10 @@ class WalkMonitor(LeafSystem):
         self._nothing = EventStatus.DidNothing()
 
     def fall_reason(self, context) -> str | None:
+        """Why the robot at this context has fallen, or None."""
         y = self._state.Eval(context)
-        if not math.isfinite(y.sum()):  # NaN and infinities propagate
-            return "the simulation diverged (non-finite state)"
-        hip_height = y[1] - self._profile.height(float(y[0]))
-        if hip_height < self._limits.min_hip_height_m:
-            return f"hip {hip_height:.3f} m above the ground, below the limit"
-        if abs(y[2]) > self._limits.max_torso_pitch_rad:
-            return f"torso pitch {y[2]:.2f} rad beyond the limit"
-        return None
+        code = fall_code(y, self._segments, self._min_hip_height, self._max_torso_pitch)
+        return fall_message(code, y, self._segments)
 
     def _check(self, context):
         reason = self.fall_reason(context)
@@ -328,6 +325,42 @@ class WalkResult:
     metrics: dict
 
 
+def walking_simulator(
+    walking: WalkingDiagram,
+    scenario: Scenario,
+    *,
+    realtime_rate: float = 0.0,
+    hardware: bool = False,
+) -> Simulator:
+    """The walk's Simulator, its robot at the initial state (not on hardware:
+    the robot is where it is); not initialized."""
+    simulator = Simulator(walking.diagram)
+    if walking.diagram.CreateDefaultContext().num_continuous_states():
+        # The rigid model: error-controlled integration between events.
+        ApplySimulatorConfig(
+            SimulatorConfig(
+                integration_scheme="runge_kutta3",
+                accuracy=1e-6,
+                max_step_size=scenario.controller.period_s,
+            ),
+            simulator,
+        )
+    simulator.set_target_realtime_rate(realtime_rate)
+    context = simulator.get_mutable_context()
+    context.SetAccuracy(1e-6)
+    if not hardware:
+        station_context = walking.station.GetMyMutableContextFromRoot(context)
+        set_station_state(
+            walking.station, station_context, walking.initial_q, walking.initial_v, stance=0
+        )
+    return simulator
+
+
+def walk_time_limit(scenario: Scenario, library, steps: int) -> float:
+    """When a walk that stalls (the hip stops moving forward) ends (s)."""
+    return 2.0 * steps * library.gait(scenario.gait.step_length_m).period_s + 1.0
+
+
 def walk(
     *,
     scenario: Scenario,
@@ -360,28 +393,9 @@ def walk(
         hardware=hardware,
         steps=steps,
     )
-    simulator = Simulator(walking.diagram)
-    if walking.diagram.CreateDefaultContext().num_continuous_states():
-        # The rigid model: error-controlled integration between events.
-        ApplySimulatorConfig(
-            SimulatorConfig(
-                integration_scheme="runge_kutta3",
-                accuracy=1e-6,
-                max_step_size=scenario.controller.period_s,
-            ),
-            simulator,
-        )
-    simulator.set_target_realtime_rate(realtime_rate)
+    simulator = walking_simulator(walking, scenario, realtime_rate=realtime_rate, hardware=hardware)
     context = simulator.get_mutable_context()
-    context.SetAccuracy(1e-6)
-    if not hardware:
-        station_context = walking.station.GetMyMutableContextFromRoot(context)
-        set_station_state(
-            walking.station, station_context, walking.initial_q, walking.initial_v, stance=0
-        )
-    # A walk that stalls (the hip stops moving forward) ends by time.
-    nominal_period = library.gait(scenario.gait.step_length_m).period_s
-    max_time = 2.0 * steps * nominal_period + 1.0
+    max_time = walk_time_limit(scenario, library, steps)
     if record_html is not None:
         meshcat.StartRecording()
     simulator.Initialize()

@@ -164,3 +164,35 @@ def test_the_monitor_ends_the_walk_when_a_link_other_than_a_foot_touches(touchin
         assert context.get_time() <= WalkMonitor.CONTACT_PERIOD_S + 1e-9
     else:
         assert context.get_time() == pytest.approx(0.35)
+
+
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        ({}, None),
+        ({1: np.nan}, "the simulation diverged"),
+        ({9: np.inf}, "the simulation diverged"),
+        ({2: 1.2}, "torso pitch 1.20 rad beyond the limit"),
+        ({2: -1.2}, "torso pitch -1.20 rad beyond the limit"),
+        ({0: 0.95}, None),  # on the lower step, the hip 0.50 m above it
+        ({0: 1.05}, "hip 0.400 m above the ground"),  # on the upper step
+    ],
+)
+def test_the_monitors_state_checks_read_the_ground_under_the_hip(change, expected):
+    """The compiled check against the terrain profile's own height: a 0.1 m
+    stair at x = 1 m, the hip at 0.5 m, the fall limits of the scenario."""
+    from saurian_drake.falls import fall_code, fall_message
+    from saurian_drake.scenario import FallLimits, Stairs, Step
+    from saurian_drake.terrain import make_profile
+
+    limits = FallLimits(min_hip_height_m=0.45, max_torso_pitch_rad=1.0)
+    profile = make_profile(Stairs(steps=[Step(height_m=0.1, length_m=5.0)], start_x_m=1.0))
+    y = np.zeros(14)
+    y[1] = 0.5
+    for i, value in change.items():
+        y[i] = value
+    code = fall_code(y, profile.segments, limits.min_hip_height_m, limits.max_torso_pitch_rad)
+    message = fall_message(code, y, profile.segments)
+    assert (message is None) if expected is None else message.startswith(expected), message
+    if np.isfinite(y).all():  # the compiled ground is the profile's
+        assert (y[1] - profile.height(float(y[0])) < 0.45) == (message or "").startswith("hip")
