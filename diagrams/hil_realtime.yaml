@@ -46,4 +46,14 @@ hardware:
     max_lateness_s: 0.005
     stop_deadline_s: 0.02
   realtime_rate: 1.0
+  # The loop preempts every normal process of the machine, on a CPU of its
+  # own; the emulator's clock on the other (needs root or an rtprio limit:
+  # refused, the run goes on with a warning, and misses deadlines).
+  scheduling:
+    fifo_priority: 50
+    cpus: [0]
+  emulator:
+    scheduling:
+      fifo_priority: 50
+      cpus: [1]
   capture_file: can.log

@@ -265,7 +265,7 @@ def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
 
 def test_sigterm_ends_the_command_in_the_safe_stop_with_143(tmp_path):
     """The command in a process of its own, walking in lockstep; SIGTERM once
-    its capture shows it walking."""
+    its capture shows it walking (4,300 frames)."""
     output = tmp_path / "run"
     command = [sys.executable, "-m", "saurian_drake.cli", "hardware", str(HIL), "--emulate"]
     process = subprocess.Popen(
@@ -276,8 +276,9 @@ def test_sigterm_ends_the_command_in_the_safe_stop_with_143(tmp_path):
         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)},
     )
     capture = output / "can.log"
+    part = output / "can.log.part"  # the frames as they come, 23 bytes each
     deadline = time.monotonic() + 120
-    while not (capture.is_file() and capture.stat().st_size > 200_000):
+    while not (part.is_file() and part.stat().st_size > 100_000):
         assert process.poll() is None and time.monotonic() < deadline, process.communicate()
         time.sleep(0.05)
     process.send_signal(signal.SIGTERM)

@@ -301,6 +301,14 @@ def test_two_buses_of_two_drives_fit():
             lambda c: setattr(c.emulator, "faults", [CorruptBytes(first_byte=2)]),
             "hardware.emulator.faults[0].first_byte",
         ),
+        (
+            lambda c: setattr(c.scheduling, "fifo_priority", 100),
+            "hardware.scheduling.fifo_priority",
+        ),
+        (
+            lambda c: setattr(c.emulator.scheduling, "cpus", [0, 64]),
+            "hardware.emulator.scheduling.cpus",
+        ),
     ],
 )
 def test_inconsistent_configurations_name_their_field(change, field):

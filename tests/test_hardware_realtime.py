@@ -13,13 +13,16 @@ a quiet machine (the README's table), never a test's.
 """
 
 import gc
+import logging
+import os
+import threading
 import time
 import uuid
 
 import numpy as np
 import pytest
 
-from saurian_drake.hardware import timing
+from saurian_drake.hardware import scheduling, timing
 from saurian_drake.hardware.config import JOINTS, drive_of
 from saurian_drake.hardware.emulator import CanRobotEmulator
 from saurian_drake.hardware.protocol import JointScale
@@ -151,6 +154,37 @@ def test_the_heap_is_frozen_while_the_loop_runs(monkeypatch):
     assert calls == ["freeze", "unfreeze"]
     assert frozen[0] > 0.5 * len(gc.get_objects())  # most of the heap: Drake's, numpy's
     assert gc.get_freeze_count() == 0
+
+
+def _fifo_allowed() -> bool:
+    """Whether the OS lets this process's threads take SCHED_FIFO (asked in a
+    thread of its own, which then ends)."""
+    answer = []
+    probe = threading.Thread(target=lambda: answer.append(not scheduling.place(1, [])[1]))
+    probe.start()
+    probe.join()
+    return answer[0]
+
+
+def test_the_loop_runs_where_the_scenario_says_then_returns(monkeypatch, caplog):
+    """hil_realtime.yaml: SCHED_FIFO 50 on CPU 0 while the loop runs (or, where
+    the OS refuses, a warning that says so), and as before after the session."""
+    before, during, real = scheduling.current(), [], CanTransport.exchange
+
+    def exchange(self, *args, **kwargs):
+        if not during:
+            during.append(scheduling.current())
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(CanTransport, "exchange", exchange)
+    with caplog.at_level(logging.WARNING, logger="saurian_drake.hardware.interface"):
+        message, _, _ = held_schedule(0.02, scale=SCALE)
+    assert message == "", message
+    if _fifo_allowed():
+        assert during[0] == scheduling.Placement(os.SCHED_FIFO, 50, frozenset({0}))
+    else:
+        assert "the OS refused SCHED_FIFO priority 50" in caplog.text
+    assert scheduling.current() == before
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])

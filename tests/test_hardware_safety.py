@@ -196,31 +196,46 @@ def test_a_blocked_log_cannot_hold_up_the_loop_or_the_stop(config, robot):
     _last_frames_are_the_safe_stop(robot, config)
 
 
-@pytest.mark.parametrize("trouble", ["raises", "blocks"])
-def test_the_capture_cannot_break_or_block_the_loop_or_the_stop(
-    config, robot, tmp_path, monkeypatch, trouble
-):
-    """From its 40th frame on, the capture's disk is full, or takes 50 ms a write."""
-    real = can.io.CanutilsLogWriter.on_message_received
-    writes = {"n": 0}
-
-    def write(self, msg):
-        writes["n"] += 1
-        if writes["n"] > 40:
-            if trouble == "raises":
-                raise OSError(28, "No space left on device")
-            time.sleep(0.05)
-        return real(self, msg)
-
-    monkeypatch.setattr(can.io.CanutilsLogWriter, "on_message_received", write)
-    message, _, session = _run(config, np.zeros(4), duration_s=0.02, capture_dir=tmp_path)
+def test_a_full_disk_breaks_neither_the_loop_nor_the_stop(config, robot, tmp_path, caplog):
+    """The capture's file on a full disk (its .part is /dev/full): the run and
+    its stop go on, and the capture says why it is missing."""
+    (tmp_path / f"{config.capture_file}.part").symlink_to("/dev/full")
+    with caplog.at_level(logging.WARNING, logger="saurian_drake.hardware.capture"):
+        message, _, session = _run(config, np.zeros(4), duration_s=0.02, capture_dir=tmp_path)
     assert message == "" and session.fault is None
     assert len(robot.commands("h_l")) == 20 + 1
     _last_frames_are_the_safe_stop(robot, config)
-    # The stop's frames came after the last tick's command without waiting
-    # for a write (one takes 50 ms when blocked).
-    last_command = robot.received_at["h_l"][-3]
-    assert robot.last_exit_at() - last_command < 0.045
+    assert "No space left on device" in caplog.text and "frames lost" in caplog.text
+
+
+def test_a_stalled_capture_writer_never_blocks_and_loses_nothing(tmp_path):
+    """Its process stopped (SIGSTOP) while 100,000 frames (2.3 MB, 35 pipes
+    full) are recorded: recording returns all the same; resumed, it writes
+    every frame."""
+    from saurian_drake.hardware.capture import BusCapture
+
+    capture = BusCapture(tmp_path / "run.log", ["a", "b"])
+    os.kill(capture._process.pid, signal.SIGSTOP)
+    frames = 100_000
+
+    def record():
+        for i in range(frames):
+            capture.record_sent(i % 2, 0x100 + i % 7, bytes([i % 256] * 8))
+
+    recorder = threading.Thread(target=record)
+    try:
+        recorder.start()
+        recorder.join(timeout=60)
+        assert not recorder.is_alive(), "recording blocked on a stalled writer"
+        time.sleep(0.2)  # the hand-over thread is now blocked in its write
+    finally:
+        os.kill(capture._process.pid, signal.SIGCONT)
+    capture.stop()
+    assert capture.error is None and capture.lost == 0
+    records = list(can.LogReader(str(tmp_path / "run.log")))
+    assert len(records) == frames and not (tmp_path / "run.log.part").exists()
+    assert [m.channel for m in records[:2]] == ["a", "b"]
+    assert bytes(records[-1].data) == bytes([(frames - 1) % 256] * 8)
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,7 @@ walk modules (the scenario imports it).
 """
 
 import dataclasses
+import os
 import typing
 
 from saurian_drake.errors import ScenarioError
@@ -264,6 +265,21 @@ Fault = typing.Union[
 
 
 @dataclasses.dataclass
+class Scheduling:
+    """Where the OS runs a real-time loop's thread (`hardware.scheduling`).
+
+    Applied in real time only, for the run's loop; refused (no CAP_SYS_NICE),
+    the run goes on as before, with a warning.
+    """
+
+    # SCHED_FIFO priority (1-99): the loop preempts every normal process
+    # the moment it is due; 0 leaves the OS's default policy.
+    fifo_priority: int = 0
+    # The CPUs it may run on, e.g. [0] (empty: any).
+    cpus: typing.List[int] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
 class Emulation:
     """The wire-level emulator (`saurian emulate`, `saurian hardware --emulate`)."""
 
@@ -271,6 +287,9 @@ class Emulation:
     faults: typing.List[Fault] = dataclasses.field(default_factory=list)
     # Seed of the random choices of the faults.
     seed: int = 0
+    # Where its clock's thread runs, free running (the robot's drives have
+    # processors of their own; the emulator shares the host's).
+    scheduling: Scheduling = dataclasses.field(default_factory=Scheduling)
 
 
 @dataclasses.dataclass
@@ -295,6 +314,8 @@ class CanHardware:
     capture_file: str = "can.log"
     # Bus load above which the plan warns (share of the bit rate).
     max_bus_load: float = 0.7
+    # Where the control loop's thread runs, in real time.
+    scheduling: Scheduling = dataclasses.field(default_factory=Scheduling)
     emulator: Emulation = dataclasses.field(default_factory=Emulation)
 
 
@@ -369,6 +390,16 @@ def check_hardware(config: CanHardware, *, period_s: float) -> None:
         )
     if config.capture_file and not config.capture_file.endswith((".log", ".blf")):
         bad("capture_file", f"{config.capture_file!r}: use a .log or .blf name")
+    cpus = os.cpu_count() or 1
+    for where, scheduling in (("scheduling", config.scheduling),
+                              ("emulator.scheduling", config.emulator.scheduling)):  # fmt: skip
+        if not 0 <= scheduling.fifo_priority <= 99:
+            bad(
+                f"{where}.fifo_priority", f"must be 0 (off) or 1-99, got {scheduling.fifo_priority}"
+            )
+        wrong = [c for c in scheduling.cpus if not 0 <= c < cpus]
+        if wrong:
+            bad(f"{where}.cpus", f"{wrong}: this machine has CPUs 0-{cpus - 1}")
     for i, fault in enumerate(config.emulator.faults):
         joint = getattr(fault, "joint", "")
         if joint and joint not in JOINTS:

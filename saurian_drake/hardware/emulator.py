@@ -33,6 +33,7 @@ first acted (`fault_started_at`; a drifting position: when it left the
 joint's limits) and each drive's last "exit motor mode" (`exit_received_at`).
 """
 
+import gc
 import heapq
 import logging
 import multiprocessing
@@ -46,7 +47,8 @@ import can
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake.hardware import loopback
+from saurian_drake.hardware import loopback, scheduling
+from saurian_drake.hardware.capture import BusCapture
 from saurian_drake.hardware.config import (
     JOINTS,
     BusOff,
@@ -76,9 +78,10 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
-from saurian_drake.hardware.transport import BusCapture
 
 log = logging.getLogger(__name__)
+
+loopback.register()
 
 # Boom frames repeat this often (s, wall clock) while the lockstep plant waits.
 _IDLE_BROADCAST_S = 0.02
@@ -214,7 +217,7 @@ class CanRobotEmulator:
                 can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end)
             )
         if self._capture_path is not None:
-            self._capture = BusCapture(self._capture_path)
+            self._capture = BusCapture(self._capture_path, [b.channel for b in self._config.buses])
         # Buses with a file descriptor (loopback, socketcan) are read by the
         # clock's own thread, waiting on all of them at once: no thread
         # switch between a frame and its answer. Others get a reader thread.
@@ -264,15 +267,13 @@ class CanRobotEmulator:
         self._buses[bus].send(msg)
         self.frames_out += 1
         if self._capture is not None:
-            self._capture.record_sent(
-                self._config.buses[bus].channel, msg.arbitration_id, bytes(msg.data)
-            )
+            self._capture.record_sent(bus, msg.arbitration_id, bytes(msg.data))
 
     def _on_frame(self, bus: int, msg: can.Message) -> None:
         with self._lock:
             self.frames_in += 1
             if self._capture is not None:
-                self._capture.record(msg)
+                self._capture.record(bus, msg)
             drive = self._by_address.get((bus, msg.arbitration_id))
             if drive is None or msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
                 return
@@ -452,6 +453,10 @@ class CanRobotEmulator:
         since the step before (right after the drives answered, so that
         stepping never holds up an answer), at mid-period otherwise.
         """
+        if self.free_running:
+            wanted = self._config.emulator.scheduling
+            for what in scheduling.place(wanted.fifo_priority, wanted.cpus)[1]:
+                log.warning("hardware.emulator.scheduling: the OS refused %s", what)
         next_slot = None
         while not self._stopping.is_set():
             with self._lock:
@@ -522,6 +527,9 @@ def _serve(connection, scenario, initial_state, capture_path) -> None:
     except Exception as e:  # reported to the parent, which raises it
         connection.send(("error", f"{type(e).__name__}: {e}"))
         return
+    # What exists now lives for the run: a full collection of it (tens of
+    # ms) would silence every drive beyond the host's reply timeout.
+    gc.freeze()
     connection.send(("ready", None))
     try:
         connection.recv()

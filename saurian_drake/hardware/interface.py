@@ -8,6 +8,7 @@ import time
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+from saurian_drake.hardware import scheduling
 from saurian_drake.hardware.config import JOINTS, CanHardware, drive_of
 from saurian_drake.hardware.protocol import (
     BOOM_LENGTH,
@@ -92,6 +93,8 @@ class CanHardwareInterface(LeafSystem):
         self._command_bounds = [
             watchdog.max_command_ratio * s.drive.max_torque_Nm for s in self._scales
         ]
+        # Where the loop's thread ran before the run (None: not moved).
+        self._placement = None
         # Replies of a drive that came twice in one tick (one of them late).
         self.duplicate_replies = 0
         self.timing = LoopTiming(
@@ -153,7 +156,22 @@ class CanHardwareInterface(LeafSystem):
             # (a full one takes tens of ms, beyond a reply deadline, in
             # lockstep too); the session's end unfreezes it.
             gc.freeze()
+            if self.timing.realtime:
+                self._place_loop()
         return EventStatus.Succeeded()
+
+    def _place_loop(self) -> None:
+        """The loop's thread where `hardware.scheduling` says, until `release_loop`."""
+        wanted = self._config.scheduling
+        self._placement, refused = scheduling.place(wanted.fifo_priority, wanted.cpus)
+        for what in refused:
+            log.warning("hardware.scheduling: the OS refused %s; the loop runs without it", what)
+
+    def release_loop(self) -> None:
+        """The loop's thread back where it was before the run (the session's end)."""
+        if self._placement is not None:
+            scheduling.restore(self._placement)
+            self._placement = None
 
     def _tick(self, context, discrete_state):
         t = context.get_time()

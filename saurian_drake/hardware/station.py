@@ -22,8 +22,9 @@ SIGHUP). Within the session SIGINT, SIGTERM and SIGHUP raise
 of its own (never in the control loop: a blocked stderr cannot hold it up).
 The interface freezes Python's heap when the loop starts (a full
 collection of the ~200,000 objects of Drake, numpy and the diagram takes
-about 65 ms: many periods, and beyond a reply deadline even in lockstep);
-the session's end unfreezes it.
+about 65 ms: many periods, and beyond a reply deadline even in lockstep)
+and, in real time, puts the loop's thread where `hardware.scheduling` says
+(`hardware.scheduling`: SCHED_FIFO, CPUs); the session's end undoes both.
 """
 
 import contextlib
@@ -113,6 +114,8 @@ def hardware_session(capture_dir: Path | None = None):
         stack.enter_context(raise_on_signals())
         stack.enter_context(queued_logging())
         session = HardwareSession(stack, capture_dir)
+        # After the buses' stop and close (an exit stack unwinds backwards).
+        stack.callback(lambda: [i.release_loop() for i in session.interfaces])
         token = _SESSION.set(session)
         try:
             yield session

@@ -13,8 +13,8 @@ round trips, never `send_periodic`.
 
 It is a context manager: leaving it, however that happens, is the safe stop
 (see `safe_stop`; idempotent) and closes the buses. The bus capture
-(python-can's Logger: candump .log or Vector .blf) is written by a thread of
-its own, best effort: it never blocks nor breaks a tick or the stop.
+(`hardware.capture`: candump .log or Vector .blf) is written by a process
+of its own, best effort: it never blocks nor breaks a tick or the stop.
 
 Frames are bytes here; their meaning is `hardware.protocol`'s, their checks
 the interface's.
@@ -25,13 +25,13 @@ import dataclasses
 import logging
 import queue
 import select
-import threading
 import time
 from pathlib import Path
 
 import can
 
 from saurian_drake.hardware import loopback
+from saurian_drake.hardware.capture import BusCapture
 from saurian_drake.hardware.config import JOINTS, CanHardware, bus_of, drive_of
 from saurian_drake.hardware.protocol import (
     CAN_ERR_BUSOFF,
@@ -95,78 +95,6 @@ class StopRecord:
         return [j for j in JOINTS if j in self.not_sent or j in self.not_confirmed]
 
 
-class BusCapture:
-    """Every frame of a run, written by a thread of its own, best effort.
-
-    `record` and `record_sent` only queue: they never block nor raise. A
-    capture that cannot be opened, or whose write fails (a full disk, ...),
-    keeps the reason in `error` (logged once); later frames are counted in
-    `lost`.
-    """
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.error: str | None = None
-        self.lost = 0
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._writer = None
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = can.Logger(str(path))
-        except (OSError, ValueError) as e:
-            self.error = f"cannot be opened: {e}"
-            log.error("bus capture %s %s; the run goes on without it", path, self.error)
-        self._thread = threading.Thread(target=self._write_all, name="saurian-capture", daemon=True)
-        self._thread.start()
-
-    def record(self, msg: can.Message) -> None:
-        """Queues a frame received."""
-        self._queue.put(msg)
-
-    def record_sent(self, channel, arbitration_id: int, data: bytes) -> None:
-        """Queues a frame this end sent, stamped now."""
-        self._queue.put((time.time(), channel, arbitration_id, data))
-
-    def _write_all(self) -> None:
-        while True:
-            item = self._queue.get()
-            if item is None:
-                break
-            if self._writer is None or self.error is not None:
-                self.lost += 1
-                continue
-            if isinstance(item, tuple):
-                stamp, channel, arbitration_id, data = item
-                item = can.Message(
-                    timestamp=stamp,
-                    arbitration_id=arbitration_id,
-                    is_extended_id=False,
-                    data=data,
-                    is_rx=False,
-                    channel=channel,
-                )
-            try:
-                self._writer.on_message_received(item)
-            except Exception as e:  # best effort: whatever the writer raises
-                self.error = f"write failed: {e}"
-                self.lost += 1
-                log.error("bus capture %s: %s; later frames are lost", self.path, e)
-        if self._writer is not None:
-            try:
-                self._writer.stop()
-            except Exception as e:  # best effort, as above
-                log.error("bus capture %s: closing failed: %s", self.path, e)
-
-    def stop(self) -> None:
-        """Writes what is queued (waiting at most a second), then closes."""
-        self._queue.put(None)
-        self._thread.join(timeout=_CAPTURE_CLOSE_S)
-        if self._thread.is_alive():
-            log.warning("bus capture %s: its writer is stuck; its end may be missing", self.path)
-        elif self.lost:
-            log.warning("bus capture %s: %d frames lost (%s)", self.path, self.lost, self.error)
-
-
 def _fileno(bus: can.BusABC) -> int:
     """The bus's file descriptor, -1 if it has none."""
     try:
@@ -192,7 +120,7 @@ class _Inbox(can.Listener):
     def on_message_received(self, msg: can.Message) -> None:
         self._sink.put((self._index, time.monotonic(), msg))
         if self._capture is not None:
-            self._capture.record(msg)
+            self._capture.record(self._index, msg)
 
     def on_error(self, exc: Exception) -> None:
         self._sink.put((self._index, time.monotonic(), exc))
@@ -272,7 +200,7 @@ class CanTransport:
             self._shutdown()
             raise CanFault(f"bus {len(self._buses)} ({name}) cannot be opened: {e}") from e
         if self._capture_path is not None:
-            self._capture = BusCapture(self._capture_path)
+            self._capture = BusCapture(self._capture_path, [b.channel for b in self._config.buses])
         descriptors = [_fileno(bus) for bus in self._buses]
         if all(fd >= 0 for fd in descriptors):
             self._readers = {fd: i for i, fd in enumerate(descriptors)}
@@ -325,7 +253,7 @@ class CanTransport:
         msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
         self._buses[bus_index].send(msg, timeout=timeout)
         if self._capture is not None:
-            self._capture.record_sent(self._config.buses[bus_index].channel, arbitration_id, data)
+            self._capture.record_sent(bus_index, arbitration_id, data)
 
     def _send_by(self, bus_index: int, arbitration_id: int, data: bytes, deadline: float) -> None:
         """Sends one frame, retrying until the deadline (monotonic); else CanFault."""
@@ -386,7 +314,7 @@ class CanTransport:
                     while (msg := self._buses[index].recv(timeout=0.0)) is not None:
                         self._inbox.append((index, time.monotonic(), msg))
                         if self._capture is not None:
-                            self._capture.record(msg)
+                            self._capture.record(index, msg)
                 except (can.CanError, OSError) as e:
                     self._inbox.append((index, time.monotonic(), e))
         return self._inbox.popleft() if self._inbox else None
