@@ -528,3 +528,26 @@ def test_regeneration_reproduces_the_shipped_library(tmp_path):
     np.testing.assert_allclose(
         fresh.surfaces.coefficients, shipped.surfaces.coefficients, atol=1e-6
     )
+
+
+def test_a_speed_out_of_reach_whose_free_gait_cannot_be_pinned_says_so(monkeypatch):
+    """closest_speed: the target fails, the free gait (0.30 m/s) solves, and
+    pinning the speed at 0.30 m/s fails too: one error naming both."""
+    from saurian_drake.gaits import design
+
+    class Free:
+        def evaluate(self, x):
+            return argparse.Namespace(details={"speed": 0.30})
+
+    def fake_design(step_length_m, settings, x0=None):
+        if settings.speed_target_mps is None:
+            return np.zeros(3), Free()
+        raise InfeasibleGaitError(f"speed {settings.speed_target_mps} m/s: KKT failure")
+
+    monkeypatch.setattr(design, "design_gait", fake_design)
+    settings = design.DesignSettings(speed_target_mps=0.42)
+    with pytest.raises(InfeasibleGaitError) as raised:
+        design.closest_speed(0.15, settings)
+    message = str(raised.value)
+    assert "0.420 m/s is out of reach (speed 0.42 m/s" in message
+    assert "free gait's 0.300 m/s failed as a target" in message

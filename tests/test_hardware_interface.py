@@ -162,18 +162,6 @@ class ScriptedRobot(can.Listener):
             bus.shutdown()
 
 
-@pytest.fixture
-def config():
-    return virtual_config()
-
-
-@pytest.fixture
-def robot(config):
-    robot = ScriptedRobot(config)
-    yield robot
-    robot.close()
-
-
 def _last_frames_are_the_safe_stop(robot, config):
     for joint in JOINTS:
         frames = robot.received[joint]

@@ -38,27 +38,9 @@ from saurian_drake.hardware.signals import (
 )
 from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
 from saurian_drake.hardware.transport import CanTransport
-from tests.test_hardware_interface import (
-    ScriptedRobot,
-    _last_frames_are_the_safe_stop,
-    _run,
-    scenario_with,
-    virtual_config,
-)
+from tests.test_hardware_interface import _last_frames_are_the_safe_stop, _run, scenario_with
 
 VirtualBus = can.interfaces.virtual.VirtualBus
-
-
-@pytest.fixture
-def config():
-    return virtual_config()
-
-
-@pytest.fixture
-def robot(config):
-    robot = ScriptedRobot(config)
-    yield robot
-    robot.close()
 
 
 def _zero_commands(config):
@@ -399,8 +381,8 @@ def test_a_command_beyond_twice_the_limit_is_a_controller_fault(config, robot):
             True,
             r"loop overrun: 4 deadline misses in a row \(the last tick took \d+\.\d\d ms",
         ),
-        # (a busy machine's own late tick before the stall is an overrun too)
-        (40e-3, False, r"loop overrun: the tick at t = 0\.0[0-2]\d s started \d+\.\d ms late"),
+        # the tick after the stalled 20th, 40 ms late (less the slot's own)
+        (40e-3, False, r"loop overrun: the tick at t = 0\.020 s started (39|4\d)\.\d ms late"),
     ],
     ids=["1.2 ms every tick", "40 ms once"],
 )

@@ -777,9 +777,15 @@ def closest_speed(
     free = dataclasses.replace(settings, speed_target_mps=None)
     best = design_gait(step_length_m, free, x0=x0)
     reached = float(best[1].evaluate(best[0]).details["speed"])
-    best = design_gait(
-        step_length_m, dataclasses.replace(settings, speed_target_mps=reached), best[0]
-    )
+    try:  # the free gait's own speed, as a constraint: feasible at its solution
+        best = design_gait(
+            step_length_m, dataclasses.replace(settings, speed_target_mps=reached), best[0]
+        )
+    except InfeasibleGaitError as e:
+        raise InfeasibleGaitError(
+            f"sl {step_length_m:.3f} m: {target:.3f} m/s is out of reach ({reason}), and the "
+            f"free gait's {reached:.3f} m/s failed as a target from its own solution ({e})"
+        ) from e
     near, far = reached, target
     while abs(far - near) > tolerance_mps:
         middle = 0.5 * (near + far)
