@@ -9,19 +9,26 @@
 # how much of each the controller takes: diagrams/campaigns/physical.yaml.
 #
 # Sources of the values:
-# - rotor inertia and gear: the AK80-9's spec table (CubeMars, AK Series
-#   Actuator Driver Manual: rotor inertia 607 g·cm², reduction ratio 9:1;
-#   quoted as recalled, not re-checked against the sheet in this project),
-#   so the joint feels 81 × 6.07e-5 = 4.9e-3 kg·m², more than the shin's
-#   own 3.2e-3 kg·m² about the knee;
+# - rotor inertia and gear: the AK80-9 V3 datasheet's 579 g·cm² and 9:1,
+#   as a public system-identification log quotes it (its source given as
+#   https://www.cubemars.com/goods.php?id=982; the sheet itself was not
+#   reachable here); another log takes 604 g·cm², the 607 recalled before
+#   is within 5 % of both. So the joint feels 81 × 5.79e-5 = 4.69e-3
+#   kg·m², more than the shin's own 3.2e-3 kg·m² about the knee. The same
+#   public sources give the AK80-9's MIT ranges as ±12.5 rad, ±50 rad/s,
+#   ±18 N·m (CubeMars manual p. 63, as a driver's tests quote it; the
+#   CAN interface here scales with ±25.64 rad/s, `DriveRanges`), and its
+#   rated and peak torque as 9 and 18 N·m (22 N·m for the V3.0 in one
+#   table); no public source found here gives its backlash or stiffness;
 # - friction: the vendor gives none; quasi-direct-drive actuators of this
 #   class are identified at about 1 % of peak torque in Coulomb friction
 #   (0.15 N·m here) and 0.01-0.02 N·m·s/rad viscous at the joint;
 # - backlash: single-stage planetaries of this class have about 0.2° of
-#   play (3.5 mrad, total);
+#   play (3.5 mrad, total; not from a datasheet of this drive);
 # - stiffness: precision single-stage planetaries of 80 mm are rated about
 #   5-7 N·m/arcmin, 20000 N·m/rad (a 5 N·m torque winds it 0.25 mrad); the
-#   series damping no datasheet gives;
+#   series damping no datasheet gives: 3 N·m·s/rad is a damping ratio of
+#   0.16 (hip) to 0.24 (knee) of the rotor-link mode, an assumption;
 # - sensing: the MIT protocol's own quantization (16-bit position over
 #   ±12.5 rad: 0.38 mrad; 12-bit velocity over ±25.64 rad/s: 12.5 mrad/s;
 #   12-bit torque over ±18 N·m: 8.8 mN·m), one control period of bus
@@ -39,29 +46,38 @@ gait:
 controller:
   roots: [-40, -50, -60, -65, -70, -75]
   period_s: 0.001
-  # The controller's model knows its drives (81 × 6.07e-5 kg·m², the
-  # datasheet's): without it the walk falls after 2 steps; the unchanged
-  # GPI takes up to about 2.4e-3 kg·m² unmodelled (the campaign's table).
-  reflected_inertia_kg_m2: 4.9167e-3
+  # The drives close their own rate loop (the MIT command's kd, at the
+  # top of the AK80-9's kd field, 5 N·m·s/rad): each applies the GPI's
+  # torque at the state the controller measured and resists any departure
+  # from that rate within the period, at every plant step. Without it the
+  # stance foot slips on the compliant drive below (|F_h/F_v| 0.607 even
+  # at a series damping of 4 N·m·s/rad).
+  drive_damping_Nms_per_rad: 5.0
+  # The controller's model knows its drives: their reflected inertia
+  # (81 × 5.79e-5 kg·m², the datasheet's) and what the drive loop adds,
+  # kd·(delay + T/2) = 5 × 1.5e-3 kg·m² (the loop holds the rate measured
+  # one bus delay and half a period before, on average). Without the
+  # rotors the walk falls after 2 steps; the unchanged GPI takes up to
+  # about 2.8e-3 kg·m² unmodelled (the campaign's table).
+  reflected_inertia_kg_m2: 0.01219
 plant:
+  # The transmission's resonance (about 320-510 Hz with the 20000 N·m/rad
+  # mesh) needs a finer plant step than the control period: 0.125 ms, so
+  # the drives' own loop also runs at 8 kHz (real drives run it faster).
+  time_step_s: 0.000125
   actuators:
-    rotor_inertia_kg_m2: 6.07e-5
+    rotor_inertia_kg_m2: 5.79e-5
     gear_ratio: 9.0
     viscous_Nms_per_rad: 0.015
     coulomb_Nm: 0.15
     coulomb_velocity_rad_per_s: 0.05
-    # Backlash (0.2°, 3.5 mrad) and the compliance of the gear are what
-    # this drive class has, and what the controller does not take (README,
-    # "The physical robot"; the campaign's table): a soft spring puts the
-    # rotor-link resonance in the controller's band; a stiff one (20000
-    # N·m/rad, needing a 0.125 ms plant step) walks only with a series
-    # damping of at least 2.1 N·m·s/rad, which no datasheet gives; the
-    # backlash it takes is 0.25 mrad. They stay off here until the
-    # controller closes that part of the loop on the drive; set them to see
-    # it fall:
+    stiffness_Nm_per_rad: 20000.0
+    damping_Nms_per_rad: 3.0
+    # Backlash (0.2°, 3.5 mrad) is what this drive class has, and what the
+    # controller still does not take, with the drive loop or without
+    # (README, "The physical robot"; the campaign's table): the drive loop
+    # raises what it takes from 0.25 to 0.56 mrad. Set it to see it fail:
     #   backlash_rad: 0.0035
-    #   stiffness_Nm_per_rad: 20000.0   # with plant.time_step_s: 0.000125
-    #   damping_Nms_per_rad: 1.0
     sensing:
       quantize_encoders: true
       quantize_torque: true

@@ -16,6 +16,14 @@ all of them off the station is built exactly as without this module.
   whole control periods, white noise with a seed; the torque command's 12
   bits.
 - The boom: its mass felt at the hip and friction on the hip's travel.
+- The drives' own rate loop (`controller.drive_damping_Nms_per_rad` > 0):
+  the MIT command's kd at the drive's rate, every plant step, on the motor's
+  own rate, with v_des the rates the controller measured at its latest tick
+  (held over the period): each drive applies τ + kd·(q̇_measured - q̇_motor),
+  the controller's torque at the state it measured, and resists every
+  departure from that state's rate within the period. To the controller
+  that is an inertia of about kd·(delay + T/2) on each joint, which its
+  model may add (`controller.reflected_inertia_kg_m2`).
 
 The forces (friction, transmission) are one Python system of the plant's
 state and each quantization another, vectorized (Drake's primitives have no
@@ -33,7 +41,13 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint, SpatialInertia, UnitInertia
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.primitives import Adder, DiscreteTimeDelay, MatrixGain
+from pydrake.systems.primitives import (
+    Adder,
+    DiscreteTimeDelay,
+    MatrixGain,
+    PassThrough,
+    ZeroOrderHold,
+)
 
 from saurian_drake.errors import ScenarioError
 from saurian_drake.hardware.config import DriveRanges
@@ -121,6 +135,7 @@ NON_NEGATIVE_FIELDS = {
     "mass_kg",
     "viscous_Ns_per_m",
     "coulomb_N",
+    "drive_damping_Nms_per_rad",
 }
 
 # Explicit forces are stable at the step h while their stiffness (or slope)
@@ -139,6 +154,11 @@ def has_transmission(a: Actuators) -> bool:
 
 def _has_forces(a: Actuators) -> bool:
     return has_transmission(a) or a.coulomb_Nm > 0 or a.boom.coulomb_N > 0
+
+
+def drive_damping(scenario) -> float:
+    """The drives' own loop's kd (joint side, N·m·s/rad); 0: pure torque."""
+    return scenario.controller.drive_damping_Nms_per_rad
 
 
 def _has_sensing(s: Sensing) -> bool:
@@ -248,6 +268,41 @@ def check_actuators(plant_config) -> None:
         )
 
 
+def check_drive_loop(scenario) -> None:
+    """Raises ScenarioError("field 'controller.drive_damping_Nms_per_rad': why")
+    when the drives' loop cannot run: beyond what a drive's MIT kd field
+    carries (its range, joint side: G²·kd_max), a plant without drives, or a
+    kd the drive's sampled loop (one plant step) cannot hold on what it
+    drives, the rotor of a compliant drive or the lightest joint (kd·h/J at
+    most 1; a sampled rate loop on an inertia diverges at 2)."""
+    kd = drive_damping(scenario)
+    if kd == 0:
+        return
+    field = "field 'controller.drive_damping_Nms_per_rad'"
+    for drive in scenario.hardware.drives:
+        top = drive.gear_ratio**2 * drive.ranges.kd_Nms_per_rad[1]
+        if kd > top:
+            raise ScenarioError(
+                f"{field}: {kd:g} N·m·s/rad is beyond what drive {drive.joint}'s MIT kd "
+                f"field carries ({top:g} N·m·s/rad at the joint: "
+                "hardware.drives[].ranges.kd_Nms_per_rad times gear_ratio²)"
+            )
+    config = scenario.plant
+    if config.kind != "contact":
+        raise ScenarioError(f"{field}: only the contact plant models the drives' own loop")
+    a = config.actuators
+    reflected = a.gear_ratio**2 * a.rotor_inertia_kg_m2
+    link, _ = _inertias(config.model.key())
+    inertia = reflected if has_transmission(a) else link + reflected
+    h = config.time_step_s
+    if kd * h / inertia > _MAX_DAMPING_H:
+        raise ScenarioError(
+            f"{field}: {kd:g} N·m·s/rad on {inertia:.3g} kg·m² gives kd·h/J = "
+            f"{kd * h / inertia:.2f} with the drive's {h:g} s step (at most "
+            f"{_MAX_DAMPING_H}): lower it or plant.time_step_s"
+        )
+
+
 def quantized(x, lo: float, hi: float, bits: int):
     """x on the grid of an n-bit field over [lo, hi], as `protocol.float_to_uint`
     then `uint_to_float` (numbers or arrays)."""
@@ -291,24 +346,37 @@ class Quantizer(LeafSystem):
 
 
 class DriveForces(LeafSystem):
-    """Coulomb friction and the transmissions' torques, from the plant's state.
+    """Coulomb friction, the transmissions' torques and the drives' own loop,
+    from the plant's state.
 
     .. pydrake_system::
 
         name: DriveForces
         input_ports:
         - state (the plant's q, v)
+        - torque_command (4: [h_l, h_r, k_l, k_r], N·m; with a drive loop)
+        - drive_velocity (4: the MIT command's v_des of the same, the rates
+          measured at the latest tick, rad/s; with a drive loop)
         output_ports:
         - generalized_forces (the plant's velocities: N·m on joints, N on
           the boom's travel and height)
+        - drive_torque (4: the torque each drive applies, N·m; with a
+          drive loop)
 
     Coulomb friction -F_c·tanh(v/v_s) on `coulomb` (velocity indices); each
     transmission (link and rotor indices) passes τ = k·d + c·ḋ to the link
     and -τ to the rotor, with d the rotor-link angle beyond half the
-    backlash (and no damping within it).
+    backlash (and no damping within it). The drive loop (`drive`: the
+    velocity indices of the drives' motor joints in station order, kd and
+    the torque limit) is the MIT mode's kd evaluated at every plant step on
+    the motor's own rate: each drive applies clamp(τ_cmd + kd·(q̇_cmd -
+    q̇_motor), ±limit), of which the plant's actuation input carries τ_cmd
+    and this system the rest.
     """
 
-    def __init__(self, *, num_positions, num_velocities, coulomb, transmission, a: Actuators):
+    def __init__(
+        self, *, num_positions, num_velocities, coulomb, transmission, a: Actuators, drive=None
+    ):
         super().__init__()
         self._nq = num_positions
         self._nv = num_velocities
@@ -316,7 +384,26 @@ class DriveForces(LeafSystem):
         self._pairs = [np.asarray(i, dtype=int) for i in transmission]  # q_r, q_l, v_r, v_l
         self._a = a
         self._input = self.DeclareVectorInputPort("state", num_positions + num_velocities)
+        self._drive = None
+        if drive is not None:
+            index, kd, limit = drive
+            self._drive = (np.asarray(index, dtype=int), float(kd), float(limit))
+            self._torque = self.DeclareVectorInputPort("torque_command", 4)
+            self._velocity = self.DeclareVectorInputPort("drive_velocity", 4)
         self.DeclareVectorOutputPort("generalized_forces", num_velocities, self._calc)
+        if drive is not None:
+            self.DeclareVectorOutputPort("drive_torque", 4, self._calc_drive_torque)
+
+    def drive_torques(self, context):
+        """(applied, commanded) drive torques (4 each, N·m)."""
+        index, kd, limit = self._drive
+        v = self._input.Eval(context)[self._nq :]
+        commanded = self._torque.Eval(context)
+        loop = kd * (self._velocity.Eval(context) - v[index])
+        return np.clip(commanded + loop, -limit, limit), commanded
+
+    def _calc_drive_torque(self, context, output):
+        output.SetFromVector(self.drive_torques(context)[0])
 
     def _calc(self, context, output):
         x = self._input.Eval(context)
@@ -333,6 +420,9 @@ class DriveForces(LeafSystem):
             torque = a.stiffness_Nm_per_rad * play + a.damping_Nms_per_rad * rate * engaged
             forces[v_l] += torque
             forces[v_r] -= torque
+        if self._drive is not None:
+            applied, commanded = self.drive_torques(context)
+            forces[self._drive[0]] += applied - commanded
         output.SetFromVector(forces)
 
 
@@ -373,12 +463,19 @@ class Drives:
     """What `add_drives` added to the plant, to wire after Finalize.
 
     `rotor_joints` are the rotors' joints by actuated joint name (empty for
-    a rigid transmission).
+    a rigid transmission). With a drive loop (`drive_damping` > 0, the
+    scenario's `controller.drive_damping_Nms_per_rad`), the wiring leaves
+    `torque_output` (4, N·m: the torques the drives apply) to export.
     """
 
     config: Actuators
     period_s: float
     rotor_joints: dict
+    drive_damping: float = 0.0
+    torque_limit_Nm: float = math.inf
+    torque_output: object = None
+    _torque_command: object = None
+    _velocity_command: object = None
 
     def _encoder_joints(self, plant):
         """The plant joints the station measures, in station order."""
@@ -388,7 +485,7 @@ class Drives:
         """The generalized forces to apply: `hip_generalized` plus friction
         and transmission (returns an output port)."""
         a = self.config
-        if not _has_forces(a):
+        if not (_has_forces(a) or self.drive_damping > 0):
             return hip_generalized
         coulomb, pairs = [], [[], [], [], []]
         rubbing = [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in ACTUATED_JOINTS]
@@ -404,6 +501,10 @@ class Drives:
             starts += (rotor.velocity_start(), link.velocity_start())
             for row, value in zip(pairs, starts):
                 row.append(value)
+        drive = None
+        if self.drive_damping > 0:
+            index = [j.velocity_start() for j in self._encoder_joints(plant)[3:]]
+            drive = (index, self.drive_damping, self.torque_limit_Nm)
         system = builder.AddNamedSystem(
             "drive_forces",
             DriveForces(
@@ -412,17 +513,28 @@ class Drives:
                 coulomb=coulomb,
                 transmission=pairs if self.rotor_joints else [],
                 a=a,
+                drive=drive,
             ),
         )
-        builder.Connect(plant.get_state_output_port(), system.get_input_port())
+        builder.Connect(plant.get_state_output_port(), system.GetInputPort("state"))
+        if drive is not None:
+            builder.Connect(self._torque_command, system.GetInputPort("torque_command"))
+            builder.Connect(self._velocity_command, system.GetInputPort("drive_velocity"))
+            self.torque_output = system.GetOutputPort("drive_torque")
         total = builder.AddNamedSystem("applied_forces", Adder(2, plant.num_velocities()))
         builder.Connect(hip_generalized, total.get_input_port(0))
-        builder.Connect(system.get_output_port(), total.get_input_port(1))
+        builder.Connect(system.GetOutputPort("generalized_forces"), total.get_input_port(1))
         return total.get_output_port()
 
     def command(self, builder, actuation_input):
         """The station's actuation input: `actuation_input` behind the
-        torque command's quantization, if on (returns an input port)."""
+        torque command's quantization, if on (returns an input port); with a
+        drive loop, the command is also kept for it."""
+        if self.drive_damping > 0:
+            tap = builder.AddNamedSystem("torque_command", PassThrough(4))
+            builder.Connect(tap.get_output_port(), actuation_input)
+            actuation_input = tap.get_input_port()
+            self._torque_command = tap.get_output_port()
         if not self.config.sensing.quantize_torque:
             return actuation_input
         lo, hi = DriveRanges().torque_Nm
@@ -436,8 +548,26 @@ class Drives:
         """`measured_state` (14, station order): `true_state` (the links'),
         or the encoders' through noise, quantization and delay."""
         s = self.config.sensing
-        if not (self.rotor_joints or _has_sensing(s)):
-            return true_state
+        port = true_state
+        if self.rotor_joints or _has_sensing(s):
+            port = self._encoders(builder, plant, true_state)
+        if self.drive_damping > 0:
+            # The MIT command's v_des: the joint rates the controller
+            # measured at its latest tick, held over the period.
+            hold = builder.AddNamedSystem(
+                "measured_at_tick", ZeroOrderHold(self.period_s, 2 * len(STATION_JOINTS))
+            )
+            builder.Connect(port, hold.get_input_port())
+            rates = builder.AddNamedSystem(
+                "velocity_command", MatrixGain(np.eye(2 * len(STATION_JOINTS))[10:14])
+            )
+            builder.Connect(hold.get_output_port(), rates.get_input_port())
+            self._velocity_command = rates.get_output_port()
+        return port
+
+    def _encoders(self, builder, plant, true_state):
+        """What the encoders read, through noise, quantization and delay."""
+        s = self.config.sensing
         port = true_state
         if self.rotor_joints:
             n = len(STATION_JOINTS)
@@ -497,19 +627,25 @@ def settle_drives(station, station_context) -> None:
         now = delay.get_input_port().Eval(context)
         periods = len(context.get_discrete_state_vector().value()) // len(now)
         context.SetDiscreteState(np.tile(now, periods))
+    if station.HasSubsystemNamed("measured_at_tick"):
+        hold = station.GetSubsystemByName("measured_at_tick")
+        context = station.GetMutableSubsystemContext(hold, station_context)
+        context.SetDiscreteState(hold.get_input_port().Eval(context))
 
 
 def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
     """Adds the drives' and the boom's imperfections to an unfinalized plant.
 
-    Returns None when `scenario.plant.actuators` is ideal (nothing added),
-    else the Drives to wire once the plant is finalized.
+    Returns None when `scenario.plant.actuators` is ideal and the drives
+    run no loop of their own (nothing added), else the Drives to wire once
+    the plant is finalized.
     """
     config = scenario.plant
     a: Actuators = config.actuators
-    if is_ideal(a):
+    if is_ideal(a) and drive_damping(scenario) == 0:
         return None
     check_actuators(config)
+    check_drive_loop(scenario)
     rotor_joints = {}
     for name in ACTUATED_JOINTS:
         link = plant.GetJointByName(name)
@@ -543,4 +679,6 @@ def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
         config=a,
         period_s=scenario.controller.period_s,
         rotor_joints=rotor_joints,
+        drive_damping=drive_damping(scenario),
+        torque_limit_Nm=scenario.controller.torque_limit_Nm,
     )

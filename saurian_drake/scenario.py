@@ -166,6 +166,11 @@ class ControllerConfig:
     # The drives' reflected inertia G²·J its model adds on each joint
     # (kg·m²; `plant.actuators`); 0 is the paper's model, without rotors.
     reflected_inertia_kg_m2: float = 0.0
+    # The MIT command's kd, joint side (N·m·s/rad): each drive then closes
+    # τ = τ_GPI + kd·(q̇_d - q̇_motor) on its own encoder at its own rate
+    # (each plant step in simulation), q̇_d the generator's; 0 sends pure
+    # torque commands, the paper's controller.
+    drive_damping_Nms_per_rad: float = 0.0
 
 
 @dataclasses.dataclass
@@ -446,6 +451,7 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
     if isinstance(result, Scenario):
         try:
             actuators.check_actuators(result.plant)
+            actuators.check_drive_loop(result)
         except ScenarioError as e:
             raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
     return result

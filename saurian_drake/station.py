@@ -20,6 +20,9 @@ a discrete MultibodyPlant with point contact on the scenario's terrain.
                       forces' generalized forces, of the plant step that
                       produced the state; simulated only)
     - contact_results (Drake's ContactResults; simulated only)
+    - drive_torque   (4: the torque each drive applies, N·m: the command
+                      plus its own rate loop; simulated, with
+                      `controller.drive_damping_Nms_per_rad` > 0 only)
 
 `contact_forces` sorts the contact results in Python: fine for a look, too
 slow for every tick, where the controller splits `generalized_contact_forces`
@@ -211,6 +214,8 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     applied = hip.get_output_port()
     if drives is not None:
         applied = drives.forces(builder, plant, applied)
+        if drives.torque_output is not None:
+            builder.ExportOutput(drives.torque_output, "drive_torque")
     builder.Connect(applied, plant.get_applied_generalized_force_input_port())
     builder.ExportInput(hip.get_input_port(), "hip_force")
 

@@ -46,7 +46,10 @@ def test_ideal_station_is_todays():
     plant = dut.GetSubsystemByName("plant")
     assert plant.num_positions() == plant.num_velocities() == 7
     # Explicit zeros are the defaults: the same diagram.
-    zeros = _station("plant: {actuators: {rotor_inertia_kg_m2: 0, coulomb_Nm: 0, sensing: {}}}")
+    zeros = _station(
+        "plant: {actuators: {rotor_inertia_kg_m2: 0, coulomb_Nm: 0, sensing: {}}}\n"
+        "controller: {drive_damping_Nms_per_rad: 0}"
+    )
 
     def wiring(station):  # the picture without the systems' ids
         return re.sub(r"\d+", "#", station.GetGraphvizString())
@@ -301,10 +304,123 @@ def test_boom_mass_and_friction_act_on_the_hip():
         ("plant: {actuators: {boom: {frcition: 1}}}\n", "plant.actuators.boom.frcition"),
         ("plant: {kind: rigid, actuators: {coulomb_Nm: 0.1}}\n", "plant.actuators"),
         ("controller: {reflected_inertia_kg_m2: -1}\n", "controller.reflected_inertia_kg_m2"),
+        ("controller: {drive_damping_Nms_per_rad: -1}\n", "controller.drive_damping_Nms_per_rad"),
+        # Beyond what the sampled drive loop holds on the rotor at the 1 ms step.
+        (
+            "plant: {actuators: {rotor_inertia_kg_m2: 6e-5, gear_ratio: 9, "
+            "stiffness_Nm_per_rad: 300}}\ncontroller: {drive_damping_Nms_per_rad: 5}\n",
+            "controller.drive_damping_Nms_per_rad",
+        ),
+        # Beyond the MIT kd field of the drives (0-5 N·m·s/rad at gear 1).
+        (
+            "plant: {time_step_s: 0.0001}\ncontroller: {drive_damping_Nms_per_rad: 6}\n",
+            "controller.drive_damping_Nms_per_rad",
+        ),
+        (
+            "plant: {kind: rigid}\ncontroller: {drive_damping_Nms_per_rad: 1}\n",
+            "controller.drive_damping_Nms_per_rad",
+        ),
     ],
 )
 def test_bad_actuator_field_is_named_with_the_file(tmp_path, text, field):
     assert_one_line_naming(tmp_path, text, field)
+
+
+DRIVE_KD = 2.0
+DRIVE_TEXT = (
+    "plant: {time_step_s: 0.000125, actuators: {rotor_inertia_kg_m2: 6e-5, gear_ratio: 9, "
+    "stiffness_Nm_per_rad: 20000, damping_Nms_per_rad: 1}}\n"
+    f"controller: {{drive_damping_Nms_per_rad: {DRIVE_KD}}}"
+)
+
+
+def test_the_drive_loop_adds_kd_times_the_rate_departure_since_the_tick():
+    """Each drive applies clamp(τ + kd·(q̇_tick - q̇_rotor), ±5 N·m): the
+    command at the state the controller measured, and kd against every
+    departure of the rotor's rate from it within the period."""
+    station = _station(DRIVE_TEXT)
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    v0 = np.array([0, 0, 0, 3.0, -3.0, 1.5, 1.5])
+    set_station_state(station, context, Q_AIR, v0)
+    tau = np.array([0.5, -0.3, 0.2, 4.9])
+    station.GetInputPort("actuation").FixValue(context, tau)
+    station.GetInputPort("hip_force").FixValue(context, np.zeros(2))
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    rotors = [plant.GetJointByName(f"{n}_rotor") for n in ACTUATED_JOINTS]
+    drive_torque = station.GetOutputPort("drive_torque")
+    # Settled: the rotors at the links' rates, the tick's rates the same.
+    np.testing.assert_allclose(drive_torque.Eval(context), tau, atol=1e-12)
+    hold = station.GetSubsystemByName("measured_at_tick")
+    hold_context = hold.GetMyContextFromRoot(context)
+    held = []
+    for t in (0.0005, 0.000875, 0.00125, 0.0015, 0.00175):
+        simulator.AdvanceTo(t)  # the rates measured at the latest tick are held
+        held.append(hold.get_output_port().Eval(hold_context)[10:14].copy())
+        rates = np.array([r.get_angular_rate(plant_context) for r in rotors])
+        assert np.max(np.abs(rates - held[-1])) > 0.01  # the rotors moved on
+        expected = np.clip(tau + DRIVE_KD * (held[-1] - rates), -5.0, 5.0)
+        np.testing.assert_allclose(drive_torque.Eval(context), expected, atol=1e-9)
+    np.testing.assert_array_equal(held[0], held[1])  # one period: one sample
+    np.testing.assert_array_equal(held[2], held[4])
+    assert np.max(np.abs(held[2] - held[0])) > 0.01  # the next tick's
+    rotors[3].set_angular_rate(plant_context, held[-1][3] - 1.0)  # 4.9 + 2 N·m asked
+    assert drive_torque.Eval(context)[3] == 5.0  # the drive's torque limit
+    # The rotors feel the loop's part as a generalized force, the links nothing of it.
+    expected = drive_torque.Eval(context)
+    forces = station.GetSubsystemByName("drive_forces")
+    out = forces.GetOutputPort("generalized_forces").Eval(forces.GetMyContextFromRoot(context))
+    no_loop = _station(DRIVE_TEXT.replace(f"drive_damping_Nms_per_rad: {DRIVE_KD}", ""))
+    forces_0 = no_loop.GetSubsystemByName("drive_forces")
+    context_0 = no_loop.CreateDefaultContext()
+    no_loop.GetSubsystemByName("plant").SetPositionsAndVelocities(
+        no_loop.GetSubsystemByName("plant").GetMyMutableContextFromRoot(context_0),
+        plant.GetPositionsAndVelocities(plant_context),
+    )
+    base = forces_0.get_output_port().Eval(forces_0.GetMyContextFromRoot(context_0))
+    index = [r.velocity_start() for r in rotors]
+    np.testing.assert_allclose((out - base)[index], expected - tau, atol=1e-9)
+    others = np.setdiff1d(np.arange(len(out)), index)
+    np.testing.assert_allclose((out - base)[others], 0.0, atol=1e-12)
+
+
+def test_the_hardware_command_carries_the_drive_loop():
+    """The CAN command of a drive loop: v = the measured rate and kd, both
+    on the motor side, and the torque; the drive's law t_ff + kd·(v - v_m),
+    joint side, is the simulated drive's τ + kd·(q̇ - q̇_motor)."""
+    from saurian_drake.hardware.config import Drive
+    from saurian_drake.hardware.protocol import JointScale, decode_command
+
+    drive = Drive(gear_ratio=3.0, direction=-1)
+    dut = JointScale(drive)
+    command = decode_command(dut.damped_command(1.2, 0.7, 9.0), drive.ranges)
+    assert command.kp_Nm_per_rad == 0.0
+    assert command.kd_Nms_per_rad == pytest.approx(1.0, abs=5 / 4095)  # 9 / 3²
+    assert command.velocity_rad_per_s == pytest.approx(-2.1, abs=0.01)  # -3 · 0.7
+    assert dut.joint_torque(command.torque_Nm) == pytest.approx(1.2, abs=0.03)
+    for rate in (0.7, 0.2, -1.0):  # the motor's rate now, joint side
+        motor = command.kd_Nms_per_rad * (command.velocity_rad_per_s - dut.motor_velocity(rate))
+        law = dut.joint_torque(command.torque_Nm + motor)
+        assert law == pytest.approx(1.2 + 9.0 * (0.7 - rate), abs=0.05)
+
+
+def test_the_drive_loop_walks_a_compliant_robot_the_plain_one_cannot():
+    """A stiff, lightly damped transmission (1 N·m·s/rad across 20000
+    N·m/rad) on the nominal walk: with the drive loop it walks, without it
+    the stance foot unloads or slips."""
+    base = (
+        "plant: {time_step_s: 0.000125, actuators: {rotor_inertia_kg_m2: 5.79e-5, gear_ratio: 9, "
+        "stiffness_Nm_per_rad: 20000, damping_Nms_per_rad: 0.5}}\n"
+    )
+    with_loop = load_scenario(
+        data=base + "controller: {drive_damping_Nms_per_rad: 5, reflected_inertia_kg_m2: 0.01219}"
+    )
+    m = walk(scenario=with_loop, steps=6).metrics
+    assert m["steps"] == 6 and not m["fell"] and m["min_normal_force_N"] > 10
+    plain = load_scenario(data=base + "controller: {reflected_inertia_kg_m2: 0.00469}")
+    m = walk(scenario=plain, steps=6).metrics
+    assert m["fell"] or not passed(m, plain.plant.contact.friction)
 
 
 def test_physical_robot_walks_twenty_steps_within_the_constraints():
@@ -322,8 +438,10 @@ def test_the_can_emulator_is_the_physical_robot(tmp_path):
     from tests.test_hardware_hil import hil_scenario, run_hil
 
     scenario = hil_scenario()
-    scenario.plant.actuators = load_scenario(DIAGRAMS / "physical.yaml").plant.actuators
-    scenario.controller.reflected_inertia_kg_m2 = 4.9167e-3
+    physical = load_scenario(DIAGRAMS / "physical.yaml")
+    scenario.plant = physical.plant
+    scenario.controller.reflected_inertia_kg_m2 = physical.controller.reflected_inertia_kg_m2
+    scenario.controller.drive_damping_Nms_per_rad = physical.controller.drive_damping_Nms_per_rad
     # Lockstep: wait for the emulator through a busy machine's stalls.
     scenario.hardware.watchdog.reply_deadline_s = 0.5
     hil, session, emulator = run_hil(scenario, tmp_path, steps=3)

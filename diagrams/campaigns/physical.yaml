@@ -4,7 +4,7 @@
 # AK80-9 class robot). Run with
 #   saurian campaign diagrams/campaigns/physical.yaml --output results/campaign_physical
 # The rotor inertias are searched at gear ratio 1, so that the figure is the
-# reflected inertia G²·J the joint feels (the AK80-9's: 4.9e-3 kg·m²).
+# reflected inertia G²·J the joint feels (the AK80-9's: 4.69e-3 kg·m²).
 scenario: ../walk.yaml
 steps: 12
 bisections:
@@ -65,25 +65,47 @@ bisections:
 # damping, how soft a spring (at that damping) and how much backlash it takes.
   - label: "series damping at 20000 N·m/rad, AK80-9 rotor, 0.125 ms step (N·m·s/rad)"
     fields: [plant.actuators.damping_Nms_per_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 6.07e-5,
-              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.9167e-3,
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.69e-3,
               plant.actuators.stiffness_Nm_per_rad: 20000.0}
     start: 4.0
     limit: 0.0
     tolerance: 0.1
   - label: "series stiffness at 4 N·m·s/rad, AK80-9 rotor, 0.125 ms step (N·m/rad)"
     fields: [plant.actuators.stiffness_Nm_per_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 6.07e-5,
-              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.9167e-3,
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.69e-3,
               plant.actuators.damping_Nms_per_rad: 4.0}
     start: 20000.0
     limit: 1000.0
     tolerance: 500.0
   - label: "backlash at 20000 N·m/rad and 4 N·m·s/rad, AK80-9 rotor, 0.125 ms step (rad)"
     fields: [plant.actuators.backlash_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 6.07e-5,
-              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.9167e-3,
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.69e-3,
               plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 4.0}
+    start: 0.0
+    limit: 0.004
+    tolerance: 0.0001
+# With the drives' own rate loop (the MIT command's kd, 5 N·m·s/rad, at
+# each plant step; `controller.drive_damping_Nms_per_rad`), the controller's
+# model adding the rotors and the loop's kd·T/2 (no bus delay here):
+# 4.69e-3 + 2.5e-3 kg·m².
+  - label: "series damping at 20000 N·m/rad with the drive loop (kd 5), 0.125 ms step (N·m·s/rad)"
+    fields: [plant.actuators.damping_Nms_per_rad]
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 7.19e-3,
+              controller.drive_damping_Nms_per_rad: 5.0,
+              plant.actuators.stiffness_Nm_per_rad: 20000.0}
+    start: 4.0
+    limit: 0.0
+    tolerance: 0.1
+  - label: "backlash at 20000 N·m/rad, 3 N·m·s/rad, with the drive loop (kd 5), 0.125 ms step (rad)"
+    fields: [plant.actuators.backlash_rad]
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 7.19e-3,
+              controller.drive_damping_Nms_per_rad: 5.0,
+              plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 3.0}
     start: 0.0
     limit: 0.004
     tolerance: 0.0001
@@ -91,17 +113,24 @@ bisections:
 # rotor (known to the controller), the stiffness up to what the explicit
 # spring allows at the 1 ms step (about 480 N·m/rad), and the backlash with a 400 N·m/rad mesh.
 sweeps:
+  - label: "the drive loop's kd at 20000 N·m/rad, 3 N·m·s/rad, 3.5 mrad backlash, 0.125 ms step (N·m·s/rad)"
+    fields: [controller.drive_damping_Nms_per_rad]
+    values: [0, 2, 5]
+    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+              plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 7.19e-3,
+              plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 3.0,
+              plant.actuators.backlash_rad: 0.0035}
   - label: "MIT protocol quantization of encoders and torque (off, on)"
     fields: [plant.actuators.sensing.quantize_encoders, plant.actuators.sensing.quantize_torque]
     values: [0, 1]
   - label: "series stiffness, AK80-9 rotor (N·m/rad)"
     fields: [plant.actuators.stiffness_Nm_per_rad]
     values: [50, 100, 200, 400]
-    holding: {plant.actuators.rotor_inertia_kg_m2: 6.07e-5, plant.actuators.gear_ratio: 9.0,
-              controller.reflected_inertia_kg_m2: 4.9167e-3, plant.actuators.damping_Nms_per_rad: 0.1}
+    holding: {plant.actuators.rotor_inertia_kg_m2: 5.79e-5, plant.actuators.gear_ratio: 9.0,
+              controller.reflected_inertia_kg_m2: 4.69e-3, plant.actuators.damping_Nms_per_rad: 0.1}
   - label: "backlash, AK80-9 rotor, 400 N·m/rad mesh (rad)"
     fields: [plant.actuators.backlash_rad]
     values: [0.0005, 0.001, 0.002, 0.0035]
-    holding: {plant.actuators.rotor_inertia_kg_m2: 6.07e-5, plant.actuators.gear_ratio: 9.0,
-              controller.reflected_inertia_kg_m2: 4.9167e-3, plant.actuators.stiffness_Nm_per_rad: 400.0,
+    holding: {plant.actuators.rotor_inertia_kg_m2: 5.79e-5, plant.actuators.gear_ratio: 9.0,
+              controller.reflected_inertia_kg_m2: 4.69e-3, plant.actuators.stiffness_Nm_per_rad: 400.0,
               plant.actuators.damping_Nms_per_rad: 0.1}

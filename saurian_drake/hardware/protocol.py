@@ -221,6 +221,23 @@ class JointScale:
         torque = self.clamp_torque(joint_torque_Nm) / (self._sign * self._gear)
         return encode_command(MitCommand(torque_Nm=torque), self.drive.ranges)
 
+    def damped_command(
+        self, joint_torque_Nm: float, joint_rate_rad_per_s: float, kd_Nms_per_rad: float
+    ) -> bytes:
+        """A torque command with the drive's own rate loop: the drive applies
+        τ + kd·(q̇ - q̇_motor) at its own rate (kp = 0); joint side, kd in
+        N·m·s/rad, the torque clamped to the joint's limits. With
+        `joint_rate_rad_per_s` the rate the host last measured, the drive
+        applies τ at that state and damps any departure from it within the
+        period (`controller.drive_damping_Nms_per_rad`)."""
+        torque = self.clamp_torque(joint_torque_Nm) / (self._sign * self._gear)
+        command = MitCommand(
+            velocity_rad_per_s=self.motor_velocity(joint_rate_rad_per_s),
+            kd_Nms_per_rad=kd_Nms_per_rad / self._gear**2,
+            torque_Nm=torque,
+        )
+        return encode_command(command, self.drive.ranges)
+
     def joint_angle(self, motor_position_rad: float) -> float:
         return self._sign * motor_position_rad / self._gear + self.drive.zero_offset_rad
 
