@@ -80,8 +80,18 @@ class CanHardwareInterface(LeafSystem):
     context: they are the run's, like the buses.
     """
 
-    def __init__(self, config: CanHardware, transport: CanTransport, *, period_s: float):
+    def __init__(
+        self,
+        config: CanHardware,
+        transport: CanTransport,
+        *,
+        period_s: float,
+        drive_damping_Nms_per_rad: float = 0.0,
+    ):
         super().__init__()
+        # The drives' own rate loop (joint side): commands then carry it
+        # with the rates measured last (`JointScale.damped_command`).
+        self._drive_damping = drive_damping_Nms_per_rad
         self._config = config
         self._transport = transport
         self._period = period_s
@@ -164,7 +174,15 @@ class CanHardwareInterface(LeafSystem):
         reason = self._check_commands(torques)
         if reason is not None:
             return self._stop(reason)
-        commands = {j: s.torque_command(u) for j, s, u in zip(JOINTS, self._scales, torques)}
+        if self._drive_damping > 0:
+            rates = context.get_discrete_state(self._measured).value()[10:14]
+            kd = self._drive_damping
+            commands = {
+                j: s.damped_command(u, v, kd)
+                for j, s, u, v in zip(JOINTS, self._scales, torques, rates)
+            }
+        else:
+            commands = {j: s.torque_command(u) for j, s, u in zip(JOINTS, self._scales, torques)}
         deadline = self.timing.tick_start + self._config.watchdog.reply_deadline_s
         try:
             received = self._transport.exchange(commands, deadline)
