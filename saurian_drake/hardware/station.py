@@ -140,7 +140,12 @@ def MakeCanHardwareStation(scenario, meshcat: Meshcat | None = None):
     builder = DiagramBuilder()
     interface = builder.AddNamedSystem(
         "can_hardware_interface",
-        CanHardwareInterface(config, transport, period_s=scenario.controller.period_s),
+        CanHardwareInterface(
+            config,
+            transport,
+            period_s=scenario.controller.period_s,
+            drive_damping_Nms_per_rad=scenario.controller.drive_damping_Nms_per_rad,
+        ),
     )
     if session is not None:
         session.interfaces.append(interface)
