@@ -166,6 +166,13 @@ class ControllerConfig:
     # The drives' reflected inertia G²·J its model adds on each joint
     # (kg·m²; `plant.actuators`); 0 is the paper's model, without rotors.
     reflected_inertia_kg_m2: float = 0.0
+    # The MIT command's kd, joint side (N·m·s/rad): each drive then closes
+    # τ = τ_GPI + kd·(q̇_tick - q̇_motor) on its own encoder at its own rate
+    # (each plant step in simulation), q̇_tick the rates the controller
+    # measured at its latest tick; 0 sends pure torque commands, the
+    # paper's controller. To the controller the loop is an inertia of about
+    # kd·1.5 ms a joint, which its model may add (reflected_inertia_kg_m2).
+    drive_damping_Nms_per_rad: float = 0.0
 
 
 @dataclasses.dataclass
@@ -446,6 +453,7 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
     if isinstance(result, Scenario):
         try:
             actuators.check_actuators(result.plant)
+            actuators.check_drive_loop(result)
         except ScenarioError as e:
             raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
     return result
