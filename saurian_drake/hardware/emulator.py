@@ -9,7 +9,8 @@ contact plant). It has two clocks, chosen by `hardware.realtime_rate`:
   (t0 + k·period/r, 1 kHz at the shipped period), under the torques the
   drives hold (their latest commands), and the boom node broadcasts after
   each step at its own period; each drive answers each frame at once with
-  its state after the latest step. The plant holds still (the robot is
+  its state after the latest step, from another thread, even while a step
+  takes long (a touchdown's contact solve took 7 ms once). The plant holds still (the robot is
   held) until every drive has had a torque command in motor mode.
 - lockstep (r = 0), for tests and slow machines: once a command has come for
   every drive, the plant advances one control period, then the boom node
@@ -190,7 +191,12 @@ class CanRobotEmulator:
         self._notifiers: list[can.Notifier] = []
         self._capture: BusCapture | None = None
         self._stopping = threading.Event()
+        # Set when every drive has had its command: the plant may step.
+        self._commanded = threading.Event()
         self._thread: threading.Thread | None = None
+        self._stepper: threading.Thread | None = None
+        # Why the free-running plant stopped, if it failed.
+        self.plant_failure: str | None = None
         # For tests and summaries: the last frame each drive received, the
         # plant steps taken, frames received and sent, and the stop's times
         # (see the module docstring).
@@ -229,6 +235,11 @@ class CanRobotEmulator:
             ]
         self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
         self._thread.start()
+        if self.free_running:
+            self._stepper = threading.Thread(
+                target=self._step, name="saurian-emulator-plant", daemon=True
+            )
+            self._stepper.start()
         log.info(
             "emulating drives %s and the boom node on %s, %s",
             ", ".join(JOINTS),
@@ -239,8 +250,10 @@ class CanRobotEmulator:
 
     def __exit__(self, *exc) -> None:
         self._stopping.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
+        self._commanded.set()
+        for thread in (self._thread, self._stepper):
+            if thread is not None:
+                thread.join(timeout=1.0)
         for notifier in self._notifiers:
             notifier.stop(timeout=0.2)
         for bus in self._buses:
@@ -292,6 +305,8 @@ class CanRobotEmulator:
                         d.commanded for d in self._drives.values()
                     )
                     self._answer([drive])
+                    if len(self._pending) == len(self._drives):
+                        self._commanded.set()
                     return
                 if len(self._pending) == len(self._drives):
                     self._pending.clear()
@@ -446,26 +461,44 @@ class CanRobotEmulator:
                 self._send(drive.bus, msg)
 
     def _run(self) -> None:
-        """The emulator's clock: delayed replies, idle boom frames and, free running, the plant.
-
-        Free running, the k-th step falls in the k-th period of its own clock
-        [t0 + k·T, t0 + (k + 1)·T): as soon as every drive has had a command
-        since the step before (right after the drives answered, so that
-        stepping never holds up an answer), at mid-period otherwise.
-        """
-        if self.free_running:
-            wanted = self._config.emulator.scheduling
-            for what in scheduling.place(wanted.fifo_priority, wanted.cpus)[1]:
-                log.warning("hardware.emulator.scheduling: the OS refused %s", what)
-        next_slot = None
+        """The frames' clock: delayed replies and, while the plant waits, the
+        boom node's idle frames; frames on selectable buses are answered here."""
+        self._place(0)
         while not self._stopping.is_set():
             with self._lock:
                 now = time.monotonic()
                 while self._delayed and self._delayed[0][0] <= now:
                     _, _, bus, msg = heapq.heappop(self._delayed)
                     self._send(bus, msg)
-                torques = None
                 if self.free_running and self._released:
+                    wake = now + _MAX_NAP_S  # the plant's steps broadcast
+                else:
+                    if now - self._last_broadcast >= self._idle_broadcast_s:
+                        self._broadcast()
+                    wake = min(self._last_broadcast + self._idle_broadcast_s, now + _MAX_NAP_S)
+                if self._delayed:
+                    wake = min(wake, self._delayed[0][0])
+            self._wait(wake)
+
+    def _step(self) -> None:
+        """The free-running plant's clock, a thread of its own (Drake's step
+        releases the interpreter lock, and the drives answer meanwhile: a
+        touchdown's step can take several periods of the contact solver).
+
+        The k-th step falls in the k-th period of its own clock
+        [t0 + k·T, t0 + (k + 1)·T): as soon as every drive has had a command
+        since the step before (right after the drives answered), at
+        mid-period otherwise. A plant that fails (the contact solver gives
+        up) stops, and so does the boom node: the host's watchdog sees it.
+        """
+        self._place(1)
+        next_slot = None
+        while not self._stopping.is_set():
+            torques = None
+            with self._lock:
+                now = time.monotonic()
+                wake = now + _MAX_NAP_S
+                if self._released:
                     if next_slot is None or now - next_slot > _MAX_CATCH_UP_S:
                         next_slot = now
                     commanded = len(self._pending) == len(self._drives)
@@ -473,19 +506,30 @@ class CanRobotEmulator:
                         torques = self._torques()
                         self._pending.clear()
                         next_slot += self._slot
-                    wake = next_slot if now < next_slot else next_slot + self._slot / 2
-                else:
-                    if now - self._last_broadcast >= self._idle_broadcast_s:
-                        self._broadcast()
-                    wake = self._last_broadcast + self._idle_broadcast_s
-                wake = min(wake, now + _MAX_NAP_S)
-                if self._delayed:
-                    wake = min(wake, self._delayed[0][0])
-            if torques is not None:  # the drives answer meanwhile
+                    else:
+                        wake = next_slot if now < next_slot else next_slot + self._slot / 2
+            if torques is None:
+                self._commanded.wait(timeout=max(wake - time.monotonic(), 0.0))
+                self._commanded.clear()
+                continue
+            try:
                 self._advance(torques)
-                with self._lock:
-                    self._after_step()
-            self._wait(wake)
+            except RuntimeError as e:  # the contact solver failed to converge
+                self.plant_failure = str(e).strip().splitlines()[0]
+                log.error("the emulated plant stopped at t = %.3f s: %s", self._time, e)
+                return
+            with self._lock:
+                self._after_step()
+
+    def _place(self, below: int) -> None:
+        """This thread where `emulator.scheduling` says (free running), at its
+        priority less `below`: the plant's steps yield to the frames."""
+        wanted = self._config.emulator.scheduling
+        if not self.free_running:
+            return
+        priority = max(wanted.fifo_priority - below, 0) if wanted.fifo_priority else 0
+        for what in scheduling.place(priority, wanted.cpus)[1]:
+            log.warning("hardware.emulator.scheduling: the OS refused %s", what)
 
     def _wait(self, wake: float) -> None:
         """Until `wake` (monotonic), answering what arrives on selectable buses."""
@@ -511,6 +555,7 @@ _SUMMARY = (
     "fault_started_at",
     "exit_received_at",
     "time_s",
+    "plant_failure",
 )
 # The emulator's process gets this long to start, and to end (s).
 _PROCESS_START_S = 120.0
@@ -554,6 +599,7 @@ class EmulatorProcess:
         self._connection = None
         self.steps = self.frames_in = self.frames_out = 0
         self.time_s = 0.0
+        self.plant_failure: str | None = None
         self.last_received: dict[str, bytes] = {}
         self.fault_started_at: dict[int, float] = {}
         self.exit_received_at: dict[str, float] = {}
