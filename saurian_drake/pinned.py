@@ -57,9 +57,16 @@ def solve(A, b):
     For the small systems of a tick: no allocation beyond copies of A and b,
     no LAPACK call.
     """
-    n = b.shape[0]
-    A = A.copy()
     x = b.copy()
+    solve_in_place(A.copy(), x)
+    return x
+
+
+@jit
+def solve_in_place(A, x):
+    """`solve` without its copies: x holds b on entry and the solution on
+    return; A is overwritten by its elimination."""
+    n = x.shape[0]
     for k in range(n):
         pivot = k
         for i in range(k + 1, n):
@@ -79,7 +86,6 @@ def solve(A, b):
         for j in range(k + 1, n):
             s -= A[k, j] * x[j]
         x[k] = s / A[k, k]
-    return x
 
 
 @jit
@@ -97,7 +103,16 @@ def tangent(terms, stance):
 
 @jit
 def pinned_mass_gravity(terms, stance):
-    """(D, G) of eq. (1) in role order: D = TᵀMT (5 x 5), G = -Tᵀτ_g (5).
+    """(D, G) of eq. (1) in role order: D = TᵀMT (5 x 5), G = -Tᵀτ_g (5)."""
+    D = np.empty((5, 5))
+    G = np.empty(5)
+    pinned_mass_gravity_into(terms, stance, np.empty((7, 5)), D, G)
+    return D, G
+
+
+@jit
+def pinned_mass_gravity_into(terms, stance, MT, D, G):
+    """`pinned_mass_gravity` into D (5 x 5) and G (5), with MT (7 x 5) as scratch.
 
     T is the identity on the roles' rows less the stance foot's Jacobian in
     the hip's rows, which these loops use instead of forming it.
@@ -106,19 +121,15 @@ def pinned_mass_gravity(terms, stance):
     J = foot_jacobian(terms, stance)
     tau = terms[_G0 : _G0 + 7]
     roles = ROLES[stance]
-    MT = np.empty((7, 5))
     for j in range(5):
         c = roles[j]
         for r in range(7):
             MT[r, j] = Mm[r, c] - Mm[r, 0] * J[0, c] - Mm[r, 1] * J[1, c]
-    D = np.empty((5, 5))
-    G = np.empty(5)
     for i in range(5):
         c = roles[i]
         for j in range(5):
             D[i, j] = MT[c, j] - J[0, c] * MT[0, j] - J[1, c] * MT[1, j]
         G[i] = -(tau[c] - J[0, c] * tau[0] - J[1, c] * tau[1])
-    return D, G
 
 
 @jit
@@ -183,10 +194,17 @@ def theta_acceleration(terms, bias, stance, v):
 @jit
 def theta_joint_acceleration(terms, bias, stance, v, D, G):
     """(w (4), r₀) with Θ̈ = w · q̈_b + r₀: q̈_T eliminated with the unactuated row
-    of eq. (1), D₅ q̈_s + C₅ + G₅ = 0 (D, G of `pinned_mass_gravity`).
+    of eq. (1), D₅ q̈_s + C₅ + G₅ = 0 (D, G of `pinned_mass_gravity`)."""
+    w = np.empty(4)
+    return w, theta_joint_acceleration_into(terms, bias, stance, v, D, G, w)
+
+
+@jit
+def theta_joint_acceleration_into(terms, bias, stance, v, D, G, w):
+    """`theta_joint_acceleration`, w written into `w` (4); returns r₀.
 
     `theta_acceleration` and the q_T row of `pinned_bias`, inline: this runs
-    in every control tick, so it allocates only w.
+    in every control tick, so it allocates nothing.
     """
     J = foot_jacobian(terms, stance)
     Mm = mass_matrix(terms)
@@ -202,21 +220,26 @@ def theta_joint_acceleration(terms, bias, stance, v, D, G):
     c5 = h2 - J[0, 2] * h0 - J[1, 2] * h1
     g5 = (z * J[0, 2] - x * J[1, 2]) / rr  # ∂Θ/∂q_T
     roles = ROLES[stance]
-    w = np.empty(4)
     for i in range(4):
         c = roles[i]
         w[i] = (z * J[0, c] - x * J[1, c]) / rr - g5 * D[4, i] / D[4, 4]
-    return w, r - g5 * (c5 + G[4]) / D[4, 4]
+    return r - g5 * (c5 + G[4]) / D[4, 4]
 
 
 @jit
 def role_values(x, stance):
     """q_s or v_s (5, role order) from a station-order q or v (7)."""
-    roles = ROLES[stance]
     out = np.empty(5)
-    for i in range(5):
-        out[i] = x[roles[i]]
+    role_values_into(x, stance, out)
     return out
+
+
+@jit
+def role_values_into(x, stance, out):
+    """`role_values` into `out`: its first len(out) (at most 5) roles."""
+    roles = ROLES[stance]
+    for i in range(out.shape[0]):
+        out[i] = x[roles[i]]
 
 
 @jit
@@ -235,15 +258,22 @@ def feet(terms, y):
     p = np.empty((2, 2))
     pd = np.empty((2, 2))
     for foot in range(2):
-        J = foot_jacobian(terms, foot)
-        rel = foot_position(terms, foot)
-        for r in range(2):
-            p[foot, r] = y[r] + rel[r]
-            s = 0.0
-            for k in range(7):
-                s += J[r, k] * y[7 + k]
-            pd[foot, r] = s
+        p[foot, 0], p[foot, 1], pd[foot, 0], pd[foot, 1] = foot_motion(terms, y, foot)
     return p, pd
+
+
+@jit
+def foot_motion(terms, y, foot):
+    """(x, z, ẋ, ż) of one foot in the world (m, m/s), as `feet` gives them."""
+    J = foot_jacobian(terms, foot)
+    rel = foot_position(terms, foot)
+    xd = 0.0
+    zd = 0.0
+    for k in range(7):
+        xd += J[0, k] * y[7 + k]
+    for k in range(7):
+        zd += J[1, k] * y[7 + k]
+    return y[0] + rel[0], y[1] + rel[1], xd, zd
 
 
 @jit
@@ -364,7 +394,18 @@ def terrain_height(segments, x):
 
 @jit
 def foot_forces(terms, hip, tau_c, radius, center, segments):
-    """Ground forces [F_x, F_z] on each foot (4: left, then right; N).
+    """Ground forces [F_x, F_z] on each foot (4: left, then right; N), as
+    `foot_forces_into` gives them."""
+    f = np.empty(4)
+    foot_forces_into(terms, hip, tau_c, radius, center, segments, np.empty((7, 4)),
+                     np.empty((4, 4)), f)  # fmt: skip
+    return f
+
+
+@jit
+def foot_forces_into(terms, hip, tau_c, radius, center, segments, A, N, f):
+    """Ground forces [F_x, F_z] on each foot, into f (4: left, then right;
+    N); A (7 x 4) and N (4 x 4) are scratch.
 
     Solves Σ J_Cᵀ f = τ_c for the two feet, J_C the Jacobian of each foot's
     contact point, with the terms of the configuration at which the forces
@@ -374,7 +415,6 @@ def foot_forces(terms, hip, tau_c, radius, center, segments):
     the terrain's plane below it (Drake's point contact); a point foot's is
     the foot frame's origin. Exact while only the feet touch the ground.
     """
-    A = np.empty((7, 4))
     for foot in range(2):
         J = foot_jacobian(terms, foot)
         rel = foot_position(terms, foot)
@@ -393,11 +433,13 @@ def foot_forces(terms, hip, tau_c, radius, center, segments):
         for k in range(7):
             A[k, 2 * foot] = J[0, k] + rz * w[k]
             A[k, 2 * foot + 1] = J[1, k] - rx * w[k]
-    N = np.zeros((4, 4))
-    rhs = np.zeros(4)
+    for i in range(4):
+        f[i] = 0.0
+        for j in range(4):
+            N[i, j] = 0.0
     for i in range(4):
         for k in range(7):
-            rhs[i] += A[k, i] * tau_c[k]
+            f[i] += A[k, i] * tau_c[k]
             for j in range(4):
                 N[i, j] += A[k, i] * A[k, j]
-    return solve(N, rhs)
+    solve_in_place(N, f)

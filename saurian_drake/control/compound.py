@@ -28,22 +28,23 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Leaf
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
 from saurian_drake import kernels
-from saurian_drake.control.gpi import gpi_gains, gpi_torques
+from saurian_drake.control.gpi import GPI_SCRATCH_SIZE, gpi_gains, gpi_torques_into
 from saurian_drake.control.impact import ImpactDetectorConfig, landed
 from saurian_drake.control.trajectory import (
     SurfaceArrays,
     TrajectoryConfig,
-    references,
+    references_into,
     reset_step_length,
 )
 from saurian_drake.jit import cache_dir, jit
 from saurian_drake.pinned import (
     angular_momentum,
-    foot_forces,
+    foot_forces_into,
     impact_map,
-    pinned_mass_gravity,
+    pinned_mass_gravity_into,
     role_values,
-    theta_joint_acceleration,
+    role_values_into,
+    theta_joint_acceleration_into,
     theta_rate,
 )
 from saurian_drake.scenario import ControllerConfig
@@ -84,13 +85,41 @@ PREVIOUS_STATE = slice(29, 43)  # the measured state one sample ago
 PREVIOUS_TERMS = slice(43, 43 + kernels.TERMS_SIZE)  # the kernels' there
 MEMORY_SIZE = PREVIOUS_TERMS.stop
 
-# Layout of the tick's parameter vector.
+# Layout of the tick's workspace, its one vector besides the inputs and the
+# state (each array argument of a compiled call costs its own allocation):
+# the parameters, ...
 _DETECTOR = slice(0, 4)
 _GENERATOR = slice(4, 8)
 _GAINS = slice(8, 14)
 _PERIOD, _LIMIT, _RADIUS, _CENTER, _DECAY = 14, 15, 16, 17, 18
 _ROTOR = 19  # the drives' reflected inertia G²·J in the model (kg·m²)
-_PARAMETERS_SIZE = 20
+_HAS_FORCES, _LAGGED = 20, 21  # 1.0 or 0.0: `ContactSensing` given, and its `lagged`
+_SURFACE_SHAPE = slice(22, 24)  # (n, m) of `SurfaceArrays.coefficients` (4 x n x m)
+_RANGE_TERMS, _SEGMENT_COUNT = 24, 25  # columns of theta_range, rows of the terrain's
+_LINK_SCALES = slice(26, 26 + len(kernels.parameter_vector()))  # the kernels' p
+_SCALES = slice(_LINK_SCALES.stop, _LINK_SCALES.stop + 6)  # `SurfaceArrays.scales`
+_PARAMETERS_SIZE = _SCALES.stop
+
+
+def _scratch(*sizes):
+    """Consecutive slices of the given sizes after the parameters."""
+    start = _PARAMETERS_SIZE
+    slices = []
+    for size in sizes:
+        slices.append(slice(start, start + size))
+        start += size
+    return slices
+
+
+# ... scratch that the tick's functions write into instead of allocating
+# (its contents between ticks mean nothing), ...
+(_TERMS, _BIAS, _CONTACT_A, _CONTACT_N, _MT, _D, _G, _JOINTS, _THETA_ROW, _REFERENCES, _JET,
+ _GPI, _U) = _scratch(kernels.TERMS_SIZE, kernels.BIAS_SIZE, 28, 16, 35, 25, 5, 4, 4, 16, 24,
+                      GPI_SCRATCH_SIZE, 4)  # fmt: skip
+# ... and from here the surfaces' coefficients (4 x n x m), theta_range (2 x
+# columns), the terrain's segments (rows x 4), and the scratch of the
+# powers of Θ and sl (2 x 3 x n), see `_surfaces_and_terrain`.
+_VARIABLE = _U.stop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,48 +164,96 @@ def model_terms(q, p, rotor_kg_m2):
     reflected inertia on each actuated joint's diagonal of M, as the plant's
     `JointActuator` adds it."""
     terms = np.empty(kernels.TERMS_SIZE)
-    _mass_terms(q, p, terms)
-    for i in range(3, 7):
-        terms[kernels.M.start + i * (kernels.NUM_V + 1)] += rotor_kg_m2
+    model_terms_into(q, p, rotor_kg_m2, terms)
     return terms
 
 
 @jit
-def control_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, theta_poly,
-                 segments):  # fmt: skip
+def model_terms_into(q, p, rotor_kg_m2, terms):
+    """`model_terms` into `terms`."""
+    _mass_terms(q, p, terms)
+    for i in range(3, 7):
+        terms[kernels.M.start + i * (kernels.NUM_V + 1)] += rotor_kg_m2
+
+
+@jit
+def _surfaces_and_terrain(w):
+    """Views of the workspace w past its fixed part: the surfaces'
+    coefficients, scales and theta_range, the terrain's segments, and the
+    scratch of the powers of Θ and sl (3 x n each)."""
+    n, m = int(w[_SURFACE_SHAPE.start]), int(w[_SURFACE_SHAPE.start + 1])
+    columns, rows = int(w[_RANGE_TERMS]), int(w[_SEGMENT_COUNT])
+    at = _VARIABLE
+    c = w[at : at + 4 * n * m].reshape(4, n, m)
+    at += 4 * n * m
+    theta_poly = w[at : at + 2 * columns].reshape(2, columns)
+    at += 2 * columns
+    segments = w[at : at + 4 * rows].reshape(rows, 4)
+    at += 4 * rows
+    theta_powers = w[at : at + 3 * n].reshape(3, n)
+    sl_powers = w[at + 3 * n : at + 6 * n].reshape(3, n)
+    return c, w[_SCALES], theta_poly, segments, theta_powers, sl_powers
+
+
+def _workspace(parameters, surfaces, segments) -> np.ndarray:
+    """The tick's workspace (see its layout above) from its parameters (up to
+    `_LINK_SCALES` set), the library's `SurfaceArrays` and the terrain's
+    segments ([x0, z0, x1, z1] rows)."""
+    c, theta_poly = surfaces.coefficients, surfaces.theta_range
+    if c.shape[0] != 4:
+        raise ValueError(f"surfaces for 4 joints, got {c.shape[0]}")
+    head = np.zeros(_VARIABLE)
+    head[:_PARAMETERS_SIZE] = parameters
+    head[_SURFACE_SHAPE] = c.shape[1:]
+    head[_RANGE_TERMS], head[_SEGMENT_COUNT] = theta_poly.shape[1], segments.shape[0]
+    head[_SCALES] = surfaces.scales
+    parts = [head, c.ravel(), theta_poly.ravel(), segments.ravel(), np.zeros(6 * c.shape[1])]
+    return np.concatenate(parts).astype(float)
+
+
+@jit
+def control_tick(t, inputs, x, w):
     """One control tick, in place on the state x (outputs, then memory).
 
     `inputs` is [measured state (14), generalized contact forces (7), target
-    step length]; the kernels are evaluated here, at the measured state with
-    the link scales p (one call of compiled code a tick: a wrapper around it
-    would cost its own link of every callee, about 1 s of a cold start).
+    step length]; `w` the tick's workspace (parameters, surfaces, terrain and
+    scratch, see `_workspace`). The kernels are evaluated here, at the
+    measured state with the workspace's link scales (one call of compiled
+    code a tick: a wrapper around it would cost its own link of every
+    callee, about 1 s of a cold start). Outside an exchange nothing is
+    allocated: the functions write into the workspace's scratch.
     """
-    terms = model_terms(inputs, p, parameters[_ROTOR])
-    bias = np.empty(kernels.BIAS_SIZE)
+    c, scales, theta_poly, segments, theta_powers, sl_powers = _surfaces_and_terrain(w)
+    p = w[_LINK_SCALES]
+    terms = w[_TERMS]
+    model_terms_into(inputs, p, w[_ROTOR], terms)
+    bias = w[_BIAS]
     _bias_terms(inputs, inputs[7:14], p, bias)
+    has_forces = w[_HAS_FORCES] != 0.0
     y, tau_c, sl_target = inputs[:14], inputs[14:21], inputs[21]
     out, memory = x[:OUTPUTS_SIZE], x[OUTPUTS_SIZE:]
     previous_y = memory[PREVIOUS_STATE]
     previous_terms = memory[PREVIOUS_TERMS]
     stance = int(round(out[0]))
+    forces = out[FOOT_FORCES]
     if has_forces:
-        if lagged:
-            forces = foot_forces(
-                previous_terms, previous_y[:2], tau_c, parameters[_RADIUS],
-                parameters[_CENTER], segments,
+        contact_a = w[_CONTACT_A].reshape(7, 4)
+        contact_n = w[_CONTACT_N].reshape(4, 4)
+        if w[_LAGGED] != 0.0:
+            foot_forces_into(
+                previous_terms, previous_y[:2], tau_c, w[_RADIUS], w[_CENTER], segments,
+                contact_a, contact_n, forces,
             )  # fmt: skip
         else:
-            forces = foot_forces(
-                terms, y[:2], tau_c, parameters[_RADIUS], parameters[_CENTER], segments
-            )
+            foot_forces_into(terms, y[:2], tau_c, w[_RADIUS], w[_CENTER], segments, contact_a,
+                             contact_n, forces)  # fmt: skip
     else:
-        forces = np.empty(4)
-        forces[:] = np.nan
-    _put(out, FOOT_FORCES.start, forces)
+        for i in range(4):
+            forces[i] = np.nan
     integrators = memory[INTEGRATORS].reshape(5, 4)
 
     # 1. The impact detector.
-    exchange, step = landed(parameters[_DETECTOR], t, out[1], stance, terms, y, forces, has_forces)
+    exchange, step = landed(w[_DETECTOR], t, out[1], stance, terms, y, forces, has_forces)
     if math.isnan(memory[T0]):
         # The first tick starts the first step from what it measures: the
         # trend from the measured joints and rates, zero tracking error, so
@@ -218,17 +295,25 @@ def control_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, the
 
     # 2b. The generator's references.
     theta, theta_dot = theta_rate(terms, stance, y[7:])
-    q_d, v_d, a_d, theta_gain = references(
-        c, scales, theta_poly, parameters[_GENERATOR], theta, theta_dot, out[SL_R],
-        sl_target, t - memory[T0], memory[Q_PLUS], memory[V_PLUS],
+    references = w[_REFERENCES].reshape(4, 4)
+    references_into(
+        c, scales, theta_poly, w[_GENERATOR], theta, theta_dot, out[SL_R], sl_target,
+        t - memory[T0], memory[Q_PLUS], memory[V_PLUS], theta_powers, sl_powers,
+        w[_JET].reshape(6, 4), references,
     )  # fmt: skip
+    q_d, v_d, a_d, theta_gain = references[0], references[1], references[2], references[3]
 
     # 3. The GPI controller, with the whole feed-forward q̈_d = a_d + ∂q_d/∂Θ Θ̈.
-    D, G = pinned_mass_gravity(terms, stance)
-    joints = role_values(y[:7], stance)[:4]
-    u, theta_ddot = gpi_torques(
-        parameters[_GAINS], parameters[_PERIOD], parameters[_LIMIT], integrators, joints,
-        q_d, a_d, theta_gain, theta_joint_acceleration(terms, bias, stance, y[7:], D, G), D, G,
+    D, G = w[_D].reshape(5, 5), w[_G]
+    pinned_mass_gravity_into(terms, stance, w[_MT].reshape(7, 5), D, G)
+    joints = w[_JOINTS]
+    role_values_into(y[:7], stance, joints)
+    w_theta = w[_THETA_ROW]
+    r_theta = theta_joint_acceleration_into(terms, bias, stance, y[7:], D, G, w_theta)
+    u = w[_U]
+    theta_ddot = gpi_torques_into(
+        w[_GAINS], w[_PERIOD], w[_LIMIT], integrators, joints, q_d, a_d, theta_gain, w_theta,
+        r_theta, D, G, w[_GPI], u,
     )  # fmt: skip
 
     # Role order -> station order ([h_l, h_r, k_l, k_r]).
@@ -241,7 +326,7 @@ def control_tick(t, inputs, has_forces, lagged, p, x, parameters, c, scales, the
         out[TRACKING_ERROR.start + j] = joints[i] - q_d[i]
     # The step-length transition (56), exact over the period.
     if t > memory[T0]:
-        out[SL_R] = sl_target + (out[SL_R] - sl_target) * parameters[_DECAY]
+        out[SL_R] = sl_target + (out[SL_R] - sl_target) * w[_DECAY]
     _put(memory, PREVIOUS_STATE.start, y)
     _put(memory, PREVIOUS_TERMS.start, terms)
 
@@ -259,7 +344,10 @@ class ControlTick(LeafSystem):
         - state (the outputs, `OUTPUTS_SIZE`, then the memory, `MEMORY_SIZE`)
 
     One input and one state vector, so that a tick costs one port evaluation
-    and one call of compiled code (`control_tick`, the kernels included).
+    and one call of compiled code (`control_tick`, the kernels included),
+    with one more array, the workspace of its parameters and scratch: the
+    scratch is shared by every context of the system, which is safe as the
+    compiled call holds the interpreter lock and reads only what it wrote.
     """
 
     def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
@@ -282,11 +370,10 @@ class ControlTick(LeafSystem):
         parameters[_CENTER] = sensing.center_m
         parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
         parameters[_ROTOR] = controller.reflected_inertia_kg_m2
-
-        self._constants = (
-            parameters, self._surfaces.coefficients, self._surfaces.scales,
-            self._surfaces.theta_range, self._segments,
-        )  # fmt: skip
+        parameters[_HAS_FORCES] = float(self._has_forces)
+        parameters[_LAGGED] = float(self._lagged)
+        parameters[_LINK_SCALES] = self._p
+        self._workspace = _workspace(parameters, self._surfaces, self._segments)
         y0 = np.zeros(14) if initial_state is None else np.asarray(initial_state, float)
         start = time.perf_counter()
         state = self.start_state(y0, initial_step_length_m)  # compiles, or loads, the tick
@@ -319,7 +406,7 @@ class ControlTick(LeafSystem):
         the references at its posture.
         """
         y = np.asarray(y, float)
-        terms = model_terms(y[:7], self._p, self._constants[0][_ROTOR])
+        terms = model_terms(y[:7], self._p, self._workspace[_ROTOR])
         state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
         outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
         outputs[SL_R] = step_length_m
@@ -330,10 +417,7 @@ class ControlTick(LeafSystem):
         else:  # none yet: the first tick starts the step
             memory[T0] = np.nan
         warm = state.copy()
-        control_tick(
-            0.0, np.concatenate([y, np.zeros(7), [step_length_m]]), self._has_forces,
-            self._lagged, self._p, warm, *self._constants,
-        )  # fmt: skip
+        control_tick(0.0, np.concatenate([y, np.zeros(7), [step_length_m]]), warm, self._workspace)
         outputs[ACTUATION] = warm[ACTUATION]
         outputs[REFERENCES] = warm[REFERENCES]
         outputs[FOOT_FORCES] = np.nan  # nothing measured yet
@@ -342,9 +426,11 @@ class ControlTick(LeafSystem):
     def _update(self, context, discrete_state):
         # Every Python call here costs about 0.3-1 µs: this is all of them.
         control_tick(
-            context.get_time(), self._inputs.Eval(context), self._has_forces, self._lagged,
-            self._p, discrete_state.get_mutable_value(0), *self._constants,
-        )  # fmt: skip
+            context.get_time(),
+            self._inputs.Eval(context),
+            discrete_state.get_mutable_value(0),
+            self._workspace,
+        )
         return self._succeeded
 
 

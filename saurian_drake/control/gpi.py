@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from saurian_drake.jit import jit
-from saurian_drake.pinned import solve
+from saurian_drake.pinned import solve_in_place
 
 # Closed-loop roots of the dominant polynomial (33), Sec. 6.
 DEFAULT_ROOTS = (-40.0, -50.0, -60.0, -65.0, -70.0, -75.0)
@@ -55,14 +55,19 @@ def gpi_command(gains, integrators, e):
 
     `integrators` (5 x 4, one column per joint): [ê̇, ∫e, ∫∫e, ∫∫∫e, ∫∫∫∫e].
     """
-    n = e.shape[0]
-    out = np.empty(n)
-    for j in range(n):
+    out = np.empty(e.shape[0])
+    gpi_command_into(gains, integrators, e, out)
+    return out
+
+
+@jit
+def gpi_command_into(gains, integrators, e, out):
+    """`gpi_command` into `out` (as long as e)."""
+    for j in range(e.shape[0]):
         s = gains[0] * integrators[0, j] + gains[1] * e[j]
         for i in range(1, 5):
             s += gains[i + 1] * integrators[i, j]
         out[j] = -s
-    return out
 
 
 @jit
@@ -84,12 +89,22 @@ def feedback_linearization(D, G):
     """
     kappa_1 = np.empty((4, 4))
     w = np.empty(4)
+    feedback_linearization_into(D, G, kappa_1, w)
+    return kappa_1, w
+
+
+@jit
+def feedback_linearization_into(D, G, kappa_1, w):
+    """`feedback_linearization` into κ₁ (4 x 4) and w (4)."""
     for i in range(4):
         coupling = D[i, 4] / D[4, 4]
         for j in range(4):
             kappa_1[i, j] = D[i, j] - coupling * D[4, j]
         w[i] = G[i] - coupling * G[4]
-    return kappa_1, w
+
+
+# The scratch of `gpi_torques_into` (one vector): e, e_u, κ₁ (row-major), w.
+GPI_SCRATCH_SIZE = 28
 
 
 @jit
@@ -101,19 +116,36 @@ def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gai
     `theta_row` is (w, r₀) of Θ̈ = w·q̈_b + r₀; D, G the internal model's at
     the measured configuration.
     """
-    w_theta, r_theta = theta_row
-    e = joints - q_d
-    e_u = gpi_command(gains, integrators, e)
-    kappa_1, w = feedback_linearization(D, G)
+    u = np.empty(4)
+    theta_ddot = gpi_torques_into(
+        gains, period_s, limit, integrators, joints, q_d, a_d, theta_gain, theta_row[0],
+        theta_row[1], D, G, np.empty(GPI_SCRATCH_SIZE), u,
+    )  # fmt: skip
+    return u, theta_ddot
+
+
+@jit
+def gpi_torques_into(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gain, w_theta,
+                     r_theta, D, G, scratch, u):  # fmt: skip
+    """`gpi_torques` with u written into `u` (4); returns Θ̈. `scratch` has
+    `GPI_SCRATCH_SIZE` elements; (w_theta, r_theta) is `gpi_torques`' theta_row."""
+    e = scratch[0:4]
+    e_u = scratch[4:8]
+    kappa_1 = scratch[8:24].reshape(4, 4)
+    w = scratch[24:28]
+    for j in range(4):
+        e[j] = joints[j] - q_d[j]
+    gpi_command_into(gains, integrators, e, e_u)
+    feedback_linearization_into(D, G, kappa_1, w)
     coupling = 1.0
     lead = r_theta
     for j in range(4):
         coupling -= w_theta[j] * theta_gain[j]
         lead += w_theta[j] * (a_d[j] + e_u[j])
     theta_ddot = lead / coupling
-    u = w.copy()
     finite = True
     for i in range(4):
+        u[i] = w[i]
         for j in range(4):
             u[i] += kappa_1[i, j] * (a_d[j] + theta_gain[j] * theta_ddot + e_u[j])
         finite = finite and math.isfinite(u[i])
@@ -125,10 +157,14 @@ def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gai
             u[i] = min(max(u[i], -limit), limit)
             saturated = True
     if saturated:  # the input the clamped torques realise, and its Θ̈
-        realised = solve(kappa_1, u - w)
+        realised = e_u  # κ₁ and e_u are not needed any more
+        for i in range(4):
+            realised[i] = u[i] - w[i]
+        solve_in_place(kappa_1, realised)
         theta_ddot = r_theta
         for j in range(4):
             theta_ddot += w_theta[j] * realised[j]
-        e_u = realised - a_d - theta_gain * theta_ddot
+        for j in range(4):
+            e_u[j] = realised[j] - a_d[j] - theta_gain[j] * theta_ddot
     gpi_advance(integrators, e, e_u, not saturated, period_s)
-    return u, theta_ddot
+    return theta_ddot

@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 
 from saurian_drake.jit import jit
-from saurian_drake.pinned import feet
+from saurian_drake.pinned import foot_motion
 
 
 @dataclasses.dataclass
@@ -50,13 +50,14 @@ def landed(config, t, t_last, stance, terms, y, forces, has_forces):
     """
     if t - t_last < config[0]:
         return False, 0.0
-    p, pd = feet(terms, y)
     swing = 1 - stance
-    step = p[swing, 0] - p[stance, 0]
+    x_swing, z_swing, _, zd_swing = foot_motion(terms, y, swing)
+    x_stance, z_stance, _, _ = foot_motion(terms, y, stance)
+    step = x_swing - x_stance
     if step < config[1]:
         return False, step
     if has_forces:  # contact onset
         return forces[2 * swing + 1] > config[2], step
     # Kinematics only (no foot sensors): the guard of eq. (10), the ground
     # level with the stance foot.
-    return p[swing, 1] - p[stance, 1] <= config[3] and pd[swing, 1] < 0, step
+    return z_swing - z_stance <= config[3] and zd_swing < 0, step

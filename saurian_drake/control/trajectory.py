@@ -101,16 +101,17 @@ class SurfaceArrays:
 
 
 @jit
-def _powers(u, n, scale):
-    """Rows [u^k], d/dx [u^k] and d²/dx² [u^k] (3 x n) for x = x0 + scale·u."""
-    p = np.zeros((3, n))
+def _powers_into(u, n, scale, p):
+    """Rows [u^k], d/dx [u^k] and d²/dx² [u^k] into p (3 x n), for x = x0 + scale·u."""
+    for r in range(3):
+        for k in range(n):
+            p[r, k] = 0.0
     p[0, 0] = 1.0
     for k in range(1, n):
         p[0, k] = p[0, k - 1] * u
         p[1, k] = k * p[0, k - 1] / scale
         if k >= 2:
             p[2, k] = k * (k - 1) * p[0, k - 2] / (scale * scale)
-    return p
 
 
 @jit
@@ -128,16 +129,29 @@ def theta_range(theta_poly, scales, sl):
 @jit
 def surface_value(c, scales, theta, sl):
     """q_d_aux(Θ, sl) (4, role order, rad)."""
-    n = c.shape[1]
-    px = _powers((theta - scales[0]) / scales[1], n, scales[1])[0]
-    py = _powers((sl - scales[2]) / scales[3], n, scales[3])[0]
-    q = np.zeros(4)
+    q = np.empty(4)
     for j in range(4):
-        for a in range(n):
-            s = 0.0
-            for b in range(n):
-                s += c[j, a, b] * py[b]
-            q[j] += s * px[a]
+        q[j] = _surface_joint_value(c, scales, theta, sl, j)
+    return q
+
+
+@jit
+def _surface_joint_value(c, scales, theta, sl, j):
+    """q_d_aux(Θ, sl) of joint j (rad), the powers formed as it goes (as
+    `_powers_into` forms them): the reset law's search calls it, allocating nothing."""
+    n = c.shape[1]
+    u = (theta - scales[0]) / scales[1]
+    v = (sl - scales[2]) / scales[3]
+    q = 0.0
+    u_a = 1.0
+    for a in range(n):
+        s = 0.0
+        v_b = 1.0
+        for b in range(n):
+            s += c[j, a, b] * v_b
+            v_b = v_b * v
+        q += s * u_a
+        u_a = u_a * u
     return q
 
 
@@ -145,10 +159,22 @@ def surface_value(c, scales, theta, sl):
 def surface_jet(c, scales, theta, sl):
     """q and ∂q/∂Θ, ∂²q/∂Θ², ∂q/∂sl, ∂²q/∂sl², ∂²q/∂Θ∂sl, each (4,)."""
     n = c.shape[1]
-    x = _powers((theta - scales[0]) / scales[1], n, scales[1])
-    y = _powers((sl - scales[2]) / scales[3], n, scales[3])
+    jet = np.empty((6, 4))
+    surface_jet_into(c, scales, theta, sl, np.empty((3, n)), np.empty((3, n)), jet)
+    return jet[0], jet[1], jet[2], jet[3], jet[4], jet[5]
+
+
+@jit
+def surface_jet_into(c, scales, theta, sl, x, y, jet):
+    """`surface_jet` into the rows of jet (6 x 4); x and y (3 x c.shape[1])
+    are scratch for the powers of Θ and sl."""
+    n = c.shape[1]
+    _powers_into((theta - scales[0]) / scales[1], n, scales[1], x)
+    _powers_into((sl - scales[2]) / scales[3], n, scales[3], y)
     px, dpx, ddpx, py, dpy, ddpy = x[0], x[1], x[2], y[0], y[1], y[2]
-    jet = np.zeros((6, 4))
+    for r in range(6):
+        for j in range(4):
+            jet[r, j] = 0.0
     for j in range(4):
         for a in range(n):
             cy = 0.0
@@ -164,7 +190,6 @@ def surface_jet(c, scales, theta, sl):
             jet[3, j] += dcy * px[a]
             jet[4, j] += ddcy * px[a]
             jet[5, j] += dcy * dpx[a]
-    return jet[0], jet[1], jet[2], jet[3], jet[4], jet[5]
 
 
 @jit
@@ -180,10 +205,9 @@ def blend(t_aux):
 def _fit_error(c, scales, theta_poly, theta_plus, q_b_plus, sl):
     lo, hi = theta_range(theta_poly, scales, sl)
     theta = min(max(theta_plus, lo), hi)
-    q = surface_value(c, scales, theta, sl)
     error = 0.0
     for j in range(4):
-        error += (q[j] - q_b_plus[j]) ** 2
+        error += (_surface_joint_value(c, scales, theta, sl, j) - q_b_plus[j]) ** 2
     return error
 
 
@@ -280,7 +304,22 @@ def fade(past, length):
 
 @jit
 def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus, v_plus):
-    """q_d, q̇_d, a_d and ∂q_d/∂Θ (each 4, role order) of one tick.
+    """q_d, q̇_d, a_d and ∂q_d/∂Θ (each 4, role order) of one tick, as
+    `references_into` gives them."""
+    n = c.shape[1]
+    out = np.empty((4, 4))
+    references_into(
+        c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus, v_plus,
+        np.empty((3, n)), np.empty((3, n)), np.empty((6, 4)), out,
+    )  # fmt: skip
+    return out[0], out[1], out[2], out[3]
+
+
+@jit
+def references_into(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, tau, q_plus,
+                    v_plus, x, y, jet, out):  # fmt: skip
+    """q_d, q̇_d, a_d and ∂q_d/∂Θ (4, role order) of one tick, into the rows
+    of out (4 x 4); x, y and jet are `surface_jet_into`'s scratch.
 
     The references' second derivative is q̈_d = a_d + (∂q_d/∂Θ) Θ̈. `config`
     is `TrajectoryConfig.as_array()`; Θ and Θ̇ are measured, sl is sl_r, τ the time
@@ -303,13 +342,11 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
         theta = lo
     sl_dot = (sl_target - sl) / tau_sl
     sl_ddot = -sl_dot / tau_sl
-    q, dq, ddq, q_sl, q_slsl, q_thsl = surface_jet(c, scales, theta, sl)
+    surface_jet_into(c, scales, theta, sl, x, y, jet)
+    q, dq, ddq, q_sl, q_slsl, q_thsl = jet[0], jet[1], jet[2], jet[3], jet[4], jet[5]
     b, db, ddb = blend(k * tau)
     f0, f1, f2 = fade(past, fade_length)
-    q_d = np.empty(4)
-    v_d = np.empty(4)
-    a_d = np.empty(4)
-    gain = np.empty(4)
+    q_d, v_d, a_d, gain = out[0], out[1], out[2], out[3]
     for j in range(4):
         qj, slope, curvature = q[j], dq[j], ddq[j]
         if past != 0.0:  # on from Θ⁻, the curvature fading
@@ -328,4 +365,3 @@ def references(c, scales, theta_poly, config, theta, theta_dot, sl, sl_target, t
         q_d[j] = qj + gap * b
         v_d[j] = v_aux + (v_plus[j] - v_aux) * b + gap * db * k
         a_d[j] = a_aux * (1 - b) + 2 * (v_plus[j] - v_aux) * db * k + gap * ddb * k * k
-    return q_d, v_d, a_d, gain
