@@ -85,6 +85,11 @@ def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
         )
         + f"; the stop retries for {w.stop_deadline_s * 1e3:g} ms"
     )
+    if config.realtime_rate > 0:
+        for name, wanted in (("loop", config.scheduling), ("emulator", config.emulator.scheduling)):
+            policy = f"SCHED_FIFO {wanted.fifo_priority}" if wanted.fifo_priority else "default"
+            cpus = f"CPUs {wanted.cpus}" if wanted.cpus else "any CPU"
+            lines.append(f"  {name} thread: {policy} scheduling, {cpus}")
     capture = output / config.capture_file if output and config.capture_file else None
     lines.append(f"  capture: {capture or 'none'}")
     return lines
