@@ -381,17 +381,21 @@ def test_a_command_beyond_twice_the_limit_is_a_controller_fault(config, robot):
             True,
             r"loop overrun: 4 deadline misses in a row \(the last tick took \d+\.\d\d ms",
         ),
-        # the tick after the stalled 20th, 40 ms late (less the slot's own)
-        (40e-3, False, r"loop overrun: the tick at t = 0\.020 s started (39|4\d)\.\d ms late"),
+        # the tick after the stalled 20th, 150 ms late (less the slot's own)
+        (
+            150e-3,
+            False,
+            r"loop overrun: the tick at t = 0\.020 s started 1(49|[5-6]\d)\.\d ms late",
+        ),
     ],
-    ids=["1.2 ms every tick", "40 ms once"],
+    ids=["1.2 ms every tick", "150 ms once"],
 )
 def test_a_late_loop_is_a_loop_overrun(config, robot, monkeypatch, stall_s, every_tick, reason):
     """Real time at 1 kHz; from the 20th tick each tick stalls, or one does once.
 
-    Each case disarms the other rule, and the lateness allowed is 20 ms
-    (4 x the real robot's), so that a busy machine's own hiccups before the
-    20th tick cannot end the run by it."""
+    Each case disarms the other rule, and the lateness allowed is 60 ms
+    (12 x the real robot's), so that a busy machine's own hiccups before the
+    20th tick (22 ms seen in a CI run) cannot end the run by it."""
     config.realtime_rate = 1.0
     config.watchdog.reply_deadline_s = 0.8e-3
     # The scripted drives' and boom's thread may lag on a busy machine.
@@ -400,7 +404,7 @@ def test_a_late_loop_is_a_loop_overrun(config, robot, monkeypatch, stall_s, ever
         config.watchdog.max_lateness_s = 1.0
     else:
         config.watchdog.max_missed_ticks = 1000
-        config.watchdog.max_lateness_s = 20e-3
+        config.watchdog.max_lateness_s = 60e-3
     real = CanTransport.exchange
     calls = {"n": 0}
 
