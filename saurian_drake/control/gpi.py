@@ -82,20 +82,10 @@ def gpi_advance(integrators, e, e_u_realised, integrate_errors, period_s):
 
 
 @jit
-def feedback_linearization(D, G):
-    """(κ₁, w) with u = κ₁ v + w for q̈_b = v (eqs. 16, 18-20, B₁ = I).
-
-    From the pinned model's D and G in role order (the internal model).
-    """
-    kappa_1 = np.empty((4, 4))
-    w = np.empty(4)
-    feedback_linearization_into(D, G, kappa_1, w)
-    return kappa_1, w
-
-
-@jit
 def feedback_linearization_into(D, G, kappa_1, w):
-    """`feedback_linearization` into κ₁ (4 x 4) and w (4)."""
+    """κ₁ (4 x 4) and w (4), written in place, with u = κ₁ v + w for q̈_b = v
+    (eqs. 16, 18-20, B₁ = I), from the pinned model's D and G in role order
+    (the internal model)."""
     for i in range(4):
         coupling = D[i, 4] / D[4, 4]
         for j in range(4):
@@ -157,7 +147,7 @@ def gpi_torques_into(gains, period_s, limit, integrators, joints, q_d, a_d, thet
             u[i] = min(max(u[i], -limit), limit)
             saturated = True
     if saturated:  # the input the clamped torques realise, and its Θ̈
-        realised = e_u  # κ₁ and e_u are not needed any more
+        realised = e_u  # e_u is written again below from realised, element by element
         for i in range(4):
             realised[i] = u[i] - w[i]
         solve_in_place(kappa_1, realised)
