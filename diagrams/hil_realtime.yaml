@@ -1,15 +1,17 @@
 # Hardware in the loop in real time, without hardware: the walking
 # controller on the CAN hardware branch against the free-running emulator
-# (its plant stepped at 1 kHz on its own wall clock) with the real-robot
-# watchdog: `saurian hardware diagrams/hil_realtime.yaml --emulate`. Each
-# tick owns its 1 ms slot of the wall clock; replies are awaited 0.8 ms at
-# most; more than 3 deadline misses in a row or a tick 5 ms late is a loop
-# overrun. The two buses (two drives each, the boom on the first) are
-# emulated buses between processes of this machine (UDP on 127.0.0.1 only,
-# ports 47000-47003): --emulate then runs the emulator in a process of its
-# own. On python-can's virtual interface it would have to share the host's
-# process and interpreter lock, which on this machine costs the reply about
-# 0.6 ms of the 1 ms period (see the README).
+# (its plant stepped at 1 kHz on its own wall clock, in a process of its
+# own) with the real-robot watchdog: `saurian hardware
+# diagrams/hil_realtime.yaml --emulate`. Each tick owns its 1 ms slot of the
+# wall clock; replies are awaited 0.8 ms at most; more than 3 deadline
+# misses in a row or a tick 5 ms late is a loop overrun. The two buses (two
+# drives each, the boom on the first) are inline buses: the emulated drives
+# answer in the host's thread as its frames are sent, like real drives that
+# answer in their own hardware, while the plant steps in its own process
+# behind shared memory. Over buses between processes (`saurian_loopback`,
+# UDP on 127.0.0.1) each reply would wait for the emulator's CPU to wake,
+# which on this virtual machine is sometimes milliseconds late (see the
+# README).
 steps: 20
 terrain: !Flat {}
 gait:
@@ -27,12 +29,12 @@ controller:
   period_s: 0.001
 hardware:
   buses:
-  - interface: saurian_loopback
-    channel: "47000"
+  - interface: saurian_inline
+    channel: "0"
     bitrate: 1000000
     drives: [h_l, k_l]
-  - interface: saurian_loopback
-    channel: "47002"
+  - interface: saurian_inline
+    channel: "1"
     bitrate: 1000000
     drives: [h_r, k_r]
   boom:
@@ -47,11 +49,15 @@ hardware:
     stop_deadline_s: 0.02
   realtime_rate: 1.0
   # The loop preempts every normal process of the machine, on a CPU of its
-  # own; the emulator's clock on the other (needs root or an rtprio limit:
-  # refused, the run goes on with a warning, and misses deadlines).
+  # own that polls instead of halting when idle (a halted vCPU of this VM
+  # may wake milliseconds late); the emulator's plant on the other, which
+  # is left to halt (with both vCPUs polling, this VM was held up to 14 ms).
+  # Needs root (or an rtprio limit, without the polling): refused, the run
+  # goes on with a warning, and misses deadlines.
   scheduling:
     fifo_priority: 50
     cpus: [0]
+    poll_idle: true
   emulator:
     scheduling:
       fifo_priority: 50

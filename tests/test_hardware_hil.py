@@ -292,7 +292,7 @@ def test_sigterm_ends_the_command_in_the_safe_stop_with_143(tmp_path):
 def test_the_real_time_plan_says_where_the_threads_run(capsys):
     assert main(["hardware", str(HIL.parent / "hil_realtime.yaml"), "--dry-run"]) == 0
     plan = capsys.readouterr().out
-    assert "loop thread: SCHED_FIFO 50 scheduling, CPUs [0]" in plan
+    assert "loop thread: SCHED_FIFO 50 scheduling, CPUs [0], polling when idle" in plan
     assert "emulator thread: SCHED_FIFO 50 scheduling, CPUs [1]" in plan
     assert main(["hardware", str(HIL), "--dry-run"]) == 0  # lockstep: no schedule to keep
     assert "thread:" not in capsys.readouterr().out

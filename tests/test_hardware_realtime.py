@@ -131,7 +131,7 @@ def test_the_machine_floor_counts_the_late_wakes(monkeypatch):
     clock = LateWakes({}, per_read=1e-5)
     monkeypatch.setattr(timing, "time", clock)
     monkeypatch.setattr(realtime_bench, "time", clock)
-    floor = realtime_bench.machine_floor(0.2, spin=True)
+    floor = realtime_bench.machine_floor(0.2, wait="spin")
     assert floor["ticks"] == 200 and clock.sleeps == 0
     assert floor["late_by_a_period"] == 0 and floor["worst_lateness_us"] < 20.0
 

@@ -8,8 +8,11 @@
 - `timing`: the loop's wall-clock schedule, its record and the overrun rule;
 - `signals`: SIGINT, SIGTERM and SIGHUP, deferred during the stop;
 - `loopback`: buses between two processes of this machine (UDP, 127.0.0.1);
+- `inline`: buses whose robot end answers in the host's process, at once;
 - `station`: `MakeCanHardwareStation` and `hardware_session`;
 - `emulator`: the drives and boom node on the far end, over the Drake plant;
+- `emulated_plant`: the drives' torque law and the emulator's plant, in its
+  thread or in a process of its own behind shared memory;
 - `budget`: the bus load of a configuration;
 - `commands`: `saurian hardware` and `saurian emulate`.
 """

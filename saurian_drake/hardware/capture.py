@@ -149,6 +149,20 @@ class BusCapture:
             log.warning("bus capture %s: %d frames lost (%s)", self.path, self.lost, self.error)
 
 
+def command_intervals(path) -> dict:
+    """From a capture's timestamps: per (channel, drive id), the intervals (s)
+    between the torque commands the host sent (special frames left out)."""
+    import can  # here: the writing process runs this file without it
+
+    stamps: dict = {}
+    for msg in can.LogReader(str(path)):
+        data = bytes(msg.data)
+        if msg.is_rx or msg.is_error_frame or len(data) != 8 or data[:7] == b"\xff" * 7:
+            continue
+        stamps.setdefault((str(msg.channel), msg.arbitration_id), []).append(msg.timestamp)
+    return {key: [b - a for a, b in zip(times, times[1:])] for key, times in stamps.items()}
+
+
 def _write(path: str, channels: list) -> int:
     """The writing process: the records from stdin, until EOF, into
     `path`.part as they come (raw: no work per frame while the loop runs),

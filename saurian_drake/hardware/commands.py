@@ -14,7 +14,7 @@ import yaml
 
 from saurian_drake.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError, ScenarioError
-from saurian_drake.hardware import loopback
+from saurian_drake.hardware import inline, loopback
 from saurian_drake.hardware.budget import bus_loads, overloaded
 from saurian_drake.hardware.config import JOINTS, bus_of, check_hardware, drive_of
 from saurian_drake.hardware.signals import Interrupted, last_scope_signal
@@ -90,7 +90,8 @@ def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
         for name, wanted in (("loop", config.scheduling), ("emulator", config.emulator.scheduling)):
             policy = f"SCHED_FIFO {wanted.fifo_priority}" if wanted.fifo_priority else "default"
             cpus = f"CPUs {wanted.cpus}" if wanted.cpus else "any CPU"
-            lines.append(f"  {name} thread: {policy} scheduling, {cpus}")
+            polling = ", polling when idle" if wanted.poll_idle else ""
+            lines.append(f"  {name} thread: {policy} scheduling, {cpus}{polling}")
     capture = output / config.capture_file if output and config.capture_file else None
     lines.append(f"  capture: {capture or 'none'}")
     return lines
@@ -121,6 +122,13 @@ def _run_hardware(args) -> int:
     if args.dry_run:
         print("\n".join(plan + ["(dry run: nothing sent)"]))
         return 0
+    inline_buses = [i for i, b in enumerate(config.buses) if b.interface == inline.INTERFACE]
+    if inline_buses and not args.emulate:
+        raise ScenarioError(
+            f"{args.scenario}: field 'hardware.buses[{inline_buses[0]}].interface': "
+            f"{inline.INTERFACE} reaches only the emulator in this process: add --emulate "
+            "(or name the robot's buses, e.g. socketcan)"
+        )
     for line in plan:
         log.info("%s", line)
     return _walk_on_hardware(args, scenario, output, loads)
@@ -145,7 +153,8 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         try:
             with contextlib.ExitStack() as stack:
                 if args.emulate:
-                    # Buses between processes: the emulator gets a process of its own.
+                    # Buses between processes: the emulator gets a process of its own
+                    # (on inline buses it answers in this one, its plant in its own).
                     between = all(
                         b.interface == loopback.INTERFACE for b in scenario.hardware.buses
                     )
@@ -191,6 +200,9 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     result.metrics["hardware"] = {
         "safe_stop_reason": fault,
         "capture": str(capture) if capture else None,
+        # Each drive's command period from the capture's timestamps (the
+        # capture's own clock, not the loop's record).
+        "capture_command_period_us": _capture_periods(capture, scenario),
         "emulated": bool(args.emulate),
         "bus_load": [dataclasses.asdict(load) for load in loads],
         "timing": {
@@ -212,6 +224,13 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         if t["deadline_misses"] is not None
         else " (lockstep)"
     )
+    periods = [p for p in (m["hardware"]["capture_command_period_us"] or {}).values() if p["p99"]]
+    if periods and t["deadline_misses"] is not None:
+        misses += (
+            f"; command period in the capture: median "
+            f"{_us(min(p['median'] for p in periods))}-{_us(max(p['median'] for p in periods))}, "
+            f"p99 up to {_us(max(p['p99'] for p in periods))}"
+        )
     print(
         f"{m['steps']} steps over CAN{' (emulated)' if args.emulate else ''}, "
         f"{m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s ({m['mean_speed_mps']:.3f} m/s, "
@@ -228,6 +247,27 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     return 1 if fault or m["fell"] else 0
 
 
+def _capture_periods(capture: Path | None, scenario) -> dict | None:
+    """Per joint, µs statistics of the intervals between the torque commands
+    the capture saw the host send it (None without a capture file)."""
+    from saurian_drake.hardware.capture import command_intervals
+    from saurian_drake.hardware.timing import us_stats
+
+    if capture is None or not capture.is_file():
+        return None
+    intervals = command_intervals(capture)
+    config = scenario.hardware
+
+    def of(joint):
+        channel = config.buses[bus_of(config, joint)].channel
+        # candump names a bus of a digit channel N "canN".
+        names = (channel, f"can{channel}") if channel.isdigit() else (channel,)
+        drive_id = drive_of(config, joint).drive_id
+        return next((intervals[(n, drive_id)] for n in names if (n, drive_id) in intervals), [])
+
+    return {j: us_stats(of(j)) for j in JOINTS}
+
+
 def _run_emulate(args) -> int:
     from saurian_drake.hardware.emulator import CanRobotEmulator
     from saurian_drake.scenario import load_scenario
@@ -235,6 +275,13 @@ def _run_emulate(args) -> int:
     scenario = load_scenario(args.scenario)
     config = scenario.hardware
     check_hardware(config, period_s=scenario.controller.period_s)
+    for i, bus in enumerate(config.buses):
+        if bus.interface == inline.INTERFACE:
+            raise ScenarioError(
+                f"{args.scenario}: field 'hardware.buses[{i}].interface': {inline.INTERFACE} "
+                "joins the host and the emulator inside one process: use `saurian hardware "
+                "--emulate`, or saurian_loopback buses for a host in another process"
+            )
     if any(bus.interface == "virtual" for bus in config.buses):
         log.warning(
             "python-can's virtual interface reaches this process only: "

@@ -277,6 +277,10 @@ class Scheduling:
     fifo_priority: int = 0
     # The CPUs it may run on, e.g. [0] (empty: any).
     cpus: typing.List[int] = dataclasses.field(default_factory=list)
+    # Those CPUs poll instead of halting when idle, for the run (a VM's
+    # halted CPU may wake milliseconds late; needs root and `cpus`; the
+    # control loop's only; see `hardware.scheduling`).
+    poll_idle: bool = False
 
 
 @dataclasses.dataclass
@@ -400,6 +404,17 @@ def check_hardware(config: CanHardware, *, period_s: float) -> None:
         wrong = [c for c in scheduling.cpus if not 0 <= c < cpus]
         if wrong:
             bad(f"{where}.cpus", f"{wrong}: this machine has CPUs 0-{cpus - 1}")
+        if scheduling.poll_idle and not scheduling.cpus:
+            bad(
+                f"{where}.poll_idle",
+                "needs `cpus`: every CPU polling would keep the whole machine busy",
+            )
+    if config.emulator.scheduling.poll_idle:
+        bad(
+            "emulator.scheduling.poll_idle",
+            "is the control loop's only (`scheduling.poll_idle`): the emulator's CPU is "
+            "left to halt, since a VM with every CPU busy may be held up by its host",
+        )
     for i, fault in enumerate(config.emulator.faults):
         joint = getattr(fault, "joint", "")
         if joint and joint not in JOINTS:

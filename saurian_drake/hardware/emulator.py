@@ -24,6 +24,15 @@ waits the boom node repeats its frame at its period (free running) or every
 20 ms of wall time (lockstep). `EmulatorProcess` runs it in a process of its
 own, for buses between processes (`hardware.loopback`).
 
+On inline buses (`hardware.inline`) it has no thread: each frame the host
+sends is answered in the host's thread before its send returns, and what
+the robot does between frames (due bus errors, delayed replies, the boom
+node's frames on its own wall-clock schedule) is done as the next frame
+comes. Free running, the plant then steps in a process of its own
+(`emulated_plant.PlantProcess`, behind shared memory), so that neither the
+replies nor the host's loop wait for another CPU; in lockstep the host's
+fourth command of a period steps it in the host's thread.
+
 A drive applies t = kp (p - p_m) + kd (v - v_m) + t_ff (motor side, clamped
 to its torque range) in motor mode, nothing otherwise. The faults of
 `scenario.hardware.emulator.faults` start at their emulated time; after a
@@ -34,10 +43,10 @@ first acted (`fault_started_at`; a drifting position: when it left the
 joint's limits) and each drive's last "exit motor mode" (`exit_received_at`).
 """
 
+import functools
 import gc
 import heapq
 import logging
-import multiprocessing
 import select
 import signal
 import threading
@@ -46,9 +55,8 @@ from pathlib import Path
 
 import can
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
-from saurian_drake.hardware import loopback, scheduling
+from saurian_drake.hardware import inline, loopback, scheduling
 from saurian_drake.hardware.capture import BusCapture
 from saurian_drake.hardware.config import (
     JOINTS,
@@ -62,16 +70,21 @@ from saurian_drake.hardware.config import (
     StopBoom,
     StopDrive,
     WrongId,
-    bus_of,
     check_hardware,
-    drive_of,
+)
+from saurian_drake.hardware.emulated_plant import (
+    MAX_CATCH_UP_S,
+    EmulatedDrive,
+    Plant,
+    PlantProcess,
+    Serving,
+    joint_torques,
 )
 from saurian_drake.hardware.protocol import (
     CAN_ERR_BUSOFF,
     CAN_ERR_CRTL,
     COMMAND_LENGTH,
     BoomPose,
-    JointScale,
     MitCommand,
     MitReply,
     decode_command,
@@ -83,13 +96,12 @@ from saurian_drake.hardware.protocol import (
 log = logging.getLogger(__name__)
 
 loopback.register()
+inline.register()
 
 # Boom frames repeat this often (s, wall clock) while the lockstep plant waits.
 _IDLE_BROADCAST_S = 0.02
 # The emulator's thread wakes at least this often (s): a reply may be due.
 _MAX_NAP_S = 0.005
-# A free-running plant more than this late (s) gives up catching up.
-_MAX_CATCH_UP_S = 0.05
 
 
 def _has_fileno(bus: can.BusABC) -> bool:
@@ -97,34 +109,6 @@ def _has_fileno(bus: can.BusABC) -> bool:
         return bus.fileno() >= 0
     except NotImplementedError:
         return False
-
-
-class _EmulatedDrive:
-    """One drive's firmware state."""
-
-    def __init__(self, joint: str, config):
-        self.joint = joint
-        self.index = JOINTS.index(joint)
-        self.scale = JointScale(drive_of(config, joint))
-        self.drive_id = self.scale.drive.drive_id
-        self.bus = bus_of(config, joint)
-        self.motor_mode = False
-        self.commanded = False  # a torque command came in motor mode
-        self.zero_rad = 0.0  # motor position taken as zero by "set zero"
-        self.command = MitCommand()
-        self.torque_Nm = 0.0  # motor side, applied over the last step
-
-    def motor_torque(self, p: float, v: float) -> float:
-        if not self.motor_mode:
-            return 0.0
-        c = self.command
-        t = (
-            c.kp_Nm_per_rad * (c.position_rad - p)
-            + c.kd_Nms_per_rad * (c.velocity_rad_per_s - v)
-            + c.torque_Nm
-        )
-        lo, hi = self.scale.drive.ranges.torque_Nm
-        return min(max(t, lo), hi)
 
 
 class _BusListener(can.Listener):
@@ -143,12 +127,6 @@ class CanRobotEmulator:
     """The robot's far end of the CAN buses (a context manager; see module)."""
 
     def __init__(self, scenario, *, initial_state=None, capture_path: Path | None = None):
-        # Imported here: the simulated station and the gaits are the
-        # emulator's, not the hardware branch's, dependencies.
-        from saurian_drake.gaits.library import load_library
-        from saurian_drake.station import MakeSaurianStation, set_station_state
-        from saurian_drake.walk import initial_walking_state
-
         self._config = config = scenario.hardware
         self._period = scenario.controller.period_s
         check_hardware(config, period_s=self._period)
@@ -158,23 +136,16 @@ class CanRobotEmulator:
         # While the plant waits, the boom node repeats its frame this often
         # (s, wall clock): at its own period when free running.
         self._idle_broadcast_s = config.boom.period_s if self.free_running else _IDLE_BROADCAST_S
-        self._station = MakeSaurianStation(scenario)
-        self._simulator = Simulator(self._station)
-        self._context = self._simulator.get_mutable_context()
-        q, v = (
-            initial_state
-            if initial_state is not None
-            else initial_walking_state(scenario, load_library(scenario.gait.library))
-        )
-        set_station_state(self._station, self._context, np.asarray(q), np.asarray(v))
-        self._station.GetInputPort("hip_force").FixValue(
-            self._context, np.asarray(scenario.disturbances.hip_force_N)
-        )
-        self._actuation = self._station.GetInputPort("actuation")
-        self._actuation.FixValue(self._context, np.zeros(4))
-        self._state = self._station.GetOutputPort("measured_state")
-        self._simulator.Initialize()
-        self._drives = {j: _EmulatedDrive(j, config) for j in JOINTS}
+        # On inline buses the host's sends are answered in its thread; free
+        # running, the plant then steps in a process of its own.
+        self._inline = all(b.interface == inline.INTERFACE for b in config.buses)
+        remote = self._inline and self.free_running
+        self._remote = PlantProcess(scenario, initial_state=initial_state) if remote else None
+        self._plant = None if remote else Plant(scenario, initial_state)
+        # The boom node's period of the wall clock, and its next frame's time.
+        self._boom_period_s = config.boom.period_s / config.realtime_rate if remote else 0.0
+        self._next_broadcast = 0.0
+        self._drives = {j: EmulatedDrive(j, config) for j in JOINTS}
         self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
         self._faults = list(config.emulator.faults)
         self._rng = np.random.default_rng(config.emulator.seed)
@@ -211,31 +182,41 @@ class CanRobotEmulator:
         self._time = 0.0
         self._x = np.zeros(14)
         self._replies: dict[str, bytes] = {}
-        self._stepped()
+        if self._plant is not None:
+            self._stepped()
 
     # ---- lifecycle ------------------------------------------------------
 
     def __enter__(self) -> "CanRobotEmulator":
-        for bus in self._config.buses:
-            # On a loopback bus the emulator is the robot's end.
-            end = {"node": "robot"} if bus.interface == loopback.INTERFACE else {}
+        if self._remote is not None:
+            self._remote.__enter__()
+            time_s, _, _, x, _ = self._remote.read()
+            self._stepped(time_s, x)
+        for i, bus in enumerate(self._config.buses):
+            # On a loopback or inline bus the emulator is the robot's end.
+            ends = (loopback.INTERFACE, inline.INTERFACE)
+            end = {"node": "robot"} if bus.interface in ends else {}
             self._buses.append(
                 can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end)
             )
+            if self._inline:
+                self._buses[-1].answer = functools.partial(self._on_inline_frame, i)
         if self._capture_path is not None:
             self._capture = BusCapture(self._capture_path, [b.channel for b in self._config.buses])
         # Buses with a file descriptor (loopback, socketcan) are read by the
         # clock's own thread, waiting on all of them at once: no thread
-        # switch between a frame and its answer. Others get a reader thread.
-        self._selectable = all(_has_fileno(bus) for bus in self._buses)
-        if not self._selectable:
+        # switch between a frame and its answer. Others get a reader thread;
+        # inline buses need neither.
+        self._selectable = all(_has_fileno(bus) for bus in self._buses) and not self._inline
+        if not self._selectable and not self._inline:
             self._notifiers = [
                 can.Notifier(bus, [_BusListener(self, i)], timeout=0.05)
                 for i, bus in enumerate(self._buses)
             ]
-        self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
-        self._thread.start()
-        if self.free_running:
+        if not self._inline:
+            self._thread = threading.Thread(target=self._run, name="saurian-emulator", daemon=True)
+            self._thread.start()
+        if self.free_running and not self._inline:
             self._stepper = threading.Thread(
                 target=self._step, name="saurian-emulator-plant", daemon=True
             )
@@ -244,7 +225,8 @@ class CanRobotEmulator:
             "emulating drives %s and the boom node on %s, %s",
             ", ".join(JOINTS),
             ", ".join(f"{b.interface}:{b.channel}" for b in self._config.buses),
-            f"free running at {1 / self._slot:g} Hz" if self.free_running else "in lockstep",
+            (f"free running at {1 / self._slot:g} Hz" if self.free_running else "in lockstep")
+            + (", answering in the host's thread" if self._inline else ""),
         )
         return self
 
@@ -263,6 +245,9 @@ class CanRobotEmulator:
         if self._capture is not None:
             self._capture.stop()
         self._notifiers, self._buses = [], []
+        if self._remote is not None:
+            self._remote.__exit__(*exc)
+            self.plant_failure = self._remote.plant_failure
 
     @property
     def time_s(self) -> float:
@@ -315,7 +300,51 @@ class CanRobotEmulator:
                     self._period_passes()
                     self._answer(self._drives.values())
 
-    def _special(self, drive: _EmulatedDrive, what: str) -> None:
+    def _on_inline_frame(self, bus: int, msg: can.Message) -> None:
+        """A frame the host sends on an inline bus, in the host's thread."""
+        with self._lock:
+            self._poll()
+            self._on_frame(bus, msg)
+            drive = self._by_address.get((bus, msg.arbitration_id))
+            if self._remote is not None and drive is not None:
+                self._remote.command(
+                    drive,
+                    applied=not self._active(StopDrive, drive, mark=False),
+                    torque_command=len(msg.data) == COMMAND_LENGTH
+                    and special_frame(bytes(msg.data)) is None,
+                )
+                if self._released:
+                    self._remote.release()
+
+    def _poll(self) -> None:
+        """On inline buses, what the robot did since the host's last frame:
+        the plant's new steps (and the bus errors due), delayed replies now
+        due, and the boom node's frame when due. With the plant in its own
+        process, the boom node keeps its own schedule of the wall clock
+        (a frame per period, checked at each frame of the host), as the
+        real one does, whether or not the plant stepped: a plant that
+        failed, though, stops it."""
+        now = time.monotonic()
+        if self._remote is not None:
+            time_s, steps, failed, x, torques = self._remote.read()
+            if steps != self.steps:
+                for drive in self._drives.values():
+                    drive.torque_Nm = torques[drive.index]
+                self.steps = steps
+                self._stepped(time_s, x)
+                self._bus_errors()
+            if not failed and now >= self._next_broadcast:
+                self._broadcast()
+                period = self._boom_period_s
+                # Half a period of slack: the host's frames come with jitter.
+                self._next_broadcast = max(self._next_broadcast + period, now + period / 2)
+        elif now - self._last_broadcast >= self._idle_broadcast_s:
+            self._broadcast()
+        while self._delayed and self._delayed[0][0] <= now:
+            _, _, bus, msg = heapq.heappop(self._delayed)
+            self._send(bus, msg)
+
+    def _special(self, drive: EmulatedDrive, what: str) -> None:
         if what == "enter":
             drive.motor_mode = True
         elif what == "exit":
@@ -327,9 +356,8 @@ class CanRobotEmulator:
             drive.zero_rad += p
             self._replies[drive.joint] = self._reply_data(drive)
 
-    def _motor_state(self, drive: _EmulatedDrive):
-        p = drive.scale.motor_position(self._x[3 + drive.index]) - drive.zero_rad
-        return p, drive.scale.motor_velocity(self._x[10 + drive.index])
+    def _motor_state(self, drive: EmulatedDrive):
+        return drive.motor_state(self._x)
 
     def _period_passes(self) -> None:
         """One control period in lockstep (the lock held throughout)."""
@@ -338,17 +366,13 @@ class CanRobotEmulator:
 
     def _torques(self) -> np.ndarray:
         """The joint torques the drives apply over the next step (under the lock)."""
-        torques = np.zeros(4)
-        for drive in self._drives.values():
-            p, v = self._motor_state(drive)
-            drive.torque_Nm = 0.0 if self._active(StopDrive, drive) else drive.motor_torque(p, v)
-            torques[drive.index] = drive.scale.joint_torque(drive.torque_Nm)
-        return torques
+        drives = self._drives.values()
+        stopped = {d for d in drives if self._active(StopDrive, d)}
+        return joint_torques(drives, self._x, stopped=stopped)
 
     def _advance(self, torques: np.ndarray) -> None:
         """One control period of the plant (free running: without the lock)."""
-        self._actuation.FixValue(self._context, torques)
-        self._simulator.AdvanceTo(self._context.get_time() + self._period)
+        self._plant.advance(torques)
 
     def _after_step(self) -> None:
         """The new state for the replies, due bus errors, the boom's frame (under the lock)."""
@@ -358,12 +382,14 @@ class CanRobotEmulator:
         if self.steps % self._boom_every == 0:
             self._broadcast()
 
-    def _stepped(self) -> None:
-        self._time = self._context.get_time()
-        self._x = self._state.Eval(self._context).copy()
+    def _stepped(self, time_s: float | None = None, x=None) -> None:
+        """The plant's new state (the local plant's by default) and the replies from it."""
+        if x is None:
+            time_s, x = self._plant.time_s, self._plant.state()
+        self._time, self._x = time_s, x
         self._replies = {j: self._reply_data(d) for j, d in self._drives.items()}
 
-    def _reply_data(self, drive: _EmulatedDrive, position_offset_rad: float = 0.0) -> bytes:
+    def _reply_data(self, drive: EmulatedDrive, position_offset_rad: float = 0.0) -> bytes:
         p, v = self._motor_state(drive)
         p += position_offset_rad
         reply = MitReply(drive.drive_id, p, v, drive.torque_Nm)
@@ -409,7 +435,7 @@ class CanRobotEmulator:
             can.Message(arbitration_id=self._config.boom.frame_id, data=data, is_extended_id=False),
         )
 
-    def _active(self, kind, drive: _EmulatedDrive, *, mark: bool = True):
+    def _active(self, kind, drive: EmulatedDrive, *, mark: bool = True):
         """The first started fault of this kind on the drive, or None."""
         for i, fault in enumerate(self._faults):
             if (
@@ -501,7 +527,7 @@ class CanRobotEmulator:
                 now = time.monotonic()
                 wake = now + _MAX_NAP_S
                 if self._released:
-                    if next_slot is None or now - next_slot > _MAX_CATCH_UP_S:
+                    if next_slot is None or now - next_slot > MAX_CATCH_UP_S:
                         next_slot = now
                     commanded = len(self._pending) == len(self._drives)
                     if now >= next_slot and (commanded or now >= next_slot + self._slot / 2):
@@ -559,9 +585,6 @@ _SUMMARY = (
     "time_s",
     "plant_failure",
 )
-# The emulator's process gets this long to start, and to end (s).
-_PROCESS_START_S = 120.0
-_PROCESS_END_S = 10.0
 
 
 def _serve(connection, scenario, initial_state, capture_path) -> None:
@@ -597,8 +620,7 @@ class EmulatorProcess:
 
     def __init__(self, scenario, *, initial_state=None, capture_path: Path | None = None):
         self._arguments = (scenario, initial_state, capture_path)
-        self._process = None
-        self._connection = None
+        self._serving: Serving | None = None
         self.steps = self.frames_in = self.frames_out = 0
         self.time_s = 0.0
         self.plant_failure: str | None = None
@@ -612,36 +634,15 @@ class EmulatorProcess:
         return min(self.fault_started_at.values(), default=None)
 
     def __enter__(self) -> "EmulatorProcess":
-        context = multiprocessing.get_context("spawn")
-        self._connection, child = context.Pipe()
-        self._process = context.Process(
-            target=_serve, args=(child, *self._arguments), name="saurian-emulator", daemon=True
+        self._serving = Serving(
+            _serve, self._arguments, name="saurian-emulator", what="the emulator's process"
         )
-        self._process.start()
-        child.close()
-        if not self._connection.poll(_PROCESS_START_S):
-            self._end()
-            raise RuntimeError(f"the emulator's process did not start in {_PROCESS_START_S:g} s")
-        what, detail = self._connection.recv()
-        if what == "error":
-            self._end()
-            raise RuntimeError(f"the emulator's process failed to start: {detail}")
         return self
 
     def __exit__(self, *exc) -> None:
         try:
-            self._connection.send("stop")
-            if self._connection.poll(_PROCESS_END_S):
-                _, summary = self._connection.recv()
-                for name, value in summary.items():
-                    setattr(self, name, value)
-        except (BrokenPipeError, EOFError):
-            log.error("the emulator's process ended early (exit code %s)", self._process.exitcode)
-        self._end()
-
-    def _end(self) -> None:
-        self._process.join(timeout=_PROCESS_END_S)
-        if self._process.is_alive():
-            self._process.terminate()
-            self._process.join()
-        self._connection.close()
+            self._serving.connection.send("stop")
+        except BrokenPipeError:
+            pass  # it ended early: its summary says so
+        for name, value in self._serving.summary({}).items():
+            setattr(self, name, value)

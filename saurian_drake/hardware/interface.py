@@ -173,7 +173,9 @@ class CanHardwareInterface(LeafSystem):
     def _place_loop(self) -> None:
         """The loop's thread where `hardware.scheduling` says, until `release_loop`."""
         wanted = self._config.scheduling
-        self._placement, refused = scheduling.place(wanted.fifo_priority, wanted.cpus)
+        self._placement, refused = scheduling.place(
+            wanted.fifo_priority, wanted.cpus, poll_idle=wanted.poll_idle
+        )
         for what in refused:
             log.warning("hardware.scheduling: the OS refused %s; the loop runs without it", what)
 

@@ -45,17 +45,22 @@ def free_udp_ports(count: int) -> int:
                 s.close()
 
 
-def register() -> None:
-    """Makes `can.Bus(interface="saurian_loopback", ...)` this module's bus.
+def register_interface(name: str, module: str, class_name: str) -> None:
+    """Makes `can.Bus(interface=name, ...)` the bus class `module.class_name`.
 
     python-can finds interfaces in its table of backends (filled from its own
     list and the "can.interface" entry points) and checks names against its
     set of valid ones: both learn this one here, so that it works without
     reinstalling the package.
     """
-    can.interfaces.BACKENDS.setdefault(INTERFACE, (__name__, "LoopbackBus"))
-    valid = frozenset({*can.util.VALID_INTERFACES, INTERFACE})
+    can.interfaces.BACKENDS.setdefault(name, (module, class_name))
+    valid = frozenset({*can.util.VALID_INTERFACES, name})
     can.interfaces.VALID_INTERFACES = can.util.VALID_INTERFACES = can.VALID_INTERFACES = valid
+
+
+def register() -> None:
+    """Makes `can.Bus(interface="saurian_loopback", ...)` this module's bus."""
+    register_interface(INTERFACE, __name__, "LoopbackBus")
 
 
 def encode(msg: can.Message, stamp: float) -> bytes:

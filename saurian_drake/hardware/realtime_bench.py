@@ -3,15 +3,18 @@
 The CAN station ticks at 1 kHz of wall time under a joint PD made of Drake's
 compiled primitives (a few µs a tick), over loopback buses, against the
 free-running emulator in a process of its own (`diagrams/hil_realtime.yaml`,
-the real robot's watchdog), so that the schedule and the safe stop are
+the real robot's watchdog and scheduling, its inline buses replaced by
+loopback ones: every frame, the stop's too, then crosses a process
+boundary, as it would a wire), so that the schedule and the safe stop are
 measured without the walking controller's cost:
 
 - the schedule: the station held for 2 s; the command period, the tick's
   duration, deadline misses and the worst start lateness;
 - the machine's floor: a loop that does nothing but keep the same schedule,
   placed where the loop runs (`machine_floor`): how late this machine alone
-  wakes a 1 kHz thread, whatever the loop does; and the same spinning, to
-  tell the cost of waking a halted CPU;
+  wakes a 1 kHz thread, whatever the loop does: asleep on a CPU that halts
+  when idle, asleep on one kept polling (`scheduling.poll_idle`, as the loop
+  runs), and spinning, to tell the cost of waking a halted CPU;
 - every fault of the README's table: the time from the moment it acted (the
   emulator's or the host's wall clock) to the last "exit motor mode" a drive
   received; the goal is at most 20 ms.
@@ -45,7 +48,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from saurian_drake.hardware import scheduling
+from saurian_drake.hardware import loopback, scheduling
 from saurian_drake.hardware.config import (
     JOINTS,
     BusOff,
@@ -122,7 +125,7 @@ def realtime_scenario(*faults, armed=NEITHER, scale: float = 1.0):
         setattr(watchdog, name, 1.0 * max(scale, 1.0))
     first = free_udp_ports(2 * len(scenario.hardware.buses))
     for i, bus in enumerate(scenario.hardware.buses):
-        bus.channel = str(first + 2 * i)
+        bus.interface, bus.channel = loopback.INTERFACE, str(first + 2 * i)
     scenario.initial.joints_rad = list(POSTURE)
     scenario.hardware.emulator.faults = list(faults)
     return scenario, initial_state(scenario)
@@ -395,17 +398,26 @@ def held_schedule(duration_s: float = 2.0, scale: float = 1.0) -> tuple[str, dic
     return message or (session.fault or ""), timing.summary(), timing.arrays()
 
 
-def machine_floor(duration_s: float = 5.0, *, spin: bool = False) -> dict:
+# How the floor's loop waits for its slots, as the tables say it.
+_WAITING = {"sleep": "asleep", "poll": "asleep, its CPU polling", "spin": "spinning"}
+
+
+def machine_floor(duration_s: float = 5.0, *, wait: str = "sleep") -> dict:
     """The schedule of a loop that does no work, in a thread placed as
     hil_realtime.yaml places the loop (`hardware.scheduling`), for
     `duration_s` of wall time: its command period, worst lateness and how
     often it woke a period late, or beyond the overrun limit (the ticks
     catching up after a late one are not counted again).
 
-    With `spin` it waits for each slot without sleeping, at the OS's
-    default policy (a SCHED_FIFO thread that never sleeps is throttled):
-    its CPU never halts, so the difference is what waking a halted CPU
-    costs this machine (on a virtual machine: its host's scheduling)."""
+    `wait` is how it waits for each slot: "sleep", on a CPU left to halt
+    when idle; "poll", asleep on a CPU kept polling (`scheduling.poll_idle`,
+    needs root); "spin", without sleeping, at the OS's default policy (a
+    SCHED_FIFO thread that never sleeps is throttled). The difference
+    between the first and the others is what waking a halted CPU costs this
+    machine (on a virtual machine: its host's scheduling)."""
+    if wait not in _WAITING:
+        raise ValueError(f"wait must be one of {', '.join(_WAITING)}, got {wait!r}")
+    spin = wait == "spin"
     scenario, _ = realtime_scenario(armed=OVERRUN)
     config, period = scenario.hardware, scenario.controller.period_s
     timing = LoopTiming(
@@ -414,7 +426,7 @@ def machine_floor(duration_s: float = 5.0, *, spin: bool = False) -> dict:
 
     def loop():
         priority = 0 if spin else config.scheduling.fifo_priority
-        before, _ = scheduling.place(priority, config.scheduling.cpus)
+        before, _ = scheduling.place(priority, config.scheduling.cpus, poll_idle=wait == "poll")
         try:
             timing.pace(0.0)
             t0 = timing.tick_start  # the first slot's start
@@ -435,7 +447,7 @@ def machine_floor(duration_s: float = 5.0, *, spin: bool = False) -> dict:
         return int(np.sum(beyond[1:] & ~beyond[:-1]) + beyond[0])
 
     return {
-        "wait": "spin" if spin else "sleep",
+        "wait": wait,
         "ticks": summary["ticks"],
         "command_period_us": summary["command_period_us"],
         "worst_lateness_us": summary["worst_lateness_us"],
@@ -449,7 +461,7 @@ def hardware_bench(repeats: int = 1, progress=None) -> dict:
     load = os.getloadavg()[0]
     schedules, floors = [], []
     for _ in range(repeats):
-        floors += [machine_floor(), machine_floor(spin=True)]
+        floors += [machine_floor(wait=wait) for wait in _WAITING]
         message, summary, _ = held_schedule()
         schedules.append({"fault": message or None, **summary})
     cases = []
@@ -475,9 +487,6 @@ def hardware_bench(repeats: int = 1, progress=None) -> dict:
         "schedule": schedules,
         "faults": cases,
     }
-
-
-_WAITING = {"sleep": "asleep", "spin": "spinning"}
 
 
 def table_lines(figures: dict) -> list[str]:

@@ -11,10 +11,31 @@ refuses, the loop runs as before and the refusal is returned for a warning.
 The kernel's real-time throttling (`/proc/sys/kernel/sched_rt_runtime_us`,
 by default 95 % of each second) keeps a runaway loop from taking a CPU
 whole.
+
+A loop that sleeps between its ticks leaves its CPU idle, and an idle CPU
+halts; in a virtual machine the hypervisor then takes the virtual CPU off
+its core and gives it back when it is woken, sometimes milliseconds late
+(this project's 2-vCPU Firecracker VM halts at once: `cpuidle_haltpoll`
+with `haltpoll.guest_halt_poll_ns=0`; an empty 1 kHz loop asleep there
+woke more than 1 ms late 13 times in 20 s, worst 7.9 ms). `poll_idle` asks
+the kernel, through the CPU's PM QoS resume latency
+(`/sys/devices/system/cpu/cpuN/power/pm_qos_resume_latency_us` set to
+"n/a": no wake-up latency allowed), to poll instead of halting on the
+loop's CPUs while it runs (the same empty loop: worst 0.4-0.5 ms in 20 s).
+Such a CPU is busy for the hypervisor all the time: keep it to the loop's
+own CPUs (with both vCPUs of this VM polling, the VM was held up to 14 ms).
+Writing it needs root; refused, the loop runs as before and the refusal is
+returned for a warning.
 """
 
 import dataclasses
 import os
+from pathlib import Path
+
+# Where the kernel shows each CPU (cpuN/power/pm_qos_resume_latency_us).
+CPU_SYSFS = Path("/sys/devices/system/cpu")
+# The resume latency that keeps a CPU out of every idle state but polling.
+_NO_LATENCY = "n/a"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,6 +45,8 @@ class Placement:
     policy: int
     priority: int
     cpus: frozenset
+    # CPU -> its PM QoS resume latency before `place` kept it polling.
+    resume_latency: tuple = ()
 
 
 def current() -> Placement:
@@ -35,12 +58,28 @@ def current() -> Placement:
     )
 
 
-def place(priority: int, cpus) -> tuple[Placement, list[str]]:
+def _latency_file(cpu: int) -> Path:
+    return CPU_SYSFS / f"cpu{cpu}" / "power" / "pm_qos_resume_latency_us"
+
+
+def place(priority: int, cpus, *, poll_idle: bool = False) -> tuple[Placement, list[str]]:
     """Puts the calling thread at SCHED_FIFO `priority` (0: leaves its policy)
-    on `cpus` (empty: leaves its affinity). Returns its placement before, to
-    restore, and what the OS refused (empty: all was done)."""
+    on `cpus` (empty: leaves its affinity), and with `poll_idle` keeps those
+    CPUs polling when idle (see the module docstring). Returns its placement
+    before, to restore, and what the OS refused (empty: all was done)."""
     before = current()
     refused = []
+    if poll_idle:
+        kept = []
+        for cpu in sorted(cpus):
+            path = _latency_file(cpu)
+            try:
+                previous = path.read_text().strip()
+                path.write_text(_NO_LATENCY)
+                kept.append((cpu, previous))
+            except OSError as e:
+                refused.append(f"polling when idle on CPU {cpu} ({path}): {e.strerror}")
+        before = dataclasses.replace(before, resume_latency=tuple(kept))
     if cpus:
         try:
             os.sched_setaffinity(0, set(cpus))
@@ -58,6 +97,12 @@ def place(priority: int, cpus) -> tuple[Placement, list[str]]:
 
 
 def restore(placement: Placement) -> None:
-    """Puts the calling thread back where `placement` says."""
+    """Puts the calling thread back where `placement` says, and its CPUs'
+    idle states as they were."""
     os.sched_setscheduler(0, placement.policy, os.sched_param(placement.priority))
     os.sched_setaffinity(0, placement.cpus)
+    for cpu, previous in placement.resume_latency:
+        try:
+            _latency_file(cpu).write_text(previous)
+        except OSError:  # as it was when taken: nothing more can be done
+            pass

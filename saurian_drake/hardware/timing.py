@@ -26,6 +26,18 @@ import time
 import numpy as np
 
 
+def us_stats(values_s) -> dict:
+    """Median, p99 and max of durations (s), in µs (None each if there are none)."""
+    if not len(values_s):
+        return {"median": None, "p99": None, "max": None}
+    us = np.asarray(values_s) * 1e6
+    return {
+        "median": float(np.median(us)),
+        "p99": float(np.percentile(us, 99)),
+        "max": float(us.max()),
+    }
+
+
 class LoopTiming:
     """The schedule and record of one run's ticks (see the module docstring)."""
 
@@ -108,16 +120,7 @@ class LoopTiming:
     def summary(self) -> dict:
         """`metrics.json`'s hardware.timing: µs figures of the ticks."""
 
-        def stats(values_s):
-            if not len(values_s):
-                return {"median": None, "p99": None, "max": None}
-            us = np.asarray(values_s) * 1e6
-            return {
-                "median": float(np.median(us)),
-                "p99": float(np.percentile(us, 99)),
-                "max": float(us.max()),
-            }
-
+        stats = us_stats
         a = self.arrays()
         ticks = self.ticks
         return {

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import can
 
-from saurian_drake.hardware import loopback
+from saurian_drake.hardware import inline, loopback
 from saurian_drake.hardware.capture import BusCapture
 from saurian_drake.hardware.config import JOINTS, CanHardware, bus_of, drive_of
 from saurian_drake.hardware.protocol import (
@@ -44,6 +44,7 @@ from saurian_drake.hardware.signals import deferred_signals, raised_signal
 log = logging.getLogger(__name__)
 
 loopback.register()
+inline.register()
 
 # A refused send is tried again after this pause (s), until its deadline.
 _SEND_RETRY_PAUSE_S = 1e-4
