@@ -25,7 +25,15 @@ gait:
     # kinematics (see hil_virtual_can.yaml).
     height_tolerance_m: 0.0001
 controller:
-  roots: [-40, -50, -60, -65, -70, -75]
+  # Half the paper's roots. Real drives answer a command with the state at
+  # its arrival, so the measurement a command is computed from is a period
+  # older than in the simulation or the lockstep emulator (whose plant
+  # steps before it answers), and a busy machine adds another now and then.
+  # The paper's roots take one period (`walk.yaml` with the sensing delay
+  # of one period: 0.321 m/s, max |u| 4.48 N·m) but not two (0.247 m/s,
+  # at the 5 N·m limit, |F_h/F_v| 0.61), and fell in 1 of 10 real-time runs
+  # here; half of them take three (max |u| 3.61 N·m).
+  roots: [-20, -25, -30, -32.5, -35, -37.5]
   period_s: 0.001
 hardware:
   buses:

@@ -226,9 +226,10 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     )
     periods = [p for p in (m["hardware"]["capture_command_period_us"] or {}).values() if p["p99"]]
     if periods and t["deadline_misses"] is not None:
+        low, high = (_us(f(p["median"] for p in periods)) for f in (min, max))
+        medians = [low] if low == high else [low, high]
         misses += (
-            f"; command period in the capture: median "
-            f"{_us(min(p['median'] for p in periods))}-{_us(max(p['median'] for p in periods))}, "
+            f"; command period in the capture: median {' to '.join(medians)}, "
             f"p99 up to {_us(max(p['p99'] for p in periods))}"
         )
     print(

@@ -120,6 +120,16 @@ class Plant:
         """The measured state (14), a copy."""
         return self._state.Eval(self.context).copy()
 
+    def warm_up(self) -> None:
+        """A step from the current state, then back to it: a process's first
+        steps cost milliseconds (Drake's caches, the solver's first
+        allocations), paid here rather than on the wall clock."""
+        saved = self.context.Clone()
+        for _ in range(2):
+            self.advance(np.zeros(4))
+        self.context.SetTimeStateAndParametersFrom(saved)
+        self.simulator.Initialize()
+
     def advance(self, torques) -> None:
         """One control period under the joint torques (raises RuntimeError
         when the contact solver fails)."""
@@ -278,9 +288,9 @@ class PlantProcess:
     def command(self, drive: EmulatedDrive, applied: bool, *, torque_command: bool) -> None:
         """Publishes the drive's state and latest command (`applied`: its
         torque counts; `torque_command`: the frame was one, not a special)."""
-        c = drive.command
+        c, block = drive.command, self._block
         first = _DRIVES + _PER_DRIVE * drive.index
-        values = [
+        fields = [
             float(applied and drive.motor_mode),
             c.kp_Nm_per_rad,
             c.kd_Nms_per_rad,
@@ -288,12 +298,13 @@ class PlantProcess:
             c.velocity_rad_per_s,
             c.torque_Nm,
             drive.zero_rad,
-            self._block[first + _PER_DRIVE - 1] + (1 if torque_command else 0),
+            block[first + _PER_DRIVE - 1] + (1 if torque_command else 0),
         ]
-        values = dict(zip(range(first, first + _PER_DRIVE), values))
+        block[_COMMAND_SEQ] += 1  # as `_write` does, the fields in one slice
+        block[first : first + _PER_DRIVE] = fields
         if torque_command:
-            values[_COMMANDED_AT] = time.monotonic()
-        _write(self._block, values)
+            block[_COMMANDED_AT] = time.monotonic()
+        block[_COMMAND_SEQ] += 1
 
     def release(self) -> None:
         if not self._block[_RELEASED]:
@@ -315,6 +326,7 @@ def _serve(connection, memory_name, scenario, initial_state) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the host ends it, after its stop
     try:
         plant = Plant(scenario, initial_state)
+        plant.warm_up()
         memory = shared_memory.SharedMemory(name=memory_name)
     except Exception as e:  # reported to the parent, which raises it
         connection.send(("error", f"{type(e).__name__}: {e}"))

@@ -47,6 +47,7 @@ import functools
 import gc
 import heapq
 import logging
+import math
 import select
 import signal
 import threading
@@ -145,6 +146,9 @@ class CanRobotEmulator:
         # The boom node's period of the wall clock, and its next frame's time.
         self._boom_period_s = config.boom.period_s / config.realtime_rate if remote else 0.0
         self._next_broadcast = 0.0
+        # When `_poll` last looked, and how often it looks at most (s).
+        self._polled_at = -math.inf
+        self._poll_every_s = 0.1 * self._slot
         self._drives = {j: EmulatedDrive(j, config) for j in JOINTS}
         self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
         self._faults = list(config.emulator.faults)
@@ -323,8 +327,13 @@ class CanRobotEmulator:
         process, the boom node keeps its own schedule of the wall clock
         (a frame per period, checked at each frame of the host), as the
         real one does, whether or not the plant stepped: a plant that
-        failed, though, stops it."""
+        failed, though, stops it. Frames that come within a tenth of a
+        period of the last look (a tick's other commands) find it as it
+        was."""
         now = time.monotonic()
+        if now - self._polled_at < self._poll_every_s:
+            return
+        self._polled_at = now
         if self._remote is not None:
             time_s, steps, failed, x, torques = self._remote.read()
             if steps != self.steps:

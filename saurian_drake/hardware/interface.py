@@ -3,6 +3,7 @@
 import atexit
 import gc
 import logging
+import math
 import time
 
 import numpy as np
@@ -190,7 +191,7 @@ class CanHardwareInterface(LeafSystem):
         overrun = self.timing.pace(t)
         if overrun is not None:
             return self._stop(overrun)
-        torques = self._actuation.Eval(context)
+        torques = self._actuation.Eval(context).tolist()  # Python floats: cheaper here
         reason = self._check_commands(torques)
         if reason is not None:
             return self._stop(reason)
@@ -236,17 +237,17 @@ class CanHardwareInterface(LeafSystem):
 
     # ---- checks ---------------------------------------------------------
 
-    def _check_commands(self, torques) -> str | None:
+    def _check_commands(self, torques: list) -> str | None:
         """A controller fault in the torque commands, if any (then none is sent)."""
-        if not np.all(np.isfinite(torques)):
-            bad = [f"{j} = {u}" for j, u in zip(JOINTS, torques) if not np.isfinite(u)]
+        if not all(map(math.isfinite, torques)):
+            bad = [f"{j} = {u}" for j, u in zip(JOINTS, torques) if not math.isfinite(u)]
             return f"non-finite torque command ({', '.join(bad)}), not sent"
-        bad = [
-            f"{j} = {u:.4g} N·m"
-            for j, u, bound in zip(JOINTS, torques, self._command_bounds)
-            if abs(u) > bound
-        ]
-        if bad:
+        if any(abs(u) > bound for u, bound in zip(torques, self._command_bounds)):
+            bad = [
+                f"{j} = {u:.4g} N·m"
+                for j, u, bound in zip(JOINTS, torques, self._command_bounds)
+                if abs(u) > bound
+            ]
             ratio = self._config.watchdog.max_command_ratio
             return (
                 f"controller fault: torque command {', '.join(bad)} beyond {ratio:g} × the "
