@@ -29,10 +29,10 @@ controller:
   # its arrival, so the measurement a command is computed from is a period
   # older than in the simulation or the lockstep emulator (whose plant
   # steps before it answers), and a busy machine adds another now and then.
-  # The paper's roots take one period (`walk.yaml` with the sensing delay
-  # of one period: 0.321 m/s, max |u| 4.48 N·m) but not two (0.247 m/s,
-  # at the 5 N·m limit, |F_h/F_v| 0.61), and fell in 1 of 10 real-time runs
-  # here; half of them take three (max |u| 3.61 N·m).
+  # With the paper's roots this walk, simulated with a sensing delay of one
+  # period, walks (0.321 m/s, max |u| 4.48 N·m) but with two is at the
+  # limits (0.247 m/s, |u| at 5 N·m, |F_h/F_v| 0.61), and it fell in 1 of
+  # 10 real-time runs; with half of them it takes three (max |u| 3.61 N·m).
   roots: [-20, -25, -30, -32.5, -35, -37.5]
   period_s: 0.001
 hardware:

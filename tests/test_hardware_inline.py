@@ -29,6 +29,7 @@ from saurian_drake.hardware.protocol import JointScale
 from saurian_drake.hardware.realtime_bench import realtime_scenario
 from saurian_drake.hardware.transport import CanTransport
 from saurian_drake.scenario import load_scenario
+from saurian_drake.walk import walk
 from tests.test_hardware_hil import HIL, assert_safe_stop_was_last, hil_scenario, run_hil
 from tests.test_scenario import DIAGRAMS
 
@@ -223,3 +224,27 @@ def test_the_command_period_is_read_from_the_captures_timestamps(tmp_path):
     assert periods["h_l"]["median"] == pytest.approx(1500.0)
     assert periods["h_l"]["max"] == pytest.approx(2000.0)
     assert periods["k_l"] == {"median": None, "p99": None, "max": None}
+
+
+@pytest.fixture(scope="module")
+def delayed_walks():
+    """hil_realtime.yaml's walk simulated with two periods of sensing delay
+    (one more than a real drive's answer adds), its own roots and the
+    paper's, 6 steps each."""
+    results = {}
+    for roots in ("file", "paper"):
+        scenario = load_scenario(DIAGRAMS / "hil_realtime.yaml")
+        scenario.plant.actuators.sensing.delay_periods = 2
+        if roots == "paper":
+            scenario.controller.roots = [-40.0, -50.0, -60.0, -65.0, -70.0, -75.0]
+        results[roots] = walk(scenario=scenario, steps=6).metrics
+    return results
+
+
+def test_the_real_time_controller_has_margin_for_the_loops_delay(delayed_walks):
+    """Half the paper's roots: with two periods of delay the walk keeps well
+    inside the torque limit; the paper's roots reach it."""
+    ours, paper = delayed_walks["file"], delayed_walks["paper"]
+    assert not ours["fell"] and ours["steps"] == 6
+    assert ours["max_abs_torque_Nm"] < 4.0 and ours["max_friction_ratio"] < 0.5
+    assert paper["max_abs_torque_Nm"] > 4.99
