@@ -3,9 +3,12 @@ emulator's plant in a process of its own behind shared memory."""
 
 import re
 import select
+import subprocess
+import sys
 import threading
 import time
 import uuid
+from pathlib import Path
 
 import can
 import numpy as np
@@ -248,3 +251,40 @@ def test_the_real_time_controller_has_margin_for_the_loops_delay(delayed_walks):
     assert not ours["fell"] and ours["steps"] == 6
     assert ours["max_abs_torque_Nm"] < 4.0 and ours["max_friction_ratio"] < 0.5
     assert paper["max_abs_torque_Nm"] > 4.99
+
+
+HOST_SCRIPT = """
+import sys, time
+from saurian_drake.hardware.emulated_plant import PlantProcess
+from saurian_drake.scenario import load_scenario
+if __name__ == "__main__":
+    with PlantProcess(load_scenario(sys.argv[1])) as plant:
+        print(plant._serving._process.pid, flush=True)
+        time.sleep(60)
+"""
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "State:\\tZ" not in state  # a zombie has ended
+
+
+def test_a_host_killed_outright_leaves_no_plant_behind(tmp_path):
+    script = tmp_path / "host.py"
+    script.write_text(HOST_SCRIPT)
+    host = subprocess.Popen(
+        [sys.executable, str(script), str(DIAGRAMS / "hil_realtime.yaml")],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    plant = int(host.stdout.readline())
+    assert _running(plant)
+    host.kill()
+    host.wait()
+    deadline = time.monotonic() + 5.0
+    while _running(plant) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _running(plant)

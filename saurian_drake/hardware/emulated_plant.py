@@ -27,6 +27,7 @@ more boom frames, and the host's watchdog sees it.
 import gc
 import logging
 import multiprocessing
+import os
 import signal
 import time
 from multiprocessing import shared_memory
@@ -364,12 +365,14 @@ class _PlantClock:
         return x
 
     def run(self) -> str | None:
-        """Steps until the host asks it to end or the plant fails; returns the failure."""
+        """Steps until the host asks it to end (or is gone) or the plant
+        fails; returns the failure."""
         block, slot = self._block, self._slot
+        host = os.getppid()  # a host killed outright leaves no plant behind
         opening = None  # the current slot's
         counts = np.zeros(len(JOINTS))  # each drive's torque commands at the last step
         last = _read(block, tries=1_000)[1:].reshape(len(JOINTS), _PER_DRIVE)
-        while not block[_END] and self._failure is None:
+        while not block[_END] and self._failure is None and os.getppid() == host:
             now = time.monotonic()
             if not block[_RELEASED]:
                 time.sleep(_NAP_S)
