@@ -122,7 +122,7 @@ class Plant:
         return self._state.Eval(self.context).copy()
 
     def warm_up(self) -> None:
-        """A step from the current state, then back to it: a process's first
+        """Two steps from the current state, then back to it: a process's first
         steps cost milliseconds (Drake's caches, the solver's first
         allocations), paid here rather than on the wall clock."""
         saved = self.context.Clone()
