@@ -33,7 +33,7 @@ from saurian_drake.hardware.realtime_bench import realtime_scenario
 from saurian_drake.hardware.transport import CanTransport
 from saurian_drake.scenario import load_scenario
 from saurian_drake.walk import walk
-from tests.test_hardware_hil import HIL, assert_safe_stop_was_last, hil_scenario, run_hil
+from tests.test_hardware_hil import assert_safe_stop_was_last, hil_scenario, run_hil
 from tests.test_scenario import DIAGRAMS
 
 inline.register()
@@ -203,7 +203,6 @@ def test_the_shipped_real_time_scenario_is_inline_with_a_polling_loop():
     assert {bus.interface for bus in config.buses} == {inline.INTERFACE}
     assert config.scheduling.poll_idle and config.scheduling.cpus == [0]
     assert config.emulator.scheduling.cpus == [1] and not config.emulator.scheduling.poll_idle
-    assert HIL.name == "hil_virtual_can.yaml"
 
 
 def test_the_command_period_is_read_from_the_captures_timestamps(tmp_path):

@@ -283,8 +283,8 @@ class PlantProcess:
         return self
 
     def read(self):
-        state = _newest(self._block)
-        return state[0], int(state[1]), bool(state[2]), state[3:17], state[17:]
+        time_s, steps, failed, *rest = _newest(self._block)
+        return time_s, int(steps), bool(failed), np.array(rest[:14]), np.array(rest[14:])
 
     def command(self, drive: EmulatedDrive, applied: bool, *, torque_command: bool) -> None:
         """Publishes the drive's state and latest command (`applied`: its

@@ -26,6 +26,7 @@ cases with the watchdog's times scaled up), this measures how fast it is.
 
 import contextlib
 import dataclasses
+import logging
 import math
 import os
 import re
@@ -68,6 +69,8 @@ from saurian_drake.hardware.protocol import EXIT_MOTOR_MODE
 from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
 from saurian_drake.hardware.timing import LoopTiming
 from saurian_drake.hardware.transport import CanTransport
+
+log = logging.getLogger(__name__)
 
 REALTIME = Path(__file__).resolve().parents[2] / "diagrams" / "hil_realtime.yaml"
 # The posture held, and the hips' sway about it (rad, Hz): the joints move,
@@ -426,7 +429,11 @@ def machine_floor(duration_s: float = 5.0, *, wait: str = "sleep") -> dict:
 
     def loop():
         priority = 0 if spin else config.scheduling.fifo_priority
-        before, _ = scheduling.place(priority, config.scheduling.cpus, poll_idle=wait == "poll")
+        before, refused = scheduling.place(
+            priority, config.scheduling.cpus, poll_idle=wait == "poll"
+        )
+        for what in refused:  # the row then measures less than it says
+            log.warning("machine floor (%s): the OS refused %s", _WAITING[wait], what)
         try:
             timing.pace(0.0)
             t0 = timing.tick_start  # the first slot's start

@@ -17,11 +17,12 @@ halts; in a virtual machine the hypervisor then takes the virtual CPU off
 its core and gives it back when it is woken, sometimes milliseconds late
 (this project's 2-vCPU Firecracker VM halts at once: `cpuidle_haltpoll`
 with `haltpoll.guest_halt_poll_ns=0`; an empty 1 kHz loop asleep there
-woke more than 1 ms late 13 times in 20 s, worst 7.9 ms). `poll_idle` asks
-the kernel, through the CPU's PM QoS resume latency
-(`/sys/devices/system/cpu/cpuN/power/pm_qos_resume_latency_us` set to
-"n/a": no wake-up latency allowed), to poll instead of halting on the
-loop's CPUs while it runs (the same empty loop: worst 0.4-0.5 ms in 20 s).
+woke a period late 1-7 times in 5 s, worst 5 ms: `saurian bench
+--hardware`'s floor). `poll_idle` asks the kernel, through the CPU's PM QoS
+resume latency (`/sys/devices/system/cpu/cpuN/power/pm_qos_resume_latency_us`
+set to "n/a": no wake-up latency allowed), to poll instead of halting on
+the loop's CPUs while it runs (the same empty loop: never a period late,
+worst 0.2-0.3 ms).
 Such a CPU is busy for the hypervisor all the time: keep it to the loop's
 own CPUs (with both vCPUs of this VM polling, the VM was held up to 14 ms).
 Writing it needs root; refused, the loop runs as before and the refusal is

@@ -120,7 +120,6 @@ class LoopTiming:
     def summary(self) -> dict:
         """`metrics.json`'s hardware.timing: µs figures of the ticks."""
 
-        stats = us_stats
         a = self.arrays()
         ticks = self.ticks
         return {
@@ -128,8 +127,8 @@ class LoopTiming:
             "period_us": self.period_s * 1e6,
             "slot_us": self.slot_s * 1e6 if self.realtime else None,
             "ticks": ticks,
-            "tick_us": stats(a["duration_s"]),
-            "command_period_us": stats(np.diff(a["start_s"])),
+            "tick_us": us_stats(a["duration_s"]),
+            "command_period_us": us_stats(np.diff(a["start_s"])),
             "deadline_misses": self.misses if self.realtime else None,
             "deadline_miss_share": (self.misses / ticks if ticks else 0.0)
             if self.realtime
