@@ -163,6 +163,7 @@ def joint_torques(drives, x, *, stopped=()) -> np.ndarray:
 # after a few tries: the plant may have preempted the host mid-write.
 _PUBLISHED = 0
 _STATE = 3 + 14 + len(JOINTS)
+_STATE_X, _STATE_TORQUES = slice(3, 17), slice(17, _STATE)  # within a slot
 _SLOTS = 1
 _COMMAND_SEQ = _SLOTS + 2 * _STATE
 _RELEASED, _END, _COMMANDED_AT = _COMMAND_SEQ + 1, _COMMAND_SEQ + 2, _COMMAND_SEQ + 3
@@ -283,8 +284,8 @@ class PlantProcess:
         return self
 
     def read(self):
-        time_s, steps, failed, *rest = _newest(self._block)
-        return time_s, int(steps), bool(failed), np.array(rest[:14]), np.array(rest[14:])
+        state = _newest(self._block)
+        return state[0], int(state[1]), bool(state[2]), state[_STATE_X], state[_STATE_TORQUES]
 
     def command(self, drive: EmulatedDrive, applied: bool, *, torque_command: bool) -> None:
         """Publishes the drive's state and latest command (`applied`: its
