@@ -3,7 +3,7 @@
 # The contact constraints, in every scenario: after the first step, the
 # stance foot loaded (F_v > 0) and sticking (|F_h/F_v| <= 0.95 μ) in single
 # support, and each touchdown's impulse inside the same cone
-# (saurian_drake.campaign.passed).
+# (saurian_drake.experiments.campaign.passed).
 steps: 24
 terrain: !Stairs
   start_x_m: 0.5

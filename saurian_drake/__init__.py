@@ -14,10 +14,12 @@ your own diagram" shows. Units are SI in every API (m, kg, s, rad, N, N·m);
 the coordinates are those of ``docs/conventions.md``.
 """
 
-from saurian_drake.control.compound import CompoundController, ContactSensing
-from saurian_drake.control.impact import ImpactDetectorConfig
-from saurian_drake.control.trajectory import TrajectoryConfig
-from saurian_drake.dynamics import (
+from saurian_drake.errors import SaurianError
+from saurian_drake.experiments.stability import ClosedLoopMap, gait_stability
+from saurian_drake.experiments.walk import WalkingDiagram, WalkResult, build_walking_diagram, walk
+from saurian_drake.gaits.design import DesignSettings, analyse_gait, design_gait
+from saurian_drake.gaits.library import load_library
+from saurian_drake.model.dynamics import (
     SwingDynamics,
     impact_map,
     stance_foot_force,
@@ -25,20 +27,18 @@ from saurian_drake.dynamics import (
     swing_foot_position,
     theta,
 )
-from saurian_drake.errors import SaurianError
-from saurian_drake.gaits.design import DesignSettings, analyse_gait, design_gait
-from saurian_drake.gaits.library import load_library
-from saurian_drake.model import ModelParameters
-from saurian_drake.scenario import ControllerConfig, Scenario, load_scenario
-from saurian_drake.schedule import StepLengthChange, StepLengthSchedule
-from saurian_drake.stability import ClosedLoopMap, gait_stability
-from saurian_drake.station import MakeSaurianStation, contact_sensing, set_station_state
-from saurian_drake.visualization import make_meshcat
-from saurian_drake.walk import WalkingDiagram, WalkResult, build_walking_diagram, walk
+from saurian_drake.model.robot import ModelParameters
+from saurian_drake.systems.control.compound import CompoundController, ContactSensing
+from saurian_drake.systems.control.impact import ImpactDetectorConfig
+from saurian_drake.systems.control.trajectory import TrajectoryConfig
+from saurian_drake.systems.scenario import ControllerConfig, Scenario, load_scenario
+from saurian_drake.systems.schedule import StepLengthChange, StepLengthSchedule
+from saurian_drake.systems.station import MakeSaurianStation, contact_sensing, set_station_state
+from saurian_drake.systems.visualization import make_meshcat
 
 # As an attribute of the package, `walk` is this function, not the module of
-# the same name (so `import saurian_drake.walk as m` binds the function too);
-# reach the module with `from saurian_drake.walk import ...` or importlib.
+# the same name (so `import saurian_drake.experiments.walk as m` binds the function too);
+# reach the module with `from saurian_drake.experiments.walk import ...` or importlib.
 
 
 __all__ = [

@@ -5,7 +5,7 @@ real-time run's `poll_idle` never changes this machine's idle states."""
 
 import pytest
 
-from saurian_drake.hardware import scheduling
+from saurian_drake.systems.hardware import scheduling
 from tests.test_hardware_interface import ScriptedRobot, virtual_config
 
 

@@ -6,13 +6,18 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake.campaign import passed
-from saurian_drake.hardware.config import DriveRanges
-from saurian_drake.hardware.protocol import FIELD_BITS, POSITION_BITS, float_to_uint, uint_to_float
-from saurian_drake.model import ACTUATED_JOINTS, STATION_JOINTS
-from saurian_drake.scenario import Scenario, load_scenario
-from saurian_drake.station import MakeSaurianStation, set_station_state
-from saurian_drake.walk import walk
+from saurian_drake.experiments.campaign import passed
+from saurian_drake.experiments.walk import walk
+from saurian_drake.model.robot import ACTUATED_JOINTS, STATION_JOINTS
+from saurian_drake.systems.hardware.config import DriveRanges
+from saurian_drake.systems.hardware.protocol import (
+    FIELD_BITS,
+    POSITION_BITS,
+    float_to_uint,
+    uint_to_float,
+)
+from saurian_drake.systems.scenario import Scenario, load_scenario
+from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 from tests.test_scenario import DIAGRAMS, assert_one_line_naming
 
 # The station's systems today, with ideal drives.
@@ -76,8 +81,8 @@ def test_the_controllers_model_adds_the_plants_reflected_inertia():
     """`controller.reflected_inertia_kg_m2` adds to the compiled tick's M what
     the plant's JointActuator adds: G²·J on each actuated joint (station order
     [hip_x, hip_z, q_T, h_l, h_r, k_l, k_r])."""
-    from saurian_drake import kernels
-    from saurian_drake.control import compound
+    from saurian_drake.model import kernels
+    from saurian_drake.systems.control import compound
 
     rotor, gear = 6.07e-5, 9.0
     ideal, ideal_context, _ = _plant_and_context(MakeSaurianStation(Scenario()))
@@ -389,8 +394,8 @@ def test_the_hardware_command_carries_the_drive_loop():
     """The CAN command of a drive loop: v = the measured rate and kd, both
     on the motor side, and the torque; the drive's law t_ff + kd·(v - v_m),
     joint side, is the simulated drive's τ + kd·(q̇ - q̇_motor)."""
-    from saurian_drake.hardware.config import Drive
-    from saurian_drake.hardware.protocol import JointScale, decode_command
+    from saurian_drake.systems.hardware.config import Drive
+    from saurian_drake.systems.hardware.protocol import JointScale, decode_command
 
     drive = Drive(gear_ratio=3.0, direction=-1)
     dut = JointScale(drive)

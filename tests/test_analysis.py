@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from saurian_drake.analysis import (
+from saurian_drake.experiments.analysis import (
     TOUCHDOWN_WINDOW_S,
     stance_forces,
     touchdown_impulses,
     touchdown_mask,
 )
-from saurian_drake.campaign import passed
+from saurian_drake.experiments.campaign import passed
 
 
 def _arrays():
@@ -68,7 +68,7 @@ def test_pass_criterion(changes, ok):
 
 
 def test_report_lists_campaign_limits_and_sweeps():
-    from saurian_drake.report import limits_html, limits_lines
+    from saurian_drake.experiments.report import limits_html, limits_lines
 
     results = {
         "limits": [
@@ -130,7 +130,7 @@ def test_report_refuses_a_campaign_folder_without_results(tmp_path):
 
 
 def test_report_sets_the_gait_libraries_side_by_side():
-    from saurian_drake.report import (
+    from saurian_drake.experiments.report import (
         EXPERIMENTS,
         paper_speed_met,
         scenario_file,

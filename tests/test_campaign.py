@@ -4,9 +4,15 @@ from pathlib import Path
 
 import pytest
 
-from saurian_drake.campaign import Bisection, Engine, bisect_all, run_campaign, set_field
 from saurian_drake.errors import ScenarioError
-from saurian_drake.scenario import load_scenario
+from saurian_drake.experiments.campaign import (
+    Bisection,
+    Engine,
+    bisect_all,
+    run_campaign,
+    set_field,
+)
+from saurian_drake.systems.scenario import load_scenario
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 
@@ -103,7 +109,7 @@ def test_a_malformed_spec_names_the_bad_field(tmp_path):
 
 def test_held_fields_apply_to_every_run_of_a_sweep(tmp_path, monkeypatch):
     """`holding:` sets its fields in each run, beside the swept field."""
-    import saurian_drake.campaign as campaign
+    import saurian_drake.experiments.campaign as campaign
 
     seen = []
 

@@ -14,16 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from saurian_drake.analysis import step_records
+from saurian_drake.cli import gaits as gait_commands
 from saurian_drake.cli import main
-from saurian_drake.gaits import commands as gait_commands
+from saurian_drake.experiments.analysis import step_records
+from saurian_drake.experiments.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
 from saurian_drake.gaits.library import LIBRARY_PATH, PAPER_LIBRARY_PATH, read_library
-from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
+from saurian_drake.systems.scenario import load_scenario
 from tests.test_scenario import DIAGRAMS
 
 # The package's `walk` is the function; the module is reached by name.
-walk_module = importlib.import_module("saurian_drake.walk")
+walk_module = importlib.import_module("saurian_drake.experiments.walk")
 
 REPO = DIAGRAMS.parent
 
@@ -58,7 +58,7 @@ def short_walk():
 def replay(monkeypatch, short_walk):
     """`saurian walk` returns the short walk instead of simulating again, and
     leaves out the closed-loop Poincaré map (tests/test_stability.py has it)."""
-    from saurian_drake import stability
+    from saurian_drake.experiments import stability
 
     monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short_walk)
     monkeypatch.setattr(stability, "scenario_stability", lambda scenario, library=None: None)
@@ -370,7 +370,7 @@ def test_record_without_meshcat_announces_no_live_url(tmp_path, capsys, replay, 
         def web_url(self):
             return "http://localhost:7000"
 
-    import saurian_drake.visualization as visualization
+    import saurian_drake.systems.visualization as visualization
 
     monkeypatch.setattr(visualization, "make_meshcat", FakeMeshcat)
     argv = ["walk", "--output", str(tmp_path / "out"), "--record", str(tmp_path / "w.html")]
@@ -383,7 +383,7 @@ def test_record_without_meshcat_announces_no_live_url(tmp_path, capsys, replay, 
 
 
 def test_a_meshcat_that_only_records_is_not_announced(caplog):
-    from saurian_drake.visualization import make_meshcat
+    from saurian_drake.systems.visualization import make_meshcat
 
     with caplog.at_level(logging.INFO):
         make_meshcat(announce=False)
@@ -469,7 +469,7 @@ def test_design_gaits_help_says_where_it_writes(capsys):
 
 
 def test_simulate_summary_prints_what_its_help_promises(capsys):
-    from saurian_drake.simulate import simulate, summary
+    from saurian_drake.experiments.simulate import simulate, summary
 
     text = " ".join(help_text(capsys, "simulate").split())
     assert "speed" not in text

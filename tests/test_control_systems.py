@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from saurian_drake import kernels
-from saurian_drake.control import compound
-from saurian_drake.control.compound import CompoundController, ContactSensing
-from saurian_drake.control.impact import ImpactDetectorConfig, landed
-from saurian_drake.control.trajectory import (
+from saurian_drake.gaits.library import load_library
+from saurian_drake.model import kernels
+from saurian_drake.model.dynamics import pinned_model
+from saurian_drake.systems.control import compound
+from saurian_drake.systems.control.compound import CompoundController, ContactSensing
+from saurian_drake.systems.control.impact import ImpactDetectorConfig, landed
+from saurian_drake.systems.control.trajectory import (
     SurfaceArrays,
     TrajectoryConfig,
     blend,
@@ -18,8 +20,6 @@ from saurian_drake.control.trajectory import (
     surface_value,
     theta_range,
 )
-from saurian_drake.dynamics import pinned_model
-from saurian_drake.gaits.library import load_library
 
 
 def _terms(y):
@@ -218,7 +218,7 @@ def test_one_tick_at_an_exchange_swaps_the_legs_and_starts_on_the_measurement():
     # The swing (right) foot carries 20 N, the stance foot the rest of the
     # weight, as generalized forces through the two feet's Jacobians.
     terms = _terms(y)
-    from saurian_drake.pinned import foot_jacobian
+    from saurian_drake.model.pinned import foot_jacobian
 
     f = np.array([1.0, 30.0, -0.5, 20.0])
     tau = foot_jacobian(terms, 0).T @ f[:2] + foot_jacobian(terms, 1).T @ f[2:]
@@ -260,7 +260,7 @@ def test_one_tick_at_an_exchange_swaps_the_legs_and_starts_on_the_measurement():
 
 
 def test_config_defaults_are_the_scenarios():
-    from saurian_drake.scenario import GaitConfig
+    from saurian_drake.systems.scenario import GaitConfig
 
     assert GaitConfig().trajectory == TrajectoryConfig()
     assert GaitConfig().detector == ImpactDetectorConfig()
@@ -270,7 +270,7 @@ def test_past_theta_minus_the_curvature_fades_and_q_ddot_stays_continuous():
     """The fade's F, F', F'' are each other's derivatives (and continuous
     where it ends), so q_d is C² across Θ⁻; at Θ⁻ the references' q̈_d is the
     surfaces', and beyond the fade the swing leg goes straight on."""
-    from saurian_drake.control.trajectory import fade
+    from saurian_drake.systems.control.trajectory import fade
 
     length, h = 0.01, 1e-6
     for past in (-0.002, -0.006, -0.0099, -0.013, -0.05):

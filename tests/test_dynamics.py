@@ -5,8 +5,8 @@ import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.integrate import solve_ivp
 
-from saurian_drake.dynamics import PinnedDynamics, pinned_model, relabel
-from saurian_drake.model import CoordinateMap, LinkScale, ModelParameters
+from saurian_drake.model.dynamics import PinnedDynamics, pinned_model, relabel
+from saurian_drake.model.robot import CoordinateMap, LinkScale, ModelParameters
 
 RNG = np.random.default_rng(7)
 # A few generic swing-phase states (q_s, v_s), away from singular postures.
@@ -54,7 +54,7 @@ def test_torso_length_from_its_geometry(dut):
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    from saurian_drake.model import add_saurian
+    from saurian_drake.model.robot import add_saurian
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -225,7 +225,7 @@ def test_eta1_is_the_angular_momentum_about_the_stance_foot(dut):
 def test_theta_and_swing_foot_agree_with_a_separate_plant(dut):
     from pydrake.multibody.plant import MultibodyPlant
 
-    from saurian_drake.model import add_saurian
+    from saurian_drake.model.robot import add_saurian
 
     other = MultibodyPlant(0.001)
     add_saurian(other)
@@ -253,7 +253,7 @@ def test_theta_and_swing_foot_agree_with_a_separate_plant(dut):
 
 
 def test_module_api_uses_the_parameter_variant():
-    from saurian_drake import dynamics
+    from saurian_drake.model import dynamics
 
     q, v = STATES[1]
     heavy = ModelParameters(torso=LinkScale(1.2, 1.2))

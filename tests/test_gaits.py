@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from saurian_drake.dynamics import pinned_model
+from saurian_drake.cli import gaits as commands
 from saurian_drake.errors import InfeasibleGaitError
-from saurian_drake.gaits import commands
+from saurian_drake.experiments.stability import SurfaceConstraints
 from saurian_drake.gaits.bezier import VirtualConstraints, bezier
 from saurian_drake.gaits.design import (
     DesignSettings,
@@ -33,8 +33,8 @@ from saurian_drake.gaits.zero_dynamics import (
     HybridZeroDynamics,
     StanceLegGeometry,
 )
-from saurian_drake.model import GRAVITY
-from saurian_drake.stability import SurfaceConstraints
+from saurian_drake.model.dynamics import pinned_model
+from saurian_drake.model.robot import GRAVITY
 
 LIBRARY = load_library()
 
@@ -513,20 +513,32 @@ def test_low_friction_alone_is_infeasible():
 
 
 def test_regeneration_reproduces_the_shipped_library(tmp_path):
-    """`saurian design-gaits` from scratch gives the shipped gaits again.
+    """`saurian design-gaits` from scratch gives the shipped gaits again, by
+    what a gait is: every constraint met, the same period, speed, effort,
+    fixed point and |λ(Φ)|. A nonlinear optimiser's answer is not the same to
+    the last digits on another CPU (its coefficients move by a few 1e-6 between
+    an Intel and an AMD machine), so they are compared within 1e-4 rad, far
+    inside what moves a figure of the gait.
 
     (Its wall time is the benchmark: the command prints it.)"""
     output = tmp_path / "library.json"
     run_command(["design-gaits", "--output", str(output)])
     fresh, shipped = read_library(output), read_library(LIBRARY_PATH)
-    assert len(fresh.gaits) == len(shipped.gaits)
+    assert [g.step_length_m for g in fresh.gaits] == [g.step_length_m for g in shipped.gaits]
     for a, b in zip(fresh.gaits, shipped.gaits):
+        assert min(a.margins.values()) >= -1e-7, a.margins
+        assert a.margins.keys() == b.margins.keys()
+        for name in ("period_s", "speed_mps", "cost_of_transport", "max_torque_Nm"):
+            assert getattr(a, name) == pytest.approx(getattr(b, name), rel=1e-3), name
+        np.testing.assert_allclose(a.fixed_point, b.fixed_point, rtol=1e-3)
         np.testing.assert_allclose(
-            a.constraints.coefficients, b.constraints.coefficients, atol=1e-6
+            a.poincare_eigenvalues_abs, b.poincare_eigenvalues_abs, atol=1e-3
         )
-        assert a.period_s == pytest.approx(b.period_s, rel=1e-6)
+        np.testing.assert_allclose(
+            a.constraints.coefficients, b.constraints.coefficients, atol=1e-4
+        )
     np.testing.assert_allclose(
-        fresh.surfaces.coefficients, shipped.surfaces.coefficients, atol=1e-6
+        fresh.surfaces.coefficients, shipped.surfaces.coefficients, atol=1e-4
     )
 
 

@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from saurian_drake import kernels
-from saurian_drake.control.gpi import (
+from saurian_drake.model import kernels
+from saurian_drake.model.dynamics import pinned_model, pinned_state
+from saurian_drake.model.pinned import pinned_mass_gravity
+from saurian_drake.systems.control.gpi import (
     DEFAULT_ROOTS,
     gpi_advance,
     gpi_command,
     gpi_gains,
     gpi_torques,
 )
-from saurian_drake.dynamics import pinned_model, pinned_state
-from saurian_drake.pinned import pinned_mass_gravity
 
 
 def test_gains_place_the_roots_of_the_dominant_polynomial():
@@ -103,7 +103,7 @@ def test_whole_feed_forward_leaves_the_designed_error_dynamics(stance):
     model D q̈ + G = B u is the plant): the error's acceleration is the GPI's
     command, ë = e_u of eq. (22), with Θ̈ solved with the feedback
     linearization; dropping the Θ̈ term would not give it."""
-    from saurian_drake.pinned import theta_acceleration, theta_joint_acceleration
+    from saurian_drake.model.pinned import theta_acceleration, theta_joint_acceleration
 
     rng = np.random.default_rng(stance)
     gains = gpi_gains(DEFAULT_ROOTS)
@@ -143,7 +143,7 @@ def test_a_reversed_command_is_capped_for_the_dwell_then_released():
     """`shape_reversals`: the first sign of a joint is its own (no reversal),
     a change of sign holds the magnitude at the cap for the dwell only, and
     commands that keep their sign pass unchanged."""
-    from saurian_drake.control.compound import shape_reversals
+    from saurian_drake.systems.control.compound import shape_reversals
 
     signs, times = np.zeros(4), np.zeros(4)
     dut = np.array([1.0, -2.0, 0.5, 3.0])

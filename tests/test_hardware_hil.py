@@ -21,7 +21,9 @@ import numpy as np
 import pytest
 
 from saurian_drake.cli import main
-from saurian_drake.hardware.config import (
+from saurian_drake.experiments.walk import WalkMonitor, walk
+from saurian_drake.systems.emulator.robot import CanRobotEmulator
+from saurian_drake.systems.hardware.config import (
     JOINTS,
     BusOff,
     CorruptBytes,
@@ -35,11 +37,9 @@ from saurian_drake.hardware.config import (
     WrongId,
     drive_of,
 )
-from saurian_drake.hardware.emulator import CanRobotEmulator
-from saurian_drake.hardware.protocol import EXIT_MOTOR_MODE
-from saurian_drake.hardware.station import hardware_session
-from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import WalkMonitor, walk
+from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE
+from saurian_drake.systems.hardware.station import hardware_session
+from saurian_drake.systems.scenario import load_scenario
 from tests.test_hardware_protocol import DBC
 from tests.test_scenario import DIAGRAMS
 

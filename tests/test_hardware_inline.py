@@ -15,10 +15,14 @@ import numpy as np
 import pytest
 
 from saurian_drake.cli import main
+from saurian_drake.cli.hardware import _capture_periods
 from saurian_drake.errors import ScenarioError
-from saurian_drake.hardware import emulated_plant, inline, scheduling
-from saurian_drake.hardware.commands import _capture_periods
-from saurian_drake.hardware.config import (
+from saurian_drake.experiments.realtime_bench import realtime_scenario
+from saurian_drake.experiments.walk import walk
+from saurian_drake.systems.emulator import plant as emulated_plant
+from saurian_drake.systems.emulator.robot import CanRobotEmulator
+from saurian_drake.systems.hardware import inline, scheduling
+from saurian_drake.systems.hardware.config import (
     JOINTS,
     DelayReplies,
     ErrorFrame,
@@ -27,12 +31,9 @@ from saurian_drake.hardware.config import (
     check_hardware,
     drive_of,
 )
-from saurian_drake.hardware.emulator import CanRobotEmulator
-from saurian_drake.hardware.protocol import JointScale
-from saurian_drake.hardware.realtime_bench import realtime_scenario
-from saurian_drake.hardware.transport import CanTransport
-from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import walk
+from saurian_drake.systems.hardware.protocol import JointScale
+from saurian_drake.systems.hardware.transport import CanTransport
+from saurian_drake.systems.scenario import load_scenario
 from tests.test_hardware_hil import assert_safe_stop_was_last, hil_scenario, run_hil
 from tests.test_scenario import DIAGRAMS
 
@@ -254,8 +255,8 @@ def test_the_real_time_controller_has_margin_for_the_loops_delay(delayed_walks):
 
 HOST_SCRIPT = """
 import sys, time
-from saurian_drake.hardware.emulated_plant import PlantProcess
-from saurian_drake.scenario import load_scenario
+from saurian_drake.systems.emulator.plant import PlantProcess
+from saurian_drake.systems.scenario import load_scenario
 if __name__ == "__main__":
     with PlantProcess(load_scenario(sys.argv[1])) as plant:
         print(plant._serving._process.pid, flush=True)

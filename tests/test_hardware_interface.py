@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake.hardware.config import JOINTS, CanBus, CanHardware, bus_of, drive_of
-from saurian_drake.hardware.emulator import EmulatorProcess
-from saurian_drake.hardware.loopback import free_udp_ports
-from saurian_drake.hardware.protocol import (
+from saurian_drake.systems.emulator.robot import EmulatorProcess
+from saurian_drake.systems.hardware.config import JOINTS, CanBus, CanHardware, bus_of, drive_of
+from saurian_drake.systems.hardware.loopback import free_udp_ports
+from saurian_drake.systems.hardware.protocol import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     BoomPose,
@@ -27,10 +27,10 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
-from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
-from saurian_drake.hardware.transport import CanFault, CanTransport
-from saurian_drake.scenario import Scenario
-from saurian_drake.station import MakeSaurianStation
+from saurian_drake.systems.hardware.station import MakeCanHardwareStation, hardware_session
+from saurian_drake.systems.hardware.transport import CanFault, CanTransport
+from saurian_drake.systems.scenario import Scenario
+from saurian_drake.systems.station import MakeSaurianStation
 
 JOINT_ANGLES = {"h_l": -0.3, "h_r": -0.1, "k_l": 0.4, "k_r": 0.6}
 JOINT_RATES = {"h_l": 1.0, "h_r": -2.0, "k_l": 0.5, "k_r": 3.0}

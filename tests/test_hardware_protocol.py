@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from saurian_drake.errors import ScenarioError
-from saurian_drake.hardware.budget import bus_loads, frame_bits, overloaded
-from saurian_drake.hardware.config import (
+from saurian_drake.systems.hardware.budget import bus_loads, frame_bits, overloaded
+from saurian_drake.systems.hardware.config import (
     CanBus,
     CanHardware,
     CorruptBytes,
@@ -17,7 +17,7 @@ from saurian_drake.hardware.config import (
     DriveRanges,
     check_hardware,
 )
-from saurian_drake.hardware.protocol import (
+from saurian_drake.systems.hardware.protocol import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     SET_ZERO,

@@ -3,7 +3,7 @@
 The schedule's rules are checked on a simulated wall clock (exact, whatever
 the machine's load). Then every fault of the README's table runs by the
 wall clock against the free-running emulator in a process of its own, over
-loopback buses (saurian_drake/hardware/realtime_bench.py), slowed down
+loopback buses (saurian_drake/experiments/realtime_bench.py), slowed down
 SCALE times (both clocks at real-time rate 1/SCALE, the watchdog's times
 SCALE times longer) so that a busy machine's hiccups cannot end a run
 before the fault under test: the stop's reason, every drive out of motor
@@ -22,12 +22,18 @@ import uuid
 import numpy as np
 import pytest
 
-from saurian_drake.hardware import realtime_bench, scheduling, timing
-from saurian_drake.hardware.config import JOINTS, drive_of
-from saurian_drake.hardware.emulator import CanRobotEmulator
-from saurian_drake.hardware.protocol import JointScale
-from saurian_drake.hardware.realtime_bench import CASES, held_schedule, realtime_scenario, run_case
-from saurian_drake.hardware.transport import CanTransport
+from saurian_drake.experiments import realtime_bench
+from saurian_drake.experiments.realtime_bench import (
+    CASES,
+    held_schedule,
+    realtime_scenario,
+    run_case,
+)
+from saurian_drake.systems.emulator.robot import CanRobotEmulator
+from saurian_drake.systems.hardware import scheduling, timing
+from saurian_drake.systems.hardware.config import JOINTS, drive_of
+from saurian_drake.systems.hardware.protocol import JointScale
+from saurian_drake.systems.hardware.transport import CanTransport
 
 PERIOD_S = 1e-3
 SCALE = 8.0
@@ -215,7 +221,7 @@ def test_the_loop_runs_where_the_scenario_says_then_returns(monkeypatch, caplog)
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(CanTransport, "exchange", exchange)
-    with caplog.at_level(logging.WARNING, logger="saurian_drake.hardware.interface"):
+    with caplog.at_level(logging.WARNING, logger="saurian_drake.systems.hardware.interface"):
         message, _, _ = held_schedule(0.02, scale=SCALE)
     assert message == "", message
     if _fifo_allowed():

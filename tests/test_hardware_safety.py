@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake.hardware import signals
-from saurian_drake.hardware.config import JOINTS, drive_of
-from saurian_drake.hardware.protocol import (
+from saurian_drake.systems.hardware import signals
+from saurian_drake.systems.hardware.config import JOINTS, drive_of
+from saurian_drake.systems.hardware.protocol import (
     CAN_ERR_BUSOFF,
     CAN_ERR_CRTL,
     JointScale,
@@ -30,14 +30,14 @@ from saurian_drake.hardware.protocol import (
     encode_reply,
     special_frame,
 )
-from saurian_drake.hardware.signals import (
+from saurian_drake.systems.hardware.signals import (
     Interrupted,
     last_scope_signal,
     raise_on_signals,
     raised_signal,
 )
-from saurian_drake.hardware.station import MakeCanHardwareStation, hardware_session
-from saurian_drake.hardware.transport import CanTransport
+from saurian_drake.systems.hardware.station import MakeCanHardwareStation, hardware_session
+from saurian_drake.systems.hardware.transport import CanTransport
 from tests.test_hardware_interface import _last_frames_are_the_safe_stop, _run, scenario_with
 
 VirtualBus = can.interfaces.virtual.VirtualBus
@@ -182,7 +182,7 @@ def test_a_full_disk_breaks_neither_the_loop_nor_the_stop(config, robot, tmp_pat
     """The capture's file on a full disk (its .part is /dev/full): the run and
     its stop go on, and the capture says why it is missing."""
     (tmp_path / f"{config.capture_file}.part").symlink_to("/dev/full")
-    with caplog.at_level(logging.WARNING, logger="saurian_drake.hardware.capture"):
+    with caplog.at_level(logging.WARNING, logger="saurian_drake.systems.hardware.capture"):
         message, _, session = _run(config, np.zeros(4), duration_s=0.02, capture_dir=tmp_path)
     assert message == "" and session.fault is None
     assert len(robot.commands("h_l")) == 20 + 1
@@ -194,7 +194,7 @@ def test_a_stalled_capture_writer_never_blocks_and_loses_nothing(tmp_path):
     """Its process stopped (SIGSTOP) while 100,000 frames (2.3 MB, 35 pipes
     full) are recorded: recording returns all the same; resumed, it writes
     every frame."""
-    from saurian_drake.hardware.capture import BusCapture
+    from saurian_drake.systems.hardware.capture import BusCapture
 
     capture = BusCapture(tmp_path / "run.log", ["a", "b"])
     os.kill(capture._process.pid, signal.SIGSTOP)

@@ -11,18 +11,18 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake import kernels, pinned
-from saurian_drake.dynamics import PinnedDynamics, pinned_state
-from saurian_drake.model import (
+from saurian_drake.experiments.walk import DEFAULT_SCENARIO, build_walking_diagram
+from saurian_drake.model import kernels, pinned
+from saurian_drake.model.dynamics import PinnedDynamics, pinned_state
+from saurian_drake.model.robot import (
     FOOT_BODIES,
     CoordinateMap,
     LinkScale,
     ModelParameters,
     urdf_text,
 )
-from saurian_drake.scenario import load_scenario
-from saurian_drake.station import set_station_state
-from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram
+from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.station import set_station_state
 
 VARIANTS = [
     ModelParameters(),
@@ -228,8 +228,8 @@ def test_feet_force_split_is_the_contact_results():
 def test_rigid_walker_is_the_pinned_model():
     """The rigid station's derivatives and reaction are PinnedDynamics', on
     either stance leg, with the torques in station order and a hip force."""
-    from saurian_drake.dynamics import relabel
-    from saurian_drake.rigid import RigidWalker
+    from saurian_drake.model.dynamics import relabel
+    from saurian_drake.systems.rigid import RigidWalker
 
     reference = PinnedDynamics()
     dut = RigidWalker()

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-from saurian_drake.analysis import step_records
-from saurian_drake.plots import forces_figure, phase_portrait_figure, tracking_figure
-from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import DEFAULT_SCENARIO, walk
+from saurian_drake.experiments.analysis import step_records
+from saurian_drake.experiments.plots import forces_figure, phase_portrait_figure, tracking_figure
+from saurian_drake.experiments.walk import DEFAULT_SCENARIO, walk
+from saurian_drake.systems.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")

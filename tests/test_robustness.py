@@ -9,11 +9,11 @@ support, and each touchdown's impulse inside the cone.
 import numpy as np
 import pytest
 
-from saurian_drake.analysis import step_records
-from saurian_drake.campaign import Engine, passed
+from saurian_drake.experiments.analysis import step_records
+from saurian_drake.experiments.campaign import Engine, passed
+from saurian_drake.experiments.walk import walk
 from saurian_drake.gaits.library import load_library
-from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import walk
+from saurian_drake.systems.scenario import load_scenario
 from tests.test_scenario import DIAGRAMS
 
 SCENARIOS = (

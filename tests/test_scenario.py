@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from saurian_drake.errors import ScenarioError
-from saurian_drake.scenario import Rough, Scenario, Stairs, load_scenario
+from saurian_drake.systems.scenario import Rough, Scenario, Stairs, load_scenario
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 
@@ -65,7 +65,7 @@ def test_missing_file_is_a_scenario_error(tmp_path):
 
 
 def test_rough_terrain_is_seeded():
-    from saurian_drake.terrain import make_profile
+    from saurian_drake.systems.terrain import make_profile
 
     a = make_profile(Rough(seed=3)).segments
     b = make_profile(Rough(seed=3)).segments

@@ -7,20 +7,25 @@ import json
 import numpy as np
 import pytest
 
-from saurian_drake.analysis import station_states, step_records, stick_points
-from saurian_drake.campaign import passed
 from saurian_drake.cli import main
 from saurian_drake.errors import ScenarioError
-from saurian_drake.plots import step_lengths_figure
-from saurian_drake.scenario import load_scenario
-from saurian_drake.schedule import (
+from saurian_drake.experiments.analysis import station_states, step_records, stick_points
+from saurian_drake.experiments.campaign import passed
+from saurian_drake.experiments.plots import step_lengths_figure
+from saurian_drake.experiments.walk import (
+    DEFAULT_SCENARIO,
+    build_walking_diagram,
+    summary_line,
+    walk,
+)
+from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.schedule import (
     StepLengthChange,
     StepLengthSchedule,
     settling,
     step_length_targets,
 )
-from saurian_drake.visualization import MeshcatControls, make_meshcat
-from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, summary_line, walk
+from saurian_drake.systems.visualization import MeshcatControls, make_meshcat
 from tests.test_cli import one_error_line
 from tests.test_scenario import DIAGRAMS
 

@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 
 from saurian_drake.cli import main
-from saurian_drake.gaits.library import load_library
-from saurian_drake.scenario import load_scenario
-from saurian_drake.stability import (
+from saurian_drake.experiments.stability import (
     COARSE_STEP,
     FINE_STEP,
     PAPER_EIGENVALUES_ABS,
@@ -20,7 +18,9 @@ from saurian_drake.stability import (
     gait_stability,
     surface_guard,
 )
-from saurian_drake.walk import DEFAULT_SCENARIO
+from saurian_drake.experiments.walk import DEFAULT_SCENARIO
+from saurian_drake.gaits.library import load_library
+from saurian_drake.systems.scenario import load_scenario
 from tests.test_cli import one_error_line
 from tests.test_scenario import DIAGRAMS
 
@@ -55,7 +55,7 @@ def test_on_a_linear_map_the_tool_returns_its_eigenvalues(phi):
 
 
 def test_a_map_without_a_fixed_point_is_refused():
-    from saurian_drake.stability import StabilityError
+    from saurian_drake.experiments.stability import StabilityError
 
     with pytest.raises(StabilityError, match="no fixed point"):  # a drift: Φ = I
         analyse(lambda z: z + np.array([1e-3, 0.0]), np.zeros(2))
@@ -195,10 +195,10 @@ def test_walk_writes_the_closed_loop_map_beside_the_papers(
     the one computed above, not again) and its |λ| into the summary."""
     import importlib
 
-    from saurian_drake import stability
-    from saurian_drake.walk import walk
+    from saurian_drake.experiments import stability
+    from saurian_drake.experiments.walk import walk
 
-    walk_module = importlib.import_module("saurian_drake.walk")
+    walk_module = importlib.import_module("saurian_drake.experiments.walk")
     short = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=3)
     monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short)
     asked = []

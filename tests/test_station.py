@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake.dynamics import pinned_model
-from saurian_drake.scenario import Scenario, Slope, Slopes, Stairs, Step, load_scenario
-from saurian_drake.simulate import simulate
-from saurian_drake.station import MakeSaurianStation, set_station_state
-from saurian_drake.terrain import make_profile
+from saurian_drake.experiments.simulate import simulate
+from saurian_drake.model.dynamics import pinned_model
+from saurian_drake.systems.scenario import Scenario, Slope, Slopes, Stairs, Step, load_scenario
+from saurian_drake.systems.station import MakeSaurianStation, set_station_state
+from saurian_drake.systems.terrain import make_profile
 from tests.test_scenario import DIAGRAMS
 
 

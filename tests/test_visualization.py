@@ -10,14 +10,14 @@ import pytest
 from PIL import Image
 from pydrake.systems.analysis import Simulator
 
-from saurian_drake.analysis import step_records
-from saurian_drake.browser import browser_page, screenshots
-from saurian_drake.control.compound import LAST_STEP, PHASE
-from saurian_drake.pictures import system_and_port_names, walking_diagram
-from saurian_drake.scenario import load_scenario
-from saurian_drake.station import set_station_state
-from saurian_drake.visualization import MeshcatControls, make_meshcat
-from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
+from saurian_drake.experiments.analysis import step_records
+from saurian_drake.experiments.browser import browser_page, screenshots
+from saurian_drake.experiments.pictures import system_and_port_names, walking_diagram
+from saurian_drake.experiments.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
+from saurian_drake.systems.control.compound import LAST_STEP, PHASE
+from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.station import set_station_state
+from saurian_drake.systems.visualization import MeshcatControls, make_meshcat
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 

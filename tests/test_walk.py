@@ -7,12 +7,12 @@ import sys
 import numpy as np
 import pytest
 
-from saurian_drake.analysis import stance_forces, step_records, touchdown_comparison
-from saurian_drake.campaign import passed
+from saurian_drake.experiments.analysis import stance_forces, step_records, touchdown_comparison
+from saurian_drake.experiments.campaign import passed
+from saurian_drake.experiments.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics
-from saurian_drake.scenario import load_scenario
-from saurian_drake.walk import DEFAULT_SCENARIO, build_walking_diagram, walk
+from saurian_drake.systems.scenario import load_scenario
 from tests.test_scenario import DIAGRAMS
 
 
@@ -143,8 +143,8 @@ def test_the_monitor_ends_the_walk_when_a_link_other_than_a_foot_touches(touchin
     within the monitor's contact period; none, and the walk goes on."""
     from pydrake.systems.analysis import Simulator
 
-    from saurian_drake.terrain import make_profile
-    from saurian_drake.walk import WalkMonitor
+    from saurian_drake.experiments.walk import WalkMonitor
+    from saurian_drake.systems.terrain import make_profile
 
     scenario = load_scenario(DEFAULT_SCENARIO)
     dut = WalkMonitor(
@@ -181,9 +181,9 @@ def test_the_monitor_ends_the_walk_when_a_link_other_than_a_foot_touches(touchin
 def test_the_monitors_state_checks_read_the_ground_under_the_hip(change, expected):
     """The compiled check against the terrain profile's own height: a 0.1 m
     stair at x = 1 m, the hip at 0.5 m, the fall limits of the scenario."""
-    from saurian_drake.falls import fall_code, fall_message
-    from saurian_drake.scenario import FallLimits, Stairs, Step
-    from saurian_drake.terrain import make_profile
+    from saurian_drake.model.falls import fall_code, fall_message
+    from saurian_drake.systems.scenario import FallLimits, Stairs, Step
+    from saurian_drake.systems.terrain import make_profile
 
     limits = FallLimits(min_hip_height_m=0.45, max_torso_pitch_rad=1.0)
     profile = make_profile(Stairs(steps=[Step(height_m=0.1, length_m=5.0)], start_x_m=1.0))

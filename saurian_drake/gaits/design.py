@@ -62,7 +62,6 @@ from numpy.polynomial import chebyshev
 from scipy.optimize import minimize
 from tqdm import tqdm
 
-from saurian_drake.dynamics import PinnedDynamics, pinned_model
 from saurian_drake.errors import InfeasibleGaitError
 from saurian_drake.gaits.bezier import bezier
 from saurian_drake.gaits.library import (
@@ -81,7 +80,8 @@ from saurian_drake.gaits.zero_dynamics import (
     orbit_profile,
     post_impact_state,
 )
-from saurian_drake.model import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
+from saurian_drake.model.dynamics import PinnedDynamics, pinned_model
+from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
 
 log = logging.getLogger(__name__)
 

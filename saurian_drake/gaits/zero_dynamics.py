@@ -30,9 +30,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from saurian_drake.dynamics import PinnedDynamics, pinned_model, relabel
 from saurian_drake.gaits.bezier import VirtualConstraints
-from saurian_drake.model import GRAVITY
+from saurian_drake.model.dynamics import PinnedDynamics, pinned_model, relabel
+from saurian_drake.model.robot import GRAVITY
 
 
 class ZeroDynamicsError(RuntimeError):

@@ -1,0 +1,1 @@
+"""The scenarios (YAML), shipped in the wheel as `saurian_drake.diagrams`."""

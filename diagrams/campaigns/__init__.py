@@ -1,0 +1,1 @@
+"""The campaigns (YAML), shipped in the wheel as `saurian_drake.diagrams.campaigns`."""

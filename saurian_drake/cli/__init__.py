@@ -1,0 +1,121 @@
+"""The `saurian` command line: one subcommand per job.
+
+Each job's module has a `register(subparsers)` that adds its parser and sets
+`func`; `main` turns the errors a user can cause into one line on stderr and
+exit code 2: a bad argument (argparse, with the `type=` checks below), a bad
+scenario or output path (SaurianError) or a file-system error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import re
+import sys
+import textwrap
+
+from saurian_drake.errors import SaurianError
+
+log = logging.getLogger("saurian")
+
+# Modules that contribute subcommands, in the order `--help` lists them.
+_COMMAND_MODULES = (
+    "saurian_drake.experiments.walk",
+    "saurian_drake.experiments.simulate",
+    "saurian_drake.cli.gaits",
+    "saurian_drake.experiments.campaign",
+    "saurian_drake.experiments.report",
+    "saurian_drake.experiments.stability",
+    "saurian_drake.cli.hardware",
+    "saurian_drake.experiments.pictures",
+    "saurian_drake.experiments.bench",
+)
+
+
+# ---- parsers ------------------------------------------------------------------
+
+
+class ParagraphFormatter(argparse.HelpFormatter):
+    """Wraps each paragraph of a description on its own and keeps "- " list
+    items on their own lines (argparse's default joins them all)."""
+
+    def _fill_text(self, text, width, indent):
+        paragraphs = []
+        for paragraph in re.split(r"\n\s*\n", text.strip()):
+            items = re.split(r"\n\s*(?=- )", paragraph)
+            paragraphs.append(
+                "\n".join(
+                    textwrap.fill(
+                        " ".join(item.split()),
+                        width,
+                        initial_indent=indent,
+                        subsequent_indent=indent + ("  " if item.lstrip().startswith("- ") else ""),
+                    )
+                    for item in items
+                )
+            )
+        return "\n\n".join(paragraphs)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Paragraphs kept in --help; a usage error is one line."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", ParagraphFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import importlib
+
+    parser = _Parser(
+        prog="saurian",
+        description=(
+            "Robust compound control (GPI + adaptive trajectory generation) of "
+            "the Saurian five-link planar biped, on Drake."
+        ),
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subparsers.required = True
+    for name in _COMMAND_MODULES:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a usage error (2), already printed
+        return e.code
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except SaurianError as e:
+        print(f"saurian {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        # The reader left (`saurian gaits --json | head`): stop quietly, as a
+        # tool killed by SIGPIPE does, and keep Python from complaining when
+        # it flushes stdout at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + 13
+    except OSError as e:  # the file system refused (disk full, ...)
+        if args.verbose:
+            raise
+        print(f"saurian {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"saurian {args.command}: interrupted", file=sys.stderr)
+        return 130
+

@@ -1,0 +1,324 @@
+"""`saurian bench`: what our systems cost, measured in one run.
+
+- `walk_realtime_factor`: the full walking diagram (station, compound
+  controller, monitor, loggers) over a walk of the given steps (its fastest
+  run);
+- `plant_only_realtime_factor`: the bare station with zero torque over the
+  same simulated time, from the same initial state (its fastest run);
+- `overhead_ratio`: their ratio of wall-clock times, the cost of our
+  systems (goal <= 1.5): the median of `--repeats` runs
+  (`overhead_ratio_each_run`), in each of which the walk and the bare
+  station advance in turn by 50 ms of simulated time, so that both see the
+  same machine (a shared machine's speed drifts by tens of % within
+  seconds: runs one after the other gave pairs from 1.03 to 2.35);
+- `plant_step_us`: the bare station's µs per 1 ms step (its fastest run);
+- `tick_us_median`, `tick_us_p99`, `tick_us_max`: one control tick (the
+  controller's whole discrete update), timed where the simulator calls it,
+  over every tick of a second walk; `tick_us_exchange_max` the slowest tick
+  of a support-leg exchange (impact map and reset law);
+- `tick_per_plant_step`: tick median / plant_step_us (goal <= 0.5);
+- `tick_us_parts`: the compiled parts of a tick, each timed alone from
+  Python (so with the ~0.3 µs of a call): kernels (mass and bias terms),
+  detector, generator, controller (with the Θ̈ of the feed-forward);
+- `compile_s`: generating and compiling the kernels and the tick in a fresh
+  process, cold (empty caches) and cached.
+
+The ratios are the figures to compare across machines.
+
+With `--hardware` it measures the hardware loop by the wall clock instead
+(saurian_drake/experiments/realtime_bench.py): the CAN station held at 1 kHz
+against the emulator's process, and the time from each fault of the
+README's table to the last "exit motor mode" (goal <= 20 ms); run it on a
+quiet machine.
+"""
+
+import json
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator, SimulatorStatus
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from saurian_drake.cli.arguments import positive_int
+from saurian_drake.experiments.analysis import station_states
+from saurian_drake.experiments.walk import (
+    DEFAULT_SCENARIO,
+    build_walking_diagram,
+    walk,
+    walk_time_limit,
+    walking_simulator,
+)
+from saurian_drake.gaits.library import load_library
+from saurian_drake.model import kernels
+from saurian_drake.model.pinned import (
+    foot_forces,
+    pinned_mass_gravity,
+    role_values,
+    theta_joint_acceleration,
+    theta_rate,
+)
+from saurian_drake.systems.control import compound
+from saurian_drake.systems.control.compound import ControlTick
+from saurian_drake.systems.control.gpi import gpi_gains, gpi_torques
+from saurian_drake.systems.control.impact import landed
+from saurian_drake.systems.control.trajectory import SurfaceArrays, references
+from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.station import MakeSaurianStation, set_station_state
+
+log = logging.getLogger(__name__)
+
+# How far the walk and the bare station advance in turn (s of simulated time).
+_SLICE_S = 0.05
+
+# Run in a fresh interpreter to time a first compilation.
+_COMPILE_SCRIPT = """
+import time
+start = time.perf_counter()
+import numpy as np
+from saurian_drake.systems.control.compound import CompoundController
+from saurian_drake.gaits.library import load_library
+dut = CompoundController(load_library())
+context = dut.CreateDefaultContext()
+dut.GetInputPort("measured_state").FixValue(context, np.zeros(14))
+dut.GetInputPort("step_length").FixValue(context, [0.15])
+tick = dut.GetSubsystemByName("detector_generator_gpi")
+tick.EvalUniquePeriodicDiscreteUpdate(tick.GetMyContextFromRoot(context))
+print(time.perf_counter() - start)
+"""
+
+
+def _bare_station_simulator(scenario, q0, v0) -> Simulator:
+    """The bare station with zero torque and no hip force, at (q0, v0)."""
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", MakeSaurianStation(scenario))
+    for name, size in (("actuation", 4), ("hip_force", 2)):
+        source = builder.AddSystem(ConstantVectorSource(np.zeros(size)))
+        builder.Connect(source.get_output_port(), station.GetInputPort(name))
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    set_station_state(station, station.GetMyMutableContextFromRoot(context), q0, v0)
+    return simulator
+
+
+def _interleaved_seconds(scenario, library, steps: int) -> tuple[float, float, float]:
+    """A walk and the bare station from the same initial state, advanced in
+    turn by `_SLICE_S` of simulated time until the walk ends: the wall-clock
+    seconds of each and the simulated time (s)."""
+    walking = build_walking_diagram(scenario, library=library, steps=steps)
+    walk_sim = walking_simulator(walking, scenario)
+    bare_sim = _bare_station_simulator(scenario, walking.initial_q, walking.initial_v)
+    walk_sim.Initialize()
+    bare_sim.Initialize()
+    end = walk_time_limit(scenario, library, steps)
+    walk_s = bare_s = 0.0
+    t = 0.0
+    while t < end:
+        target = min(t + _SLICE_S, end)
+        start = time.perf_counter()
+        status = walk_sim.AdvanceTo(target)
+        middle = time.perf_counter()
+        t = walk_sim.get_context().get_time()  # earlier if the walk ended
+        bare_sim.AdvanceTo(t)
+        walk_s += middle - start
+        bare_s += time.perf_counter() - middle
+        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+            break
+    return walk_s, bare_s, t
+
+
+def _replayed_rows(logs, samples: int) -> np.ndarray:
+    return np.linspace(0, len(logs["t"]) - 1, min(samples, len(logs["t"]))).astype(int)
+
+
+def _tick_times_us(scenario, library, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every control tick of a walk, timed where the simulator calls it (µs),
+    and whether each was a support-leg exchange (the reset law's tick)."""
+    times, exchanges = [], []
+    update = ControlTick._update
+
+    def timed(self, context, discrete_state):
+        before = context.get_discrete_state(0).get_value()[compound.PHASE][2]
+        start = time.perf_counter()
+        status = update(self, context, discrete_state)
+        times.append(time.perf_counter() - start)
+        exchanges.append(discrete_state.get_value(0)[compound.PHASE][2] != before)
+        return status
+
+    ControlTick._update = timed  # before the walk's systems bind it
+    try:
+        walk(scenario=scenario, steps=steps, library=library)
+    finally:
+        ControlTick._update = update
+    return 1e6 * np.array(times), np.array(exchanges)
+
+
+def _median_us(function, arguments, rows) -> float:
+    times = []
+    for args in (arguments(i) for i in rows):
+        start = time.perf_counter()
+        function(*args)
+        times.append(time.perf_counter() - start)
+    return float(1e6 * np.median(times))
+
+
+def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
+    """Each compiled part of the tick alone, on the recorded states (µs)."""
+    module = kernels.load_kernels()
+    p = kernels.parameter_vector(scenario.controller.internal_model)
+    states = station_states(logs)
+    rows = _replayed_rows(logs, samples)
+    terms = np.empty((len(states), kernels.TERMS_SIZE))
+    bias = np.empty((len(states), kernels.BIAS_SIZE))
+    for i in rows:
+        module.mass_terms(states[i, :7], p, terms[i])
+        module.bias_terms(states[i, :7], states[i, 7:], p, bias[i])
+    stance = logs["stance"].round().astype(int)
+    forces = logs["foot_forces"].reshape(-1, 4)
+    detector = scenario.gait.detector.as_array()
+    surfaces = SurfaceArrays.from_surfaces(library.surfaces)
+    trajectory = scenario.gait.trajectory
+    generator = trajectory.as_array()
+    gains = gpi_gains(scenario.controller.roots)
+    segments = np.array([[-1e3, 0.0, 1e3, 0.0]])
+    tau_c = np.zeros(7)
+    period, limit = scenario.controller.period_s, scenario.controller.torque_limit_Nm
+
+    def detect(i):
+        foot_forces(terms[i], states[i, :2], tau_c, 0.008, 0.008, segments)
+        return landed(detector, 1.0, 0.0, stance[i], terms[i], states[i], forces[i], True)
+
+    def generate(i):
+        theta, theta_dot = theta_rate(terms[i], stance[i], states[i, 7:])
+        q = role_values(states[i, :7], stance[i])[:4]
+        return references(
+            surfaces.coefficients, surfaces.scales, surfaces.theta_range, generator, theta,
+            theta_dot, 0.15, 0.15, 0.1, q, np.zeros(4),
+        )  # fmt: skip
+
+    def control(i):
+        D, G = pinned_mass_gravity(terms[i], stance[i])
+        q = role_values(states[i, :7], stance[i])[:4]
+        row = theta_joint_acceleration(terms[i], bias[i], stance[i], states[i, 7:], D, G)
+        return gpi_torques(gains, period, limit, np.zeros((5, 4)), q, q, np.zeros(4),
+                           np.ones(4), row, D, G)  # fmt: skip
+
+    def model(i):
+        module.mass_terms(states[i, :7], p, terms[i])
+        module.bias_terms(states[i, :7], states[i, 7:], p, bias[i])
+
+    parts = {"kernels": (model, lambda i: (i,))}
+    parts["detector"] = (detect, lambda i: (i,))
+    parts["generator"] = (generate, lambda i: (i,))
+    parts["controller"] = (control, lambda i: (i,))
+    for function, arguments in parts.values():  # compile before timing
+        function(*arguments(0))
+    return {name: _median_us(f, a, rows) for name, (f, a) in parts.items()}
+
+
+def _compile_seconds() -> dict:
+    """First construction and tick in a fresh process, cold then cached (s)."""
+    with tempfile.TemporaryDirectory() as folder:
+        env = dict(os.environ, SAURIAN_CACHE_DIR=folder)
+        figures = {}
+        for name in ("cold", "cached"):
+            run = subprocess.run(
+                [sys.executable, "-c", _COMPILE_SCRIPT],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            figures[name] = float(run.stdout.split()[-1])
+    return figures
+
+
+def bench(
+    scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000, repeats: int = 3
+) -> dict:
+    scenario = load_scenario(scenario_path)
+    library = load_library(scenario.gait.library)
+    result = walk(scenario=scenario, steps=steps, library=library)  # metrics, logs, warm-up
+    m = result.metrics
+    runs = [_interleaved_seconds(scenario, library, steps) for _ in range(repeats)]
+    ratios = [walk_s / bare_s for walk_s, bare_s, _ in runs]
+    ticks, exchanges = _tick_times_us(scenario, library, steps)
+    plant_step_us = 1e6 * scenario.plant.time_step_s * min(b / t for _, b, t in runs)
+    return {
+        "scenario": str(scenario_path),
+        "steps": m["steps"],
+        "sim_time_s": m["sim_time_s"],
+        "repeats": repeats,
+        "walk_realtime_factor": max(t / w for w, _, t in runs),
+        "plant_only_realtime_factor": max(t / b for _, b, t in runs),
+        "overhead_ratio": float(np.median(ratios)),
+        "overhead_ratio_each_run": ratios,
+        "plant_step_us": plant_step_us,
+        "tick_us_median": float(np.median(ticks)),
+        "tick_us_p99": float(np.percentile(ticks, 99)),
+        "tick_us_max": float(ticks.max()),
+        "tick_us_exchange_max": float(ticks[exchanges].max()),
+        "tick_per_plant_step": float(np.median(ticks)) / plant_step_us,
+        "tick_us_parts": _tick_parts_us(scenario, library, result.logs, samples),
+        "compile_s": _compile_seconds(),
+    }
+
+
+def _run_hardware(args) -> int:
+    from saurian_drake.experiments.realtime_bench import hardware_bench, table_lines
+
+    figures = hardware_bench(args.repeats, progress=lambda name: log.info("measured: %s", name))
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        print("\n".join(table_lines(figures)))
+    return 0 if all(c["within_goal"] and not c["problems"] for c in figures["faults"]) else 1
+
+
+def _run(args) -> int:
+    if args.hardware:
+        return _run_hardware(args)
+    figures = bench(args.scenario, args.steps, repeats=args.repeats)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return 0
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            value = ", ".join(f"{k} {v:.3f}" for k, v in value.items())
+        elif isinstance(value, list):
+            value = ", ".join(f"{v:.3f}" for v in value)
+        elif isinstance(value, float):
+            value = f"{value:.3f}"
+        print(f"{key:28s} {value}")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "bench",
+        help="measure the cost of the walking diagram against the bare plant",
+        description=__doc__.split("\n\n", 1)[1],
+    )
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=str(DEFAULT_SCENARIO),
+        help="walking scenario (default: diagrams/walk.yaml)",
+    )
+    parser.add_argument("--steps", type=positive_int, default=10, help="steps of the measured walk")
+    parser.add_argument(
+        "--repeats", type=positive_int, default=3, help="runs of the walk and of the bare station"
+    )
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument(
+        "--hardware",
+        action="store_true",
+        help="measure the hardware loop's schedule and safe stops by the wall clock instead "
+        "(exit 1 if a stop misses 20 ms or goes wrong); the scenario and --steps are not used",
+    )
+    parser.set_defaults(func=_run)

@@ -1,0 +1,690 @@
+"""The walking diagram and `saurian walk`, the main job.
+
+`build_walking_diagram(scenario)` wires the station to the CompoundController
+(impact detector, trajectory generator and GPI controller, Fig. 12 of the
+paper), a monitor and loggers; `walk(scenario=...)` runs it from the gait's fixed point until the
+requested number of support-leg exchanges or a fall, and returns a
+`WalkResult` (logs and metrics) that `write_outputs` saves with plots.
+"""
+
+import dataclasses
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig,
+    Simulator,
+    SimulatorConfig,
+    SimulatorStatus,
+)
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
+
+from saurian_drake.cli.arguments import non_negative_float, positive_int
+from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.experiments.analysis import step_records, walk_metrics
+from saurian_drake.experiments.outputs import (
+    check_output_file,
+    check_output_folder,
+    staged_folder,
+    strict_json,
+)
+from saurian_drake.gaits.library import load_library
+from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics, post_impact_state
+from saurian_drake.model.dynamics import pinned_model
+from saurian_drake.model.falls import fall_code, fall_message
+from saurian_drake.model.resources import scenario_path
+from saurian_drake.systems.control import compound
+from saurian_drake.systems.control.compound import CompoundController
+from saurian_drake.systems.disturbances import DisturbanceSource
+from saurian_drake.systems.scenario import Scenario, load_scenario
+from saurian_drake.systems.schedule import StepLengthSchedule, settling
+from saurian_drake.systems.station import MakeSaurianStation, contact_sensing, set_station_state
+from saurian_drake.systems.terrain import make_profile
+from saurian_drake.systems.visualization import MeshcatControls
+
+log = logging.getLogger(__name__)
+
+DEFAULT_SCENARIO = scenario_path("walk.yaml")
+
+
+def initial_walking_state(scenario: Scenario, library):
+    """Station-order (q, v) just after an impact on the initial gait's orbit.
+
+    The left leg is in support, its foot at x = 0 on the ground.
+    """
+    gait = library.gait(scenario.gait.initial_step_length_m)
+    model = pinned_model(scenario.controller.internal_model)
+    hzd = HybridZeroDynamics(gait.constraints, model)
+    q_s, v_s, _ = post_impact_state(hzd, gait.fixed_point)
+    ground = make_profile(scenario.terrain).height(0.0)
+    return model.full_state(q_s, v_s, stance=0, stance_foot=(0.0, ground))
+
+
+@dataclasses.dataclass
+class WalkingDiagram:
+    """What build_walking_diagram returns.
+
+    `diagram` is the Diagram to simulate; `station` its "station" subsystem
+    (for `set_station_state` and its ports); `controller` the
+    CompoundController and `monitor` the WalkMonitor; `loggers["walk"]` the
+    VectorLogSink of the station's measured state (14) then the controller's
+    `outputs` (`compound.OUTPUT_PORTS`), sampled at the controller's period;
+    `initial_q` (7: m, rad) and `initial_v` (7: m/s, rad/s) the
+    station-order state that starts the walk on the initial gait's orbit, the
+    left foot at x = 0 on the ground.
+    """
+
+    diagram: object
+    station: object
+    controller: object
+    monitor: object
+    loggers: dict
+    initial_q: np.ndarray
+    initial_v: np.ndarray
+
+
+class WalkMonitor(LeafSystem):
+    """Ends a walk after the requested exchanges, or at a fall.
+
+    .. pydrake_system::
+
+        name: WalkMonitor
+        input_ports:
+        - measured_state (14: station order)
+        - gait_phase (3: from the controller)
+        - nonfoot_contact (1: robot bodies other than the feet on the
+          ground; read only with `check_nonfoot`)
+
+    Checks the state every `period_s` and the non-foot contact every
+    `contact_period_s` (a fall is seen within that time) and returns
+    `EventStatus.ReachedTermination` with the reason: "steps done", or a
+    message starting with `FALL_PREFIX`.
+    """
+
+    FALL_PREFIX = "fall: "
+    # Falls take hundreds of ms; checking every tick would cost a Python
+    # callback per tick. The state check (`falls.fall_code`, compiled) costs
+    # a few µs; the non-foot check sorts the contact results (about 60 µs in
+    # a walk): at 10 Hz it costs 0.6 µs per 1 ms step.
+    PERIOD_S = 0.02
+    CONTACT_PERIOD_S = 0.1
+
+    def __init__(
+        self,
+        *,
+        steps: int,
+        limits,
+        profile,
+        check_nonfoot: bool,
+        period_s: float = PERIOD_S,
+        contact_period_s: float = CONTACT_PERIOD_S,
+    ):
+        super().__init__()
+        self._steps = steps
+        self._segments = np.ascontiguousarray(profile.segments, dtype=float)
+        self._min_hip_height = float(limits.min_hip_height_m)
+        self._max_torso_pitch = float(limits.max_torso_pitch_rad)
+        self._state = self.DeclareVectorInputPort("measured_state", 14)
+        self._phase = self.DeclareVectorInputPort("gait_phase", 3)
+        self._nonfoot = self.DeclareVectorInputPort("nonfoot_contact", 1)
+        self.DeclarePeriodicPublishEvent(period_s, 0.0, self._check)
+        if check_nonfoot:
+            self.DeclarePeriodicPublishEvent(contact_period_s, 0.0, self._check_contact)
+        self._nothing = EventStatus.DidNothing()
+
+    def fall_reason(self, context) -> str | None:
+        """Why the robot at this context has fallen, or None."""
+        y = self._state.Eval(context)
+        code = fall_code(y, self._segments, self._min_hip_height, self._max_torso_pitch)
+        return fall_message(code, y, self._segments)
+
+    def _check(self, context):
+        reason = self.fall_reason(context)
+        if reason is not None:
+            return EventStatus.ReachedTermination(self, self.FALL_PREFIX + reason)
+        if self._phase.Eval(context)[2] >= self._steps:
+            return EventStatus.ReachedTermination(self, "steps done")
+        return self._nothing
+
+    def _check_contact(self, context):
+        if self._nonfoot.Eval(context)[0] > 0:
+            return EventStatus.ReachedTermination(
+                self, self.FALL_PREFIX + "a link other than a foot touched the ground"
+            )
+        return self._nothing
+
+
+def build_walking_diagram(
+    scenario: Scenario,
+    *,
+    library=None,
+    meshcat=None,
+    live_controls: bool = False,
+    hardware: bool = False,
+    steps: int | None = None,
+) -> WalkingDiagram:
+    """The station and the compound controller, wired as in Fig. 12.
+
+    Returns a WalkingDiagram; the robot's state is not set yet (use
+    `set_station_state` with its `initial_q`, `initial_v`).
+
+    The target step length is the scenario's constant, its
+    `gait.step_length_schedule` (a StepLengthSchedule on the step count) or,
+    with a `meshcat` and `live_controls` and no schedule, the page's slider
+    (the page also has push and stop buttons). With `hardware`, the station
+    is the CAN hardware branch: the controller is the same, the detector then
+    works from kinematics alone (no foot forces are measured) and nothing
+    pushes the hip. The monitor ends the run after `steps` exchanges
+    (default: the scenario's) or a fall.
+    """
+    library = library or load_library(scenario.gait.library)
+    lo, hi = library.surfaces.step_length_range_m
+    schedule = scenario.gait.step_length_schedule
+    targets = [(n, getattr(scenario.gait, n)) for n in ("step_length_m", "initial_step_length_m")]
+    targets += [
+        (f"step_length_schedule[{i}].step_length_m", c.step_length_m)
+        for i, c in enumerate(schedule)
+    ]
+    for name, value in targets:
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            raise ScenarioError(
+                f"field 'gait.{name}': {value} m is outside the gait library's range [{lo}, {hi}] m"
+            )
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem(
+        "station", MakeSaurianStation(scenario, meshcat, hardware=hardware)
+    )
+    control = scenario.controller
+    q0, v0 = initial_walking_state(scenario, library)
+    profile = make_profile(scenario.terrain)
+    try:
+        controller = CompoundController(
+            library,
+            controller=control,
+            detector=scenario.gait.detector,
+            trajectory=scenario.gait.trajectory,
+            contact_sensing=None if hardware else contact_sensing(scenario),
+            terrain_segments=profile.segments,
+            initial_state=np.concatenate([q0, v0]),
+            initial_step_length_m=scenario.gait.initial_step_length_m,
+        )
+    except ValueError as e:
+        raise ScenarioError(f"field 'controller.roots': {e}") from None
+    builder.AddNamedSystem("compound_controller", controller)
+    state = station.GetOutputPort("measured_state")
+    builder.Connect(state, controller.GetInputPort("measured_state"))
+    simulated = station.HasOutputPort("generalized_contact_forces")
+    if controller.HasInputPort("generalized_contact_forces"):
+        builder.Connect(
+            station.GetOutputPort("generalized_contact_forces"),
+            controller.GetInputPort("generalized_contact_forces"),
+        )
+    phase = controller.GetOutputPort("gait_phase")
+    disturbances = scenario.disturbances
+    if disturbances.impulses or live_controls:
+        source = builder.AddNamedSystem(
+            "disturbances", DisturbanceSource(disturbances, control.period_s)
+        )
+        builder.Connect(phase, source.GetInputPort("gait_phase"))
+        # Disturbance torques add to the motor torques (Sec. 6.3).
+        torques = builder.AddNamedSystem("applied_torques", Adder(2, 4))
+        builder.Connect(controller.GetOutputPort("actuation"), torques.get_input_port(0))
+        builder.Connect(source.GetOutputPort("joint_torques"), torques.get_input_port(1))
+        builder.Connect(torques.get_output_port(), station.GetInputPort("actuation"))
+        hip_force = source.GetOutputPort("hip_force")
+    else:  # nothing that changes: no Python system on the way
+        builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
+        hip_force = builder.AddNamedSystem(
+            "hip_force", ConstantVectorSource(np.asarray(disturbances.hip_force_N, float))
+        ).get_output_port()
+    slider = meshcat is not None and live_controls and not schedule
+    if meshcat is not None and live_controls:
+        controls = builder.AddNamedSystem(
+            "meshcat_controls",
+            MeshcatControls(
+                meshcat,
+                step_length_m=scenario.gait.step_length_m,
+                step_length_range_m=(lo, hi) if slider else None,
+            ),
+        )
+        builder.Connect(controls.GetOutputPort("push"), source.GetInputPort("push"))
+    target = None  # the port of a target that changes, logged
+    if slider:
+        target = controls.GetOutputPort("step_length")
+    elif schedule:  # sl_d from the step count: compiled primitives, no loop
+        scheduler = builder.AddNamedSystem(
+            "step_length_schedule", StepLengthSchedule(scenario.gait.step_length_m, schedule)
+        )
+        builder.Connect(phase, scheduler.GetInputPort("gait_phase"))
+        target = scheduler.GetOutputPort("step_length")
+    else:
+        constant = builder.AddNamedSystem(
+            "target_step_length", ConstantVectorSource([scenario.gait.step_length_m])
+        )
+        builder.Connect(constant.get_output_port(), controller.GetInputPort("step_length"))
+    if target is not None:
+        builder.Connect(target, controller.GetInputPort("step_length"))
+    if simulated:
+        builder.Connect(hip_force, station.GetInputPort("hip_force"))
+
+    monitor = builder.AddNamedSystem(
+        "walk_monitor",
+        WalkMonitor(
+            steps=steps if steps is not None else scenario.steps,
+            limits=scenario.fall,
+            profile=profile,
+            check_nonfoot=station.HasOutputPort("nonfoot_contact"),
+        ),
+    )
+    builder.Connect(state, monitor.GetInputPort("measured_state"))
+    builder.Connect(phase, monitor.GetInputPort("gait_phase"))
+    if station.HasOutputPort("nonfoot_contact"):
+        builder.Connect(
+            station.GetOutputPort("nonfoot_contact"), monitor.GetInputPort("nonfoot_contact")
+        )
+    # One logger, sampled with the controller: the plant's state (14), then
+    # everything the controller's tick computed (`compound.OUTPUT_PORTS`).
+    logged = builder.AddNamedSystem("logged", Multiplexer([14, compound.OUTPUTS_SIZE]))
+    builder.Connect(state, logged.get_input_port(0))
+    builder.Connect(controller.GetOutputPort("outputs"), logged.get_input_port(1))
+    loggers = {"walk": LogVectorOutput(logged.get_output_port(), builder, control.period_s)}
+    loggers["walk"].set_name("log_walk")
+    if target is not None:
+        loggers["step_length_target"] = LogVectorOutput(target, builder, control.period_s)
+        loggers["step_length_target"].set_name("log_step_length_target")
+    diagram = builder.Build()
+    diagram.set_name("saurian_walking")
+    return WalkingDiagram(diagram, station, controller, monitor, loggers, q0, v0)
+
+
+@dataclasses.dataclass
+class WalkResult:
+    """Logs and metrics of a walk: what `walk` returns.
+
+    `logs` maps names to arrays with one row per controller sample: `t` (s),
+    `hip_xz` (m), `q_T` (rad), `joints` ([h_l, h_r, k_l, k_r], rad),
+    `hip_rates` (m/s), `q_T_rate` and `joint_rates` (rad/s), `torques` (N·m),
+    `references` (the tracked joint positions, rad), `tracking_error` (q -
+    q_d of the joints at each tick, rad), `step_length_reference` (sl_r, m),
+    `step_length_target` (sl_d, m), `stance` (0 left, 1 right),
+    `step_count`, `last_step` ([t (s), η₁⁻ (kg·m²/s), Θ⁻ (rad), step length
+    (m), duration (s)] of the latest exchange), `foot_forces` ((n, 2, 2):
+    [F_x, F_z] on [left, right], N; NaN on hardware) and `nonfoot_contact`
+    (count). `metrics` is a JSON-ready dict whose keys carry their units:
+    `steps`, `fell`, `fall_reason`, `distance_m`, `mean_speed_mps`,
+    `mean_step_length_m`, `max_abs_torque_Nm`, `min_normal_force_N`,
+    `max_friction_ratio`, `cost_of_transport`, `tracking_error_rms_rad`,
+    `realtime_factor`, `step_length_settling` (with a schedule,
+    `schedule.settling`'s), ...
+    (`closed_loop_stability` is None: `saurian walk` fills it in).
+    """
+
+    logs: dict
+    metrics: dict
+
+
+def walking_simulator(
+    walking: WalkingDiagram,
+    scenario: Scenario,
+    *,
+    realtime_rate: float = 0.0,
+    hardware: bool = False,
+) -> Simulator:
+    """The walk's Simulator, its robot at the initial state (not on hardware:
+    the robot is where it is); not initialized."""
+    simulator = Simulator(walking.diagram)
+    if walking.diagram.CreateDefaultContext().num_continuous_states():
+        # The rigid model: error-controlled integration between events.
+        ApplySimulatorConfig(
+            SimulatorConfig(
+                integration_scheme="runge_kutta3",
+                accuracy=1e-6,
+                max_step_size=scenario.controller.period_s,
+            ),
+            simulator,
+        )
+    simulator.set_target_realtime_rate(realtime_rate)
+    context = simulator.get_mutable_context()
+    context.SetAccuracy(1e-6)
+    if not hardware:
+        station_context = walking.station.GetMyMutableContextFromRoot(context)
+        set_station_state(
+            walking.station, station_context, walking.initial_q, walking.initial_v, stance=0
+        )
+    return simulator
+
+
+def walk_time_limit(scenario: Scenario, library, steps: int) -> float:
+    """When a walk that stalls (the hip stops moving forward) ends (s)."""
+    return 2.0 * steps * library.gait(scenario.gait.step_length_m).period_s + 1.0
+
+
+def walk(
+    *,
+    scenario: Scenario,
+    steps: int | None = None,
+    library=None,
+    meshcat=None,
+    live_controls: bool = False,
+    record_html: Path | None = None,
+    realtime_rate: float = 0.0,
+    hardware: bool = False,
+) -> WalkResult:
+    """Walks the scenario; returns a WalkResult (logs and metrics).
+
+    It starts on the initial gait's orbit and ends after `steps` support-leg
+    exchanges (default: the scenario's), at a fall or at a stall; it never
+    raises for a fall (see `metrics['fell']` and `metrics['fall_reason']`).
+
+    With a `meshcat`, the walk is shown there (with the page's controls if
+    `live_controls`) and, with `record_html`, recorded into a standalone page.
+    With `hardware`, the station is the CAN branch (see build_walking_diagram);
+    its robot is not set to the initial state (it is where it is).
+    """
+    library = library or load_library(scenario.gait.library)
+    steps = steps if steps is not None else scenario.steps
+    walking = build_walking_diagram(
+        scenario,
+        library=library,
+        meshcat=meshcat,
+        live_controls=live_controls,
+        hardware=hardware,
+        steps=steps,
+    )
+    simulator = walking_simulator(walking, scenario, realtime_rate=realtime_rate, hardware=hardware)
+    context = simulator.get_mutable_context()
+    max_time = walk_time_limit(scenario, library, steps)
+    if record_html is not None:
+        meshcat.StartRecording()
+    simulator.Initialize()
+    start = time.perf_counter()
+    try:
+        status = simulator.AdvanceTo(max_time)
+        solver_failure = None
+    except RuntimeError as e:  # the contact solver gave up: a violent fall
+        if "failed to converge" not in str(e):
+            raise
+        status, solver_failure = None, str(e).split(".")[0]
+    wall = time.perf_counter() - start
+    if hardware:  # the robot stops with the loop, before the results are computed
+        from saurian_drake.systems.hardware.station import stop_robot
+
+        ended = status.message() if status is not None else ""
+        fell = ended.startswith(WalkMonitor.FALL_PREFIX)
+        stop_robot(walking.station, ended[len(WalkMonitor.FALL_PREFIX) :] if fell else None)
+    if record_html is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        record_html.parent.mkdir(parents=True, exist_ok=True)
+        record_html.write_text(meshcat.StaticHtml())
+    log = walking.loggers["walk"].FindLog(context)
+    if "step_length_target" in walking.loggers:
+        targets = walking.loggers["step_length_target"].FindLog(context).data()[0]
+    else:
+        targets = np.full(log.num_samples(), scenario.gait.step_length_m)
+    arrays = _arrays(log.sample_times(), log.data().T, targets, steps)
+    completed = int(arrays["step_count"][-1]) if len(arrays["t"]) else 0
+    terminated = (
+        status is not None
+        and status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
+    )
+    message = status.message() if terminated else ""
+    fall_reason = solver_failure
+    stop_reason = None
+    if message.startswith(WalkMonitor.FALL_PREFIX):
+        fall_reason = message[len(WalkMonitor.FALL_PREFIX) :]
+    elif terminated and completed < steps:
+        # A system other than the monitor ended the run (the page's Stop
+        # button, a hardware safe stop): not a fall, but its reason is kept.
+        stop_reason = message
+    if fall_reason is None and completed < steps and stop_reason is None:
+        fall_reason = f"stopped walking: {completed} of {steps} steps in {max_time:.1f} s"
+    metrics = walk_metrics(
+        arrays,
+        library=library,
+        scenario=scenario,
+        fall_reason=fall_reason,
+        wall_time_s=wall,
+        steps=completed,
+    )
+    metrics["stop_reason"] = stop_reason
+    schedule = scenario.gait.step_length_schedule
+    # How the measured steps followed each change of the target.
+    metrics["step_length_settling"] = (
+        settling(step_records(arrays), scenario.gait.step_length_m, schedule) if schedule else None
+    )
+    metrics["stopped_by_user"] = bool(stop_reason) and MeshcatControls.STOPPED in stop_reason
+    return WalkResult(logs=arrays, metrics=metrics)
+
+
+def _arrays(t, data, targets, steps: int) -> dict:
+    """The log as named arrays, up to the sample of the `steps`-th exchange
+    (`targets`: sl_d at each sample, m)."""
+    y, c = data[:, :14], data[:, 14:]
+    count = c[:, compound.PHASE][:, 2]
+    reached = np.flatnonzero(count >= steps)
+    n = reached[0] + 1 if len(reached) else len(t)
+    t, y, c, targets = t[:n], y[:n], c[:n], targets[:n]
+    return {
+        "t": t,
+        "hip_xz": y[:, :2],
+        "q_T": y[:, 2],
+        "joints": y[:, 3:7],
+        "hip_rates": y[:, 7:9],
+        "q_T_rate": y[:, 9],
+        "joint_rates": y[:, 10:14],
+        "torques": c[:, compound.ACTUATION],
+        "references": c[:, compound.REFERENCES][:, :4],
+        "tracking_error": c[:, compound.TRACKING_ERROR],
+        "step_length_reference": c[:, compound.SL_R],
+        "step_length_target": targets,
+        "stance": c[:, compound.PHASE][:, 0],
+        "step_count": c[:, compound.PHASE][:, 2],
+        "last_step": c[:, compound.LAST_STEP],
+        # Not measured on hardware: NaN there.
+        "foot_forces": c[:, compound.FOOT_FORCES].reshape(-1, 2, 2),
+    }
+
+
+# The files `saurian walk` writes into its output folder (screenshots only
+# with --screenshots): a rerun removes those it does not write again.
+OUTPUT_FILES = (
+    "metrics.json",
+    "log.npz",
+    "tracking_and_torques.png",
+    "reaction_forces.png",
+    "phase_portrait.png",
+    "step_lengths.png",
+    "live_view.png",
+    "recording_start.png",
+    "recording_later.png",
+)
+
+
+def write_outputs(result: WalkResult, output_dir: Path, scenario: Scenario | None = None) -> None:
+    """metrics.json (strict JSON: NaN is null), log.npz and the plots (PNG)
+    into output_dir; the plots draw the scenario's limits (or the nominal)."""
+    from saurian_drake.experiments.plots import walk_plots
+
+    output_dir.mkdir(parents=True, exist_ok=True)
+    (output_dir / "metrics.json").write_text(strict_json(result.metrics, indent=2) + "\n")
+    np.savez_compressed(output_dir / "log.npz", **result.logs)
+    walk_plots(result, output_dir, scenario)
+
+
+def summary_line(m: dict, output: Path) -> str:
+    """The one-line summary `saurian walk` prints."""
+
+    def number(key, spec):
+        value = m.get(key)
+        return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
+
+    stability = m.get("closed_loop_stability") or {}
+    eigenvalues = (
+        ", ".join(f"{x:.3g}" for x in stability["closed_loop_eigenvalues_abs"])
+        if stability.get("analysed")
+        else "n/a"
+    )
+    changes = m.get("step_length_settling") or []
+    settled = (
+        "; step-length changes "
+        + ", ".join(
+            f"{c['from_m']:.3f}→{c['to_m']:.3f} m "
+            + (f"settled in {c['steps_to_settle']}" if c["steps_to_settle"] else "not settled")
+            + (f" (last step {1e3 * c['final_error_m']:+.1f} mm)" if c["steps"] else "")
+            for c in changes
+        )
+        if changes
+        else ""
+    )
+    theirs = m.get("paper")  # the paper's figures, beside ours
+    paper = (
+        f" (the paper: {theirs['speed_mps']} m/s, C_T {theirs['cost_of_transport']}, |λ(Φ)| "
+        + ", ".join(map(str, theirs["closed_loop_eigenvalues_abs"]))
+        + ")"
+        if theirs
+        else ""
+    )
+    return (
+        f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
+        f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
+        f"max |u| {m['max_abs_torque_Nm']:.2f} N·m "
+        f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
+        f"min F_v {number('min_normal_force_N', '.1f')} N, "
+        f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
+        f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}{paper}"
+        f"{settled}; "
+        f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
+    )
+
+
+def _run(args) -> int:
+    # Everything the user named is checked before the walk starts.
+    scenario = load_scenario(args.scenario)
+    output = check_output_folder(args.output)
+    record = check_output_file(args.record, "--record") if args.record else None
+    if args.screenshots and not (args.meshcat or record):
+        raise SaurianError("--screenshots needs --meshcat or --record (nothing to photograph)")
+    steps = args.steps or scenario.steps
+    log.debug("walking %s (%s steps) -> %s", args.scenario, steps, output)
+    meshcat = None
+    if args.meshcat or record:
+        from saurian_drake.systems.visualization import make_meshcat
+
+        meshcat = make_meshcat(announce=args.meshcat)
+        if args.meshcat:
+            print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        else:
+            log.info("recording the walk into %s (open it when the walk is done)", record)
+    try:
+        result = walk(
+            scenario=scenario,
+            steps=args.steps,
+            meshcat=meshcat,
+            live_controls=args.meshcat,
+            realtime_rate=args.realtime,
+            record_html=record,
+        )
+    except ScenarioError as e:  # a field the walk refused: name the file too
+        raise ScenarioError(f"{args.scenario}: {e}") from None
+    from saurian_drake.experiments.stability import scenario_stability
+
+    analysed = args.stability and not result.metrics["fell"]
+    result.metrics["closed_loop_stability"] = scenario_stability(scenario) if analysed else None
+    with staged_folder(output, OUTPUT_FILES) as staging:
+        write_outputs(result, staging, scenario)
+        if args.screenshots:
+            _screenshots(meshcat, record, staging)
+    m = result.metrics
+    if m["fell"]:
+        log.error("fell after %d steps: %s", m["steps"], m["fall_reason"])
+    print(summary_line(m, output))
+    return 1 if m["fell"] else 0
+
+
+def _screenshots(meshcat, record: Path | None, output: Path) -> None:
+    """Pictures of the live view (its final frame) and of the recording."""
+    from saurian_drake.experiments.browser import screenshots
+
+    shots = {}
+    if meshcat is not None:
+        shots[meshcat.web_url()] = {output / "live_view.png": 1500}
+    if record is not None:
+        shots[record.resolve().as_uri()] = {
+            output / "recording_start.png": 800,
+            output / "recording_later.png": 2500,
+        }
+    for url, paths in shots.items():
+        for error in screenshots(url, paths):
+            log.warning("%s: %s", url, error)
+        log.info("screenshots: %s", ", ".join(p.name for p in paths))
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "walk",
+        help="walk a scenario with the compound controller (the main job)",
+        description=(
+            "Simulate the robot walking under the GPI controller and the "
+            "adaptive trajectory generator, starting on the gait's periodic "
+            "orbit, until it has taken the requested steps or falls. Writes "
+            "metrics.json, log.npz and plots into the output folder; exits "
+            "with 1 after a fall."
+        ),
+    )
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=str(DEFAULT_SCENARIO),
+        help="scenario YAML (default: diagrams/walk.yaml, flat ground)",
+    )
+    parser.add_argument(
+        "--steps",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="support-leg exchanges to take, at least 1 (default: the scenario's, 20)",
+    )
+    parser.add_argument(
+        "--output",
+        default="results/walk",
+        metavar="DIR",
+        help="folder for the results (default: results/walk); a rerun replaces the "
+        "files of the earlier run once all the new ones are written",
+    )
+    parser.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the walk in Meshcat (prints the localhost URL), with a "
+        "step-length slider, a push button and a stop button",
+    )
+    parser.add_argument(
+        "--realtime",
+        type=non_negative_float,
+        default=0.0,
+        metavar="RATE",
+        help="pace the simulation at RATE x real time; 0 (the default) runs as fast as possible",
+    )
+    parser.add_argument(
+        "--screenshots",
+        action="store_true",
+        help="save PNG screenshots of the live view and the recording into the output "
+        "folder (with --meshcat or --record; needs Chromium and playwright)",
+    )
+    parser.add_argument(
+        "--record",
+        metavar="FILE.html",
+        help="write a standalone page that replays the walk offline (without --meshcat "
+        "no live view is offered: Meshcat runs only to record)",
+    )
+    parser.add_argument(
+        "--no-stability",
+        dest="stability",
+        action="store_false",
+        help="leave out the closed-loop Poincaré map of the gait (Sec. 4) from "
+        "metrics.json; it takes about 3 s on the rigid model, 5 s on the contact plant",
+    )
+    parser.set_defaults(func=_run)

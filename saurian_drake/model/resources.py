@@ -1,0 +1,25 @@
+"""The files shipped with the package: the robots' URDFs and the scenarios.
+
+The repository keeps them at its top level (`urdf/`, `diagrams/`); the wheel
+carries them as the packages `saurian_drake.urdf` and `saurian_drake.diagrams`
+(`pyproject.toml` maps the folders), so an installed copy finds them through
+`importlib.resources` whether it is editable or not.
+"""
+
+from importlib import resources
+from pathlib import Path
+
+
+def _shipped(package: str, name: str) -> Path:
+    return Path(str(resources.files(package).joinpath(name)))
+
+
+def urdf_path(name: str) -> Path:
+    """The shipped URDF file `name` (e.g. "saurian.urdf")."""
+    return _shipped("saurian_drake.urdf", name)
+
+
+def scenario_path(name: str) -> Path:
+    """The shipped scenario `name`, relative to `diagrams/` (e.g. "walk.yaml",
+    "campaigns/limits.yaml")."""
+    return _shipped("saurian_drake.diagrams", name)
