@@ -32,13 +32,16 @@ README's table to the last "exit motor mode" (goal <= 20 ms); run it on a
 quiet machine.
 """
 
+import datetime
 import json
 import logging
 import os
+import platform
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator, SimulatorStatus
@@ -298,6 +301,140 @@ def _run(args) -> int:
     return 0
 
 
+# ---- the performance page's table (`--markdown FILE`) ---------------------------
+
+
+def commit_id(folder: Path = Path(__file__).resolve().parent) -> str:
+    """The short commit of the checkout holding this package, "+ changes"
+    when tracked files differ from it; "unknown" outside a git checkout."""
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        changed = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return f"{commit} + changes" if changed else commit
+
+
+def machine_description() -> str:
+    """The machine, as a person compares two: CPU model, cores, OS, Python."""
+    cpu = platform.processor() or platform.machine()
+    try:  # Linux names the model; platform.processor() often gives only "x86_64"
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    u = platform.uname()
+    return (
+        f"{cpu}, {os.cpu_count()} CPUs, {u.system} {u.release} ({u.machine}), "
+        f"Python {platform.python_version()}"
+    )
+
+
+def markdown_table(figures: dict, *, command: str, commit: str, date: str, machine: str) -> str:
+    """`bench`'s figures as one Markdown table, stamped with the command that
+    measured them, the commit, the date and the machine. Returns the text."""
+    f = figures
+    step = f["plant_step_us"]
+    parts = f["tick_us_parts"]
+    compile_s = f["compile_s"]
+    rows = [
+        (
+            "`overhead_ratio`: walk / bare station, median of the runs in turn",
+            f"{f['overhead_ratio']:.2f}",
+            "≤ 1.5",
+        ),
+        ("the same, each run", ", ".join(f"{r:.2f}" for r in f["overhead_ratio_each_run"]), ""),
+        (
+            "`tick_per_plant_step`: tick median / bare station step",
+            f"{f['tick_per_plant_step']:.2f} ({f['tick_us_median']:.1f} µs / {step:.1f} µs)",
+            "≤ 0.5",
+        ),
+        (
+            "tick p99, in bare station steps",
+            f"{f['tick_us_p99'] / step:.2f} ({f['tick_us_p99']:.1f} µs)",
+            "≤ 1.0",
+        ),
+        (
+            "slowest tick, and slowest exchange tick (impact map, reset law)",
+            f"{f['tick_us_max']:.0f} µs, {f['tick_us_exchange_max']:.0f} µs",
+            "within the 1 ms period",
+        ),
+        (
+            "the tick's compiled parts alone (µs)",
+            ", ".join(f"{k} {v:.1f}" for k, v in parts.items()),
+            "",
+        ),
+        ("walk, × real time (its fastest run)", f"{f['walk_realtime_factor']:.1f}", ""),
+        (
+            "bare station, × real time (its fastest run)",
+            f"{f['plant_only_realtime_factor']:.1f}",
+            "",
+        ),
+        (
+            "`compile_s`: cold / cached",
+            f"{compile_s['cold']:.1f} s / {compile_s['cached']:.1f} s",
+            "≤ 15 s cold",
+        ),
+    ]
+    lines = [
+        f"Measured by `{command}` ({f['steps']} steps, {f['sim_time_s']:.2f} s simulated, "
+        f"{f['repeats']} runs in turn) on commit {commit}, {date}, on {machine}.",
+        "",
+        "| figure | measured | goal |",
+        "| --- | --- | --- |",
+        *[f"| {a} | {b} | {c} |" for a, b, c in rows],
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_markdown(figures: dict, path, command: str) -> Path:
+    """Writes `markdown_table` of the figures, stamped with this checkout's
+    commit, today's date and this machine, to path. Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    load = ""
+    if hasattr(os, "getloadavg"):
+        load = f" (load average {os.getloadavg()[0]:.2f} when it ended)"
+    text = markdown_table(
+        figures,
+        command=command,
+        commit=commit_id(),
+        date=datetime.date.today().isoformat(),
+        machine=machine_description() + load,
+    )
+    path.write_text(text)
+    return path
+
+
+def _run_writing_markdown(args) -> int:
+    """`saurian bench`, and with `--markdown FILE` its table into FILE."""
+    if args.markdown is None:
+        return _run(args)
+    figures = bench(args.scenario, args.steps, repeats=args.repeats)
+    scenario = "" if args.scenario == str(DEFAULT_SCENARIO) else f" {args.scenario}"
+    command = (
+        f"saurian bench{scenario} --steps {args.steps} --repeats {args.repeats} "
+        f"--markdown {args.markdown}"
+    )
+    write_markdown(figures, args.markdown, command)
+    print(json.dumps(figures, indent=2) if args.json else Path(args.markdown).read_text())
+    return 0
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "bench",
@@ -315,10 +452,17 @@ def register(subparsers) -> None:
         "--repeats", type=positive_int, default=3, help="runs of the walk and of the bare station"
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.add_argument(
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument(
+        "--markdown",
+        metavar="FILE.md",
+        help="also write the figures as one Markdown table, stamped with the commit, the date "
+        "and the machine (docs/performance.md includes docs/generated/bench.md)",
+    )
+    kind.add_argument(
         "--hardware",
         action="store_true",
         help="measure the hardware loop's schedule and safe stops by the wall clock instead "
         "(exit 1 if a stop misses 20 ms or goes wrong); the scenario and --steps are not used",
     )
-    parser.set_defaults(func=_run)
+    parser.set_defaults(func=_run_writing_markdown)
