@@ -32,13 +32,12 @@ from saurian_drake.experiments.outputs import (
     strict_json,
 )
 from saurian_drake.gaits.library import load_library
-from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics, post_impact_state
-from saurian_drake.model.dynamics import pinned_model
 from saurian_drake.model.falls import fall_code, fall_message
 from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.systems.disturbances import DisturbanceSource
+from saurian_drake.systems.initial import initial_walking_state
 from saurian_drake.systems.scenario import Scenario, load_scenario
 from saurian_drake.systems.schedule import StepLengthSchedule, settling
 from saurian_drake.systems.station import MakeSaurianStation, contact_sensing, set_station_state
@@ -48,19 +47,6 @@ from saurian_drake.systems.visualization import MeshcatControls
 log = logging.getLogger(__name__)
 
 DEFAULT_SCENARIO = scenario_path("walk.yaml")
-
-
-def initial_walking_state(scenario: Scenario, library):
-    """Station-order (q, v) just after an impact on the initial gait's orbit.
-
-    The left leg is in support, its foot at x = 0 on the ground.
-    """
-    gait = library.gait(scenario.gait.initial_step_length_m)
-    model = pinned_model(scenario.controller.internal_model)
-    hzd = HybridZeroDynamics(gait.constraints, model)
-    q_s, v_s, _ = post_impact_state(hzd, gait.fixed_point)
-    ground = make_profile(scenario.terrain).height(0.0)
-    return model.full_state(q_s, v_s, stance=0, stance_foot=(0.0, ground))
 
 
 @dataclasses.dataclass

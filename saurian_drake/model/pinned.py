@@ -414,6 +414,11 @@ def foot_forces_into(terms, hip, tau_c, radius, center, segments, A, N, f):
     foot has both 0); its contact point is midway through its penetration of
     the terrain's plane below it (Drake's point contact); a point foot's is
     the foot frame's origin. Exact while only the feet touch the ground.
+    Two splits, on purpose: this one is the control tick's (compiled, from
+    the 7 generalized forces the plant gives for free), the station's
+    `FootContact` sorts Drake's contact results by body (every contact, in
+    Python, for a look), and the rigid model's feet need neither (its stance
+    foot's force is `stance_reaction`).
     """
     for foot in range(2):
         J = foot_jacobian(terms, foot)

@@ -12,15 +12,16 @@ all of them off the station is built exactly as without this module.
   band of the backlash's width, in which nothing is transmitted. The
   friction then acts on the rotor, and the encoder reads the rotor.
 - Sensing: the MIT protocol's quantization of positions (16 bits) and rates
-  (12 bits) over `DriveRanges`, the boom node's units, measurement delay of
+  (12 bits) over the AK80-9's ranges, the boom node's units (`model.drives`), measurement delay of
   whole control periods, white noise with a seed; the torque command's 12
   bits.
 - The boom: its mass felt at the hip and friction on the hip's travel.
 - The drives' own rate loop (`controller.drive_damping_Nms_per_rad` > 0):
   the MIT command's kd at the drive's rate, every plant step, on the motor's
   own rate, with v_des the rates the controller measured at its latest tick
-  (held over the period): each drive applies τ + kd·(q̇_measured - q̇_motor),
-  the controller's torque at the state it measured, and resists every
+  (held over the period): each drive applies τ + kd·(q̇_measured - q̇_motor)
+  (the MIT law of `model.drives`, joint side, with kp = 0), the
+  controller's torque at the state it measured, and resists every
   departure from that state's rate within the period. To the controller
   that is an inertia of about kd·(delay + T/2) on each joint, which its
   model may add (`controller.reflected_inertia_kg_m2`).
@@ -50,15 +51,20 @@ from pydrake.systems.primitives import (
 )
 
 from saurian_drake.errors import ScenarioError
-from saurian_drake.model.robot import ACTUATED_JOINTS, BOOM_JOINTS, STATION_JOINTS, add_saurian
-from saurian_drake.systems.hardware.config import DriveRanges
-from saurian_drake.systems.hardware.protocol import (
+from saurian_drake.model.drives import (
     BOOM_HEIGHT_M,
     BOOM_PITCH_RAD,
     BOOM_TRAVEL_M,
     FIELD_BITS,
     POSITION_BITS,
+    POSITION_RANGE_RAD,
+    TORQUE_RANGE_NM,
+    VELOCITY_RANGE_RAD_PER_S,
+    DriveScale,
+    MitCommand,
+    mit_torque,
 )
+from saurian_drake.model.robot import ACTUATED_JOINTS, BOOM_JOINTS, STATION_JOINTS, add_saurian
 
 
 @dataclasses.dataclass
@@ -66,7 +72,7 @@ class Sensing:
     """What the encoders, the bus and the boom node do to the measurement."""
 
     # Quantize joint angles and rates as the MIT protocol does (16 and 12
-    # bits over the AK80-9 ranges of `DriveRanges`), the boom's angles and
+    # bits over the AK80-9's ranges, `model.drives`), the boom's angles and
     # travel to its node's units.
     quantize_encoders: bool = False
     # Quantize the torque command to the protocol's 12 bits over ±18 N·m.
@@ -280,7 +286,7 @@ def check_drive_loop(scenario) -> None:
         return
     field = "field 'controller.drive_damping_Nms_per_rad'"
     for drive in scenario.hardware.drives:
-        top = drive.gear_ratio**2 * drive.ranges.kd_Nms_per_rad[1]
+        top = DriveScale(gear_ratio=drive.gear_ratio).joint_gain(drive.ranges.kd_Nms_per_rad[1])
         if kd > top:
             raise ScenarioError(
                 f"{field}: {kd:g} N·m·s/rad is beyond what drive {drive.joint}'s MIT kd "
@@ -304,8 +310,8 @@ def check_drive_loop(scenario) -> None:
 
 
 def quantized(x, lo: float, hi: float, bits: int):
-    """x on the grid of an n-bit field over [lo, hi], as `protocol.float_to_uint`
-    then `uint_to_float` (numbers or arrays)."""
+    """x on the grid of an n-bit field over [lo, hi], as the CAN protocol's
+    `float_to_uint` then `uint_to_float` (numbers or arrays)."""
     top = (1 << bits) - 1
     scale = (hi - lo) / top
     return lo + np.clip(np.floor((np.asarray(x) - lo) / scale + 0.5), 0, top) * scale
@@ -368,10 +374,10 @@ class DriveForces(LeafSystem):
     and -τ to the rotor, with d the rotor-link angle beyond half the
     backlash (and no damping within it). The drive loop (`drive`: the
     velocity indices of the drives' motor joints in station order, kd and
-    the torque limit) is the MIT mode's kd evaluated at every plant step on
-    the motor's own rate: each drive applies clamp(τ_cmd + kd·(q̇_cmd -
-    q̇_motor), ±limit), of which the plant's actuation input carries τ_cmd
-    and this system the rest.
+    the torque limit) is the MIT law (`model.drives.mit_torque`, joint side,
+    kp = 0) evaluated at every plant step on the motor's own rate: each
+    drive applies clamp(kd·(q̇_cmd - q̇_motor) + τ_cmd, ±limit), of which
+    the plant's actuation input carries τ_cmd and this system the rest.
     """
 
     def __init__(
@@ -388,6 +394,7 @@ class DriveForces(LeafSystem):
         if drive is not None:
             index, kd, limit = drive
             self._drive = (np.asarray(index, dtype=int), float(kd), float(limit))
+            self._torque_range = (-float(limit), float(limit))
             self._torque = self.DeclareVectorInputPort("torque_command", 4)
             self._velocity = self.DeclareVectorInputPort("drive_velocity", 4)
         self.DeclareVectorOutputPort("generalized_forces", num_velocities, self._calc)
@@ -396,11 +403,14 @@ class DriveForces(LeafSystem):
 
     def drive_torques(self, context):
         """(applied, commanded) drive torques (4 each, N·m)."""
-        index, kd, limit = self._drive
+        index, kd, _ = self._drive
         v = self._input.Eval(context)[self._nq :]
         commanded = self._torque.Eval(context)
-        loop = kd * (self._velocity.Eval(context) - v[index])
-        return np.clip(commanded + loop, -limit, limit), commanded
+        command = MitCommand(
+            velocity_rad_per_s=self._velocity.Eval(context), kd_Nms_per_rad=kd, torque_Nm=commanded
+        )
+        # kp = 0: a rate loop, in which the position does not enter.
+        return mit_torque(command, 0.0, v[index], self._torque_range), commanded
 
     def _calc_drive_torque(self, context, output):
         output.SetFromVector(self.drive_torques(context)[0])
@@ -537,7 +547,7 @@ class Drives:
             self._torque_command = tap.get_output_port()
         if not self.config.sensing.quantize_torque:
             return actuation_input
-        lo, hi = DriveRanges().torque_Nm
+        lo, hi = TORQUE_RANGE_NM
         system = builder.AddNamedSystem(
             "torque_quantization", Quantizer(4, [(np.arange(4), (lo, hi, FIELD_BITS))])
         )
@@ -590,14 +600,13 @@ class Drives:
             builder.Connect(noise.get_output_port(), noisy.get_input_port(1))
             port = noisy.get_output_port()
         if s.quantize_encoders:
-            ranges = DriveRanges()
             joints, rates = np.arange(3, 7), np.arange(10, 14)
             fields = [
                 ([0], (BOOM_TRAVEL_M, 32)),
                 ([1], (BOOM_HEIGHT_M, 16)),
                 ([2], (BOOM_PITCH_RAD, 16)),
-                (joints, (*ranges.position_rad, POSITION_BITS)),
-                (rates, (*ranges.velocity_rad_per_s, FIELD_BITS)),
+                (joints, (*POSITION_RANGE_RAD, POSITION_BITS)),
+                (rates, (*VELOCITY_RANGE_RAD_PER_S, FIELD_BITS)),
             ]
             system = builder.AddNamedSystem("encoder_quantization", Quantizer(14, fields))
             builder.Connect(port, system.get_input_port())

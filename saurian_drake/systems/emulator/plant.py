@@ -11,15 +11,16 @@ the drives answer late).
 
 The plant process holds still until released (every drive has had a torque
 command in motor mode), then takes its k-th step in the k-th slot
-[t0 + k·T, t0 + (k + 1)·T) of its own clock (T the slot; t0 is a tenth of
-a slot before the host's release, then follows the host's phase slowly, so
-that each slot keeps opening a tenth of a slot before the host's commands of
-a tick have come, as a drive's clock synchronised to its master's would):
-as soon as every drive has had a command since the step before, at
-mid-slot otherwise, as the emulator's own plant thread does, under the
-torques of the drives' latest commands (the law evaluated at each step,
-from the state before it). Late, it steps at once until it has caught up
-(more than `MAX_CATCH_UP_S` late, it gives up the lost steps). A plant
+[t0 + k·T, t0 + (k + 1)·T) of its own clock (`clock.SlotClock`, T the slot;
+t0 is a tenth of a slot before the host's release, then follows the host's
+phase slowly, so that each slot keeps opening a tenth of a slot before the
+host's commands of a tick have come, as a drive's clock synchronised to its
+master's would): as soon as every drive has had a command since the step
+before, at mid-slot otherwise, as the emulator's own plant thread does,
+under the torques of the drives' latest commands (the law of
+`model.drives` evaluated at each step, from the state before it). Late, it
+steps at once until it has caught up (more than `MAX_CATCH_UP_S` late, it
+gives up the lost steps). A plant
 that fails (the contact solver gives up) stops; the emulator then sends no
 more boom frames, and the host's watchdog sees it.
 """
@@ -35,9 +36,14 @@ from multiprocessing import shared_memory
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from saurian_drake.gaits.library import load_library
+from saurian_drake.model.drives import MitCommand, mit_torque
+from saurian_drake.systems.emulator.clock import SlotClock
 from saurian_drake.systems.hardware import scheduling
 from saurian_drake.systems.hardware.config import JOINTS, bus_of, drive_of
-from saurian_drake.systems.hardware.protocol import JointScale, MitCommand
+from saurian_drake.systems.hardware.protocol import JointScale
+from saurian_drake.systems.initial import initial_walking_state
+from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 
 log = logging.getLogger(__name__)
 
@@ -73,28 +79,17 @@ class EmulatedDrive:
         return p, self.scale.motor_velocity(x[10 + self.index])
 
     def motor_torque(self, p: float, v: float) -> float:
+        """The MIT law at motor position p and velocity v (motor side, N·m);
+        none out of motor mode."""
         if not self.motor_mode:
             return 0.0
-        c = self.command
-        t = (
-            c.kp_Nm_per_rad * (c.position_rad - p)
-            + c.kd_Nms_per_rad * (c.velocity_rad_per_s - v)
-            + c.torque_Nm
-        )
-        lo, hi = self.scale.drive.ranges.torque_Nm
-        return min(max(t, lo), hi)
+        return mit_torque(self.command, p, v, self.scale.drive.ranges.torque_Nm)
 
 
 class Plant:
     """The simulated station the emulator steps, with its ports at hand."""
 
     def __init__(self, scenario, initial_state=None):
-        # Imported here: the simulated station and the gaits are the
-        # emulator's, not the hardware branch's, dependencies.
-        from saurian_drake.experiments.walk import initial_walking_state
-        from saurian_drake.gaits.library import load_library
-        from saurian_drake.systems.station import MakeSaurianStation, set_station_state
-
         self.period_s = scenario.controller.period_s
         self.station = MakeSaurianStation(scenario)
         self.simulator = Simulator(self.station)
@@ -353,7 +348,13 @@ class _PlantClock:
     def __init__(self, plant: Plant, block: np.ndarray, config):
         self._plant, self._block = plant, block
         self._drives = [EmulatedDrive(j, config) for j in JOINTS]
-        self._slot = plant.period_s / config.realtime_rate
+        self._clock = SlotClock(
+            plant.period_s / config.realtime_rate,
+            max_late_s=MAX_CATCH_UP_S,
+            lead=_LEAD,
+            gain=_GAIN,
+            max_shift=_MAX_SHIFT,
+        )
         self._steps = 0
         self._failure: str | None = None
         self._x = self._publish()
@@ -368,9 +369,8 @@ class _PlantClock:
     def run(self) -> str | None:
         """Steps until the host asks it to end (or is gone) or the plant
         fails; returns the failure."""
-        block, slot = self._block, self._slot
+        block, clock = self._block, self._clock
         host = os.getppid()  # a host killed outright leaves no plant behind
-        opening = None  # the current slot's
         counts = np.zeros(len(JOINTS))  # each drive's torque commands at the last step
         last = _read(block, tries=1_000)[1:].reshape(len(JOINTS), _PER_DRIVE)
         while not block[_END] and self._failure is None and os.getppid() == host:
@@ -378,12 +378,9 @@ class _PlantClock:
             if not block[_RELEASED]:
                 time.sleep(_NAP_S)
                 continue
-            if opening is None:
-                opening = block[_RELEASED] - _LEAD * slot
-            elif now - opening > MAX_CATCH_UP_S:
-                opening = now
-            if now < opening:
-                time.sleep(opening - now)
+            clock.follow(now, block[_RELEASED])
+            if now < clock.opening:
+                time.sleep(clock.opening - now)
                 continue
             read = _read(block)
             if read is None:  # the host is writing them: they come next
@@ -391,16 +388,14 @@ class _PlantClock:
             else:
                 commanded_at, commands = read[0], read[1:].reshape(len(JOINTS), _PER_DRIVE)
                 last, commanded = commands, bool(np.all(commands[:, -1] > counts))
-            if not commanded and now < opening + slot / 2:
-                time.sleep(min(_NAP_S, opening + slot / 2 - now))
+            wake = clock.due(now, commanded)
+            if wake is not None:
+                time.sleep(min(_NAP_S, wake - now))
                 continue
             counts = commands[:, -1]
-            shift = 0.0
-            if commanded:  # keep the host's commands a lead after the slot's opening
-                error = commanded_at - opening - _LEAD * slot
-                shift = min(max(_GAIN * error, -_MAX_SHIFT * slot), _MAX_SHIFT * slot)
             self._step(commands)
-            opening += slot + shift
+            # Commanded, the clock keeps the host's commands a lead after its slots' opening.
+            clock.step(commanded_at if commanded else None)
         return self._failure
 
     def _step(self, commands: np.ndarray) -> None:

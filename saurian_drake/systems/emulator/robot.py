@@ -29,12 +29,13 @@ sends is answered in the host's thread before its send returns, and what
 the robot does between frames (due bus errors, delayed replies, the boom
 node's frames on its own wall-clock schedule) is done as the next frame
 comes. Free running, the plant then steps in a process of its own
-(`emulated_plant.PlantProcess`, behind shared memory), so that neither the
+(`plant.PlantProcess`, behind shared memory), so that neither the
 replies nor the host's loop wait for another CPU; in lockstep the host's
 fourth command of a period steps it in the host's thread.
 
-A drive applies t = kp (p - p_m) + kd (v - v_m) + t_ff (motor side, clamped
-to its torque range) in motor mode, nothing otherwise. The faults of
+A drive applies the MIT law t = kp (p - p_m) + kd (v - v_m) + t_ff
+(`model.drives.mit_torque`, motor side, clamped to its torque range) in
+motor mode, nothing otherwise. The faults of
 `scenario.hardware.emulator.faults` start at their emulated time; after a
 bus-off, nothing the emulator sends on that bus gets through (what the host
 sends still arrives, as after the host's bus-off recovery). For measuring
@@ -57,6 +58,7 @@ from pathlib import Path
 import can
 import numpy as np
 
+from saurian_drake.systems.emulator.clock import SlotClock
 from saurian_drake.systems.emulator.plant import (
     MAX_CATCH_UP_S,
     EmulatedDrive,
@@ -523,28 +525,29 @@ class CanRobotEmulator:
         touchdown's step can take several periods of the contact solver).
 
         The k-th step falls in the k-th period of its own clock
-        [t0 + k·T, t0 + (k + 1)·T): as soon as every drive has had a command
-        since the step before (right after the drives answered), at
-        mid-period otherwise. A plant that fails (the contact solver gives
-        up) stops, and so does the boom node: the host's watchdog sees it.
+        [t0 + k·T, t0 + (k + 1)·T) (`clock.SlotClock`, t0 the release): as
+        soon as every drive has had a command since the step before (right
+        after the drives answered), at mid-period otherwise. A plant that
+        fails (the contact solver gives up) stops, and so does the boom
+        node: the host's watchdog sees it.
         """
         self._place(1)
-        next_slot = None
+        clock = SlotClock(self._slot, max_late_s=MAX_CATCH_UP_S)
         while not self._stopping.is_set():
             torques = None
             with self._lock:
                 now = time.monotonic()
                 wake = now + _MAX_NAP_S
                 if self._released:
-                    if next_slot is None or now - next_slot > MAX_CATCH_UP_S:
-                        next_slot = now
+                    clock.follow(now, now)  # its first slot opens as it sees the release
                     commanded = len(self._pending) == len(self._drives)
-                    if now >= next_slot and (commanded or now >= next_slot + self._slot / 2):
+                    due = clock.due(now, commanded)
+                    if due is None:
                         torques = self._torques()
                         self._pending.clear()
-                        next_slot += self._slot
+                        clock.step()
                     else:
-                        wake = next_slot if now < next_slot else next_slot + self._slot / 2
+                        wake = due
             if torques is None:
                 self._commanded.wait(timeout=max(wake - time.monotonic(), 0.0))
                 self._commanded.clear()

@@ -19,14 +19,25 @@ The boom node (standard id 0x0B0) broadcasts 8 little-endian bytes: int32
 hip travel along the boom (1e-5 m), int16 hip height (1e-4 m), int16 torso
 pitch (1e-4 rad).
 
-`JointScale` relates a drive's motor side to its joint (see
-`hardware.config` for the convention).
+The command carries the set point of the drive's law (`model.drives`:
+`MitCommand`, the law `mit_torque`, the fields' bits and the boom node's
+units are defined there). `JointScale` relates a drive's motor side to its
+joint (`model.drives.DriveScale`, built from the drive's configuration).
 """
 
 import dataclasses
 import math
 import struct
 
+from saurian_drake.model.drives import (
+    BOOM_HEIGHT_M,
+    BOOM_PITCH_RAD,
+    BOOM_TRAVEL_M,
+    FIELD_BITS,
+    POSITION_BITS,
+    DriveScale,
+    MitCommand,
+)
 from saurian_drake.systems.hardware.config import Drive, DriveRanges
 
 ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
@@ -37,8 +48,6 @@ SPECIAL_FRAMES = {ENTER_MOTOR_MODE: "enter", EXIT_MOTOR_MODE: "exit", SET_ZERO: 
 COMMAND_LENGTH = 8
 REPLY_LENGTH = 6
 BOOM_LENGTH = 8
-POSITION_BITS = 16
-FIELD_BITS = 12  # velocity, kp, kd, torque
 # The torque code of a command whose other fields are all at their top.
 _TOP_TORQUE_CODE = 0xFFB
 
@@ -47,10 +56,7 @@ _TOP_TORQUE_CODE = 0xFFB
 CAN_ERR_CRTL = 0x04
 CAN_ERR_BUSOFF = 0x40
 
-# Boom frame: units of its three fields and their struct layout.
-BOOM_TRAVEL_M = 1e-5
-BOOM_HEIGHT_M = 1e-4
-BOOM_PITCH_RAD = 1e-4
+# Boom frame: the struct layout of its three fields.
 _BOOM = struct.Struct("<ihh")
 
 
@@ -64,17 +70,6 @@ def float_to_uint(x: float, lo: float, hi: float, bits: int) -> int:
 def uint_to_float(code: int, lo: float, hi: float, bits: int) -> float:
     """The value of an n-bit code over [lo, hi]."""
     return lo + code * (hi - lo) / ((1 << bits) - 1)
-
-
-@dataclasses.dataclass(frozen=True)
-class MitCommand:
-    """A command in motor units: t = kp (p - p_m) + kd (v - v_m) + torque."""
-
-    position_rad: float = 0.0
-    velocity_rad_per_s: float = 0.0
-    kp_Nm_per_rad: float = 0.0
-    kd_Nms_per_rad: float = 0.0
-    torque_Nm: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -196,21 +191,20 @@ def decode_boom(data: bytes) -> BoomPose:
     return BoomPose(travel * BOOM_TRAVEL_M, height * BOOM_HEIGHT_M, pitch * BOOM_PITCH_RAD)
 
 
-class JointScale:
+class JointScale(DriveScale):
     """One drive's map between its joint (SI, joint side) and its frames."""
 
     def __init__(self, drive: Drive):
+        super().__init__(drive.direction, drive.gear_ratio, drive.zero_offset_rad)
         self.drive = drive
-        self._sign = float(drive.direction)
-        self._gear = float(drive.gear_ratio)
         lo, hi = drive.ranges.torque_Nm
         # The joint torques the drive can produce, within the configured maximum.
-        ends = sorted(self._sign * self._gear * t for t in (lo, hi))
+        ends = sorted(self.joint_torque(t) for t in (lo, hi))
         self.torque_limits_Nm = (
             max(ends[0], -drive.max_torque_Nm),
             min(ends[1], drive.max_torque_Nm),
         )
-        self.max_rate_rad_per_s = max(map(abs, drive.ranges.velocity_rad_per_s)) / self._gear
+        self.max_rate_rad_per_s = max(map(abs, drive.ranges.velocity_rad_per_s)) / self.gear
 
     def clamp_torque(self, joint_torque_Nm: float) -> float:
         lo, hi = self.torque_limits_Nm
@@ -223,34 +217,16 @@ class JointScale:
         kd_Nms_per_rad: float = 0.0,
     ) -> bytes:
         """A torque command (kp = 0), joint side, the torque clamped to the
-        joint's limits. With kd > 0 (N·m·s/rad) the drive closes its own rate
-        loop, τ + kd·(q̇ - q̇_motor) at its own rate: with
+        joint's limits: the set point of the drive's law (`model.drives`)
+        on its motor side. With kd > 0 (N·m·s/rad) the drive closes its own
+        rate loop, τ + kd·(q̇ - q̇_motor) at its own rate: with
         `joint_rate_rad_per_s` the rate the host last measured, it applies τ
         at that state and damps any departure from it within the period
         (`controller.drive_damping_Nms_per_rad`). With kd = 0: a pure torque
         command (kp = kd = 0, v = 0)."""
-        torque = self.clamp_torque(joint_torque_Nm) / (self._sign * self._gear)
         command = MitCommand(
             velocity_rad_per_s=self.motor_velocity(joint_rate_rad_per_s) if kd_Nms_per_rad else 0.0,
-            kd_Nms_per_rad=kd_Nms_per_rad / self._gear**2,
-            torque_Nm=torque,
+            kd_Nms_per_rad=self.motor_gain(kd_Nms_per_rad),
+            torque_Nm=self.motor_torque(self.clamp_torque(joint_torque_Nm)),
         )
         return encode_command(command, self.drive.ranges)
-
-    def joint_angle(self, motor_position_rad: float) -> float:
-        return self._sign * motor_position_rad / self._gear + self.drive.zero_offset_rad
-
-    def joint_rate(self, motor_velocity_rad_per_s: float) -> float:
-        return self._sign * motor_velocity_rad_per_s / self._gear
-
-    def joint_torque(self, motor_torque_Nm: float) -> float:
-        return self._sign * self._gear * motor_torque_Nm
-
-    def motor_position(self, joint_angle_rad: float) -> float:
-        return self._sign * self._gear * (joint_angle_rad - self.drive.zero_offset_rad)
-
-    def motor_velocity(self, joint_rate_rad_per_s: float) -> float:
-        return self._sign * self._gear * joint_rate_rad_per_s
-
-    def motor_torque(self, joint_torque_Nm: float) -> float:
-        return joint_torque_Nm / (self._sign * self._gear)
