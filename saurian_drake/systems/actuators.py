@@ -64,7 +64,14 @@ from saurian_drake.model.drives import (
     MitCommand,
     mit_torque,
 )
-from saurian_drake.model.robot import ACTUATED_JOINTS, BOOM_JOINTS, STATION_JOINTS, add_saurian
+from saurian_drake.model.robot import (
+    ACTUATED_JOINTS,
+    BOOM_JOINTS,
+    STATION_JOINTS,
+    LinkScale,
+    ModelParameters,
+    add_saurian,
+)
 
 
 @dataclasses.dataclass
@@ -198,8 +205,6 @@ def is_ideal(a: Actuators) -> bool:
 @functools.lru_cache(maxsize=16)
 def _inertias(model_key: tuple) -> tuple[float, float]:
     """(smallest diagonal of the actuated joints' mass matrix, robot mass)."""
-    from saurian_drake.model.robot import LinkScale, ModelParameters
-
     torso, thigh, shin = (LinkScale(*k) for k in model_key)
     plant = MultibodyPlant(0.0)
     add_saurian(plant, ModelParameters(torso=torso, thigh=thigh, shin=shin))
