@@ -1,7 +1,7 @@
 """The hardware loop in real time: its schedule, and the stop on every fault.
 
 The schedule's rules are checked on a simulated wall clock (exact, whatever
-the machine's load). Then every fault of the README's table runs by the
+the machine's load). Then every fault of `docs/hardware.md` runs by the
 wall clock against the free-running emulator in a process of its own, over
 loopback buses (saurian_drake/experiments/realtime_bench.py), slowed down
 SCALE times (both clocks at real-time rate 1/SCALE, the watchdog's times
@@ -9,7 +9,7 @@ SCALE times longer) so that a busy machine's hiccups cannot end a run
 before the fault under test: the stop's reason, every drive out of motor
 mode and a measured stop time are checked. How fast the
 stop is, by the wall clock, is `saurian bench --hardware`'s measurement on
-a quiet machine (the README's table), never a test's.
+a quiet machine (`docs/hardware.md`), never a test's.
 """
 
 import gc
