@@ -35,7 +35,9 @@ controller:
   # 10 real-time runs; with half of them it takes three (max |u| 3.61 N·m).
   roots: [-20, -25, -30, -32.5, -35, -37.5]
   period_s: 0.001
-hardware:
+# The robot over CAN; `plant` (the defaults here) is the robot its
+# emulator steps, and what `saurian walk` on this file simulates.
+station: !CanHardware
   buses:
   - interface: saurian_inline
     channel: "0"

@@ -22,7 +22,9 @@ gait:
 controller:
   roots: [-40, -50, -60, -65, -70, -75]
   period_s: 0.001
-hardware:
+# The robot over CAN; `plant` (the defaults here) is the robot its
+# emulator steps, and what `saurian walk` on this file simulates.
+station: !CanHardware
   buses:
   - interface: virtual
     channel: saurian_left

@@ -85,11 +85,12 @@ controller:
   # rotors the walk falls after 2 steps; the unchanged GPI takes up to
   # about 2.8e-3 kg·m² unmodelled (the campaign's table).
   reflected_inertia_kg_m2: 0.01219
-plant:
+plant_config:
   # The transmission's resonance (about 320-510 Hz with the 20000 N·m/rad
   # mesh) needs a finer plant step than the control period: 0.125 ms, so
   # the drives' own loop also runs at 8 kHz (real drives run it faster).
-  time_step_s: 0.000125
+  time_step: 0.000125
+plant:
   actuators:
     rotor_inertia_kg_m2: 5.79e-5
     gear_ratio: 9.0

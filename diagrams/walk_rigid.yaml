@@ -2,8 +2,7 @@
 # impacts (no contact compliance), the same controller. Compare with
 # walk.yaml to separate controller effects from contact effects.
 steps: 20
-plant:
-  kind: rigid
+station: !Rigid {}
 gait:
   step_length_m: 0.15
   initial_step_length_m: 0.15

@@ -131,9 +131,9 @@ def _energy_and_path(station, duration_s=0.25):
 @pytest.mark.parametrize("coulomb, viscous", [(0.1, 0.0), (0.0, 0.02)])
 def test_friction_dissipates_its_work_in_an_unforced_swing(coulomb, viscous):
     v_s = 0.05
-    lossless, _ = _energy_and_path(_station(f"plant: {{time_step_s: {STEP_S}}}"))
+    lossless, _ = _energy_and_path(_station(f"plant_config: {{time_step: {STEP_S}}}"))
     dut = _station(
-        f"plant: {{time_step_s: {STEP_S}, actuators: {{coulomb_Nm: {coulomb}, "
+        f"plant_config: {{time_step: {STEP_S}}}\nplant: {{actuators: {{coulomb_Nm: {coulomb}, "
         f"viscous_Nms_per_rad: {viscous}, coulomb_velocity_rad_per_s: {v_s}}}}}"
     )
     change, rates = _energy_and_path(dut)
@@ -307,7 +307,7 @@ def test_boom_mass_and_friction_act_on_the_hip():
         ),
         ("plant: {actuators: {boom: {mass_kg: -0.1}}}\n", "plant.actuators.boom.mass_kg"),
         ("plant: {actuators: {boom: {frcition: 1}}}\n", "plant.actuators.boom.frcition"),
-        ("plant: {kind: rigid, actuators: {coulomb_Nm: 0.1}}\n", "plant.actuators"),
+        ("station: !Rigid {}\nplant: {actuators: {coulomb_Nm: 0.1}}\n", "plant.actuators"),
         ("controller: {reflected_inertia_kg_m2: -1}\n", "controller.reflected_inertia_kg_m2"),
         ("controller: {drive_damping_Nms_per_rad: -1}\n", "controller.drive_damping_Nms_per_rad"),
         # Beyond what the sampled drive loop holds on the rotor at the 1 ms step.
@@ -318,11 +318,11 @@ def test_boom_mass_and_friction_act_on_the_hip():
         ),
         # Beyond the MIT kd field of the drives (0-5 N·m·s/rad at gear 1).
         (
-            "plant: {time_step_s: 0.0001}\ncontroller: {drive_damping_Nms_per_rad: 6}\n",
+            "plant_config: {time_step: 0.0001}\ncontroller: {drive_damping_Nms_per_rad: 6}\n",
             "controller.drive_damping_Nms_per_rad",
         ),
         (
-            "plant: {kind: rigid}\ncontroller: {drive_damping_Nms_per_rad: 1}\n",
+            "station: !Rigid {}\ncontroller: {drive_damping_Nms_per_rad: 1}\n",
             "controller.drive_damping_Nms_per_rad",
         ),
     ],
@@ -333,7 +333,8 @@ def test_bad_actuator_field_is_named_with_the_file(tmp_path, text, field):
 
 DRIVE_KD = 2.0
 DRIVE_TEXT = (
-    "plant: {time_step_s: 0.000125, actuators: {rotor_inertia_kg_m2: 6e-5, gear_ratio: 9, "
+    "plant_config: {time_step: 0.000125}\n"
+    "plant: {actuators: {rotor_inertia_kg_m2: 6e-5, gear_ratio: 9, "
     "stiffness_Nm_per_rad: 20000, damping_Nms_per_rad: 1}}\n"
     f"controller: {{drive_damping_Nms_per_rad: {DRIVE_KD}}}"
 )
@@ -417,7 +418,8 @@ def test_the_drive_loop_walks_a_compliant_robot_the_plain_one_cannot():
     N·m/rad) on the nominal walk: with the drive loop it walks, without it
     the stance foot unloads or slips."""
     base = (
-        "plant: {time_step_s: 0.000125, actuators: {rotor_inertia_kg_m2: 5.79e-5, gear_ratio: 9, "
+        "plant_config: {time_step: 0.000125}\n"
+        "plant: {actuators: {rotor_inertia_kg_m2: 5.79e-5, gear_ratio: 9, "
         "stiffness_Nm_per_rad: 20000, damping_Nms_per_rad: 0.5}}\n"
     )
     with_loop = load_scenario(
@@ -463,6 +465,7 @@ def test_the_can_emulator_is_the_physical_robot(tmp_path):
 
     scenario = hil_scenario()
     physical = load_scenario(DIAGRAMS / "physical.yaml")
+    scenario.plant_config = physical.plant_config
     scenario.plant = physical.plant
     scenario.gait = physical.gait
     for name in ("roots", "reflected_inertia_kg_m2", "drive_damping_Nms_per_rad",

@@ -68,7 +68,7 @@ def run_hil(scenario, capture_dir, steps=STEPS):
     with CanRobotEmulator(scenario) as emulator:
         with hardware_session(capture_dir) as session:
             # Paced, in real time, by the interface's own schedule.
-            result = walk(scenario=scenario, steps=steps, hardware=True)
+            result = walk(scenario=scenario, steps=steps)
     return result, session, emulator
 
 
@@ -229,12 +229,12 @@ def test_the_command_line_runs_over_virtual_can(tmp_path, capsys):
         ),
         (
             [str(DIAGRAMS / "walk.yaml"), "--emulate"],
-            f"saurian hardware: error: {DIAGRAMS / 'walk.yaml'}: no `hardware:` section; a run "
-            "on hardware needs the robot's buses, drives and watchdog described there (see "
-            "diagrams/hil_virtual_can.yaml)",
+            f"saurian hardware: error: {DIAGRAMS / 'walk.yaml'}: the station is !Simulated; a "
+            "run on hardware needs `station: !CanHardware {...}` with the robot's buses, drives "
+            "and watchdog (see diagrams/hil_virtual_can.yaml)",
         ),
     ],
-    ids=["steps 0", "no hardware section"],
+    ids=["steps 0", "a simulated station"],
 )
 def test_the_command_line_refuses_bad_input_in_one_line(arguments, error, capsys):
     assert main(["hardware", *arguments]) == 2

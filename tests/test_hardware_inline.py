@@ -162,7 +162,7 @@ def test_inline_buses_need_the_emulator_of_this_process(tmp_path, capsys):
     realtime = DIAGRAMS / "hil_realtime.yaml"
     assert main(["hardware", str(realtime), "--output", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "field 'hardware.buses[0].interface': saurian_inline reaches only the emulator" in err
+    assert "field 'station.buses[0].interface': saurian_inline reaches only the emulator" in err
     assert main(["emulate", str(realtime), "--duration", "0.1"]) == 2
     assert "joins the host and the emulator inside one process" in capsys.readouterr().err
 
@@ -187,7 +187,7 @@ def test_poll_idle_keeps_the_loops_cpus_polling_then_restores_them(fake_cpu_sysf
 
 @pytest.mark.parametrize(
     "where, field",
-    [("scheduling", "hardware.scheduling.poll_idle"), ("emulator", "hardware.emulator.scheduling")],
+    [("scheduling", "station.scheduling.poll_idle"), ("emulator", "station.emulator.scheduling")],
 )
 def test_poll_idle_is_the_loops_own_and_names_its_cpus(where, field):
     config = load_scenario(DIAGRAMS / "hil_realtime.yaml").hardware

@@ -57,9 +57,7 @@ def virtual_config(**changes) -> CanHardware:
 
 
 def scenario_with(config: CanHardware) -> Scenario:
-    scenario = Scenario()
-    scenario.hardware = config
-    return scenario
+    return Scenario(station=config)
 
 
 class ScriptedRobot(can.Listener):
@@ -171,8 +169,8 @@ def _last_frames_are_the_safe_stop(robot, config):
 
 def test_both_branches_have_the_contract_ports(config):
     scenario = scenario_with(config)
-    simulated = MakeSaurianStation(scenario)
-    dut = MakeSaurianStation(scenario, hardware=True)  # built, nothing opened
+    simulated = MakeSaurianStation(scenario.simulated())
+    dut = MakeSaurianStation(scenario)  # built, nothing opened
     assert simulated.HasSubsystemNamed("plant")
     assert dut.HasSubsystemNamed("can_hardware_interface")
     assert dut.num_input_ports() == 1 and dut.num_output_ports() == 1

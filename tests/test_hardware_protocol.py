@@ -279,35 +279,35 @@ def test_two_buses_of_two_drives_fit():
 @pytest.mark.parametrize(
     "change, field",
     [
-        (lambda c: setattr(c.drives[1], "drive_id", 1), "hardware.drives"),
-        (lambda c: setattr(c.drives[2], "drive_id", 0), "hardware.drives[2].drive_id"),
-        (lambda c: setattr(c.drives[0], "direction", 2), "hardware.drives[0].direction"),
+        (lambda c: setattr(c.drives[1], "drive_id", 1), "station.drives"),
+        (lambda c: setattr(c.drives[2], "drive_id", 0), "station.drives[2].drive_id"),
+        (lambda c: setattr(c.drives[0], "direction", 2), "station.drives[0].direction"),
         (
             lambda c: setattr(c.drives[3], "limits_rad", [1.0, -1.0]),
-            "hardware.drives[3].limits_rad",
+            "station.drives[3].limits_rad",
         ),
-        (lambda c: c.buses.append(CanBus(drives=["h_l"])), "hardware.buses"),
-        (lambda c: setattr(c.boom, "bus", 3), "hardware.boom.bus"),
-        (lambda c: setattr(c, "capture_file", "run.txt"), "hardware.capture_file"),
+        (lambda c: c.buses.append(CanBus(drives=["h_l"])), "station.buses"),
+        (lambda c: setattr(c.boom, "bus", 3), "station.boom.bus"),
+        (lambda c: setattr(c, "capture_file", "run.txt"), "station.capture_file"),
         (
             lambda c: setattr(c.watchdog, "reply_deadline_s", 1e-3),
-            "hardware.watchdog.reply_deadline_s",
+            "station.watchdog.reply_deadline_s",
         ),
         (
             lambda c: setattr(c.watchdog, "max_command_ratio", 0.5),
-            "hardware.watchdog.max_command_ratio",
+            "station.watchdog.max_command_ratio",
         ),
         (
             lambda c: setattr(c.emulator, "faults", [CorruptBytes(first_byte=2)]),
-            "hardware.emulator.faults[0].first_byte",
+            "station.emulator.faults[0].first_byte",
         ),
         (
             lambda c: setattr(c.scheduling, "fifo_priority", 100),
-            "hardware.scheduling.fifo_priority",
+            "station.scheduling.fifo_priority",
         ),
         (
             lambda c: setattr(c.emulator.scheduling, "cpus", [0, 64]),
-            "hardware.emulator.scheduling.cpus",
+            "station.emulator.scheduling.cpus",
         ),
     ],
 )

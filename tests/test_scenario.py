@@ -29,7 +29,14 @@ def test_override_merges_into_the_file():
     [
         ("duration_s: 2\nbogus: 1\n", "bogus"),
         ("plant: {model: {torso: {mass: -0.5}}}\n", "plant.model.torso.mass"),
-        ("plant: {time_step_s: fast}\n", "plant.time_step_s"),
+        ("plant_config: {time_step: fast}\n", "plant_config.time_step"),
+        ("plant_config: {time_step: 0}\n", "plant_config.time_step"),
+        ("simulator_config: {integration_scheme: rk9}\n", "simulator_config.integration_scheme"),
+        ("station: !Moon {}\n", "station"),
+        ("controller: {roots: [-40, -50, -60, -65, -70, 75]}\n", "controller.roots[5]"),
+        ("gait: {trajectory: {tau_sl_s: 0}}\n", "gait.trajectory.tau_sl_s"),
+        ("fall: {max_torso_pitch_rad: 0}\n", "fall.max_torso_pitch_rad"),
+        ("station: !CanHardware {boom: {period_s: 0}}\n", "station.boom.period_s"),
         ("initial: {joints_rad: [0, 0]}\n", "initial.joints_rad"),
         (
             "terrain: !Stairs {steps: [{height_m: 0.01}, {lenght_m: 0.2}]}\n",
@@ -38,8 +45,8 @@ def test_override_merges_into_the_file():
         ("terrain: !Moon {}\n", "terrain"),
         ("terrain: !Rough {seed: 1.5}\n", "terrain.seed"),
         (
-            "plant: {discrete_contact_approximation: magic}\n",
-            "plant.discrete_contact_approximation",
+            "plant_config: {discrete_contact_approximation: magic}\n",
+            "plant_config.discrete_contact_approximation",
         ),
         ("plant: {contact: {friction: 0}}\n", "plant.contact.friction"),
     ],
@@ -98,3 +105,61 @@ def test_cli_reports_a_broken_scenario_in_one_line(tmp_path):
 def test_the_reversals_shaping_needs_both_its_cap_and_its_dwell(override, field):
     with pytest.raises(ScenarioError, match=f"field '{field}'"):
         load_scenario(DIAGRAMS / "walk.yaml", data=override)
+
+
+@pytest.mark.parametrize(
+    "text, field, instead",
+    [
+        ("plant: {time_step_s: 0.001}\n", "plant.time_step_s", "plant_config: {time_step"),
+        (
+            "plant: {discrete_contact_approximation: sap}\n",
+            "plant.discrete_contact_approximation",
+            "plant_config: {discrete_contact_approximation",
+        ),
+        ("plant: {kind: rigid}\n", "plant.kind", "station: !Rigid {}"),
+        ("hardware: {host_id: 0}\n", "hardware", "station: !CanHardware {...}"),
+    ],
+)
+def test_an_older_layout_is_refused_in_one_line_saying_what_to_write(
+    tmp_path, text, field, instead
+):
+    assert_one_line_naming(tmp_path, text, field)
+    with pytest.raises(ScenarioError, match="moved") as info:
+        load_scenario(tmp_path / "broken.yaml")
+    assert instead in str(info.value)
+
+
+def test_the_station_is_declared_once_and_a_can_scenario_simulates_its_plant():
+    from saurian_drake.systems.scenario import CanHardware, Rigid, Simulated
+
+    assert isinstance(load_scenario(DIAGRAMS / "walk.yaml").station, Simulated)
+    assert isinstance(load_scenario(DIAGRAMS / "walk_rigid.yaml").station, Rigid)
+    can = load_scenario(DIAGRAMS / "hil_virtual_can.yaml")
+    assert isinstance(can.station, CanHardware) and can.hardware is can.station
+    assert isinstance(can.simulated().station, Simulated)
+    assert can.simulated().plant == can.plant
+    with pytest.raises(ScenarioError, match="the station is !Simulated"):
+        load_scenario(DIAGRAMS / "walk.yaml").hardware
+
+
+def test_drakes_own_configs_are_the_plant_and_the_integrator():
+    from pydrake.multibody.plant import MultibodyPlantConfig
+    from pydrake.systems.analysis import SimulatorConfig
+
+    dut = load_scenario(data="plant_config: {discrete_contact_approximation: sap}")
+    assert isinstance(dut.plant_config, MultibodyPlantConfig)
+    assert dut.plant_config.discrete_contact_approximation == "sap"
+    assert dut.plant_config.time_step == 1e-3  # the default kept
+    assert isinstance(dut.simulator_config, SimulatorConfig)
+    assert (dut.simulator_config.integration_scheme, dut.simulator_config.accuracy) == (
+        "runge_kutta3",
+        1e-6,
+    )
+    assert load_scenario(DIAGRAMS / "physical.yaml").plant_config.time_step == 0.000125
+
+
+def test_rules_between_fields_hold_for_configs_made_in_python():
+    from saurian_drake.systems.scenario import ControllerConfig
+
+    with pytest.raises(ScenarioError, match="field 'reversal_dwell_s'"):
+        ControllerConfig(reversal_torque_Nm=0.2)

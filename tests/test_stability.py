@@ -29,7 +29,7 @@ PAPER_PHI = np.array([[-0.2719, -0.0065], [-0.5637, 0.7718]])
 
 
 def _rigid(data=""):
-    return load_scenario(DEFAULT_SCENARIO, data="plant: {kind: rigid}\n" + data)
+    return load_scenario(DEFAULT_SCENARIO, data="station: !Rigid {}\n" + data)
 
 
 @pytest.mark.parametrize(

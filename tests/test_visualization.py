@@ -121,15 +121,15 @@ def test_the_slider_changes_the_walked_step_length():
 
 
 @pytest.mark.parametrize(
-    "name, scenario, hardware",
+    "name, scenario",
     [
-        ("walking.svg", DEFAULT_SCENARIO, False),
-        ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml", True),
+        ("walking.svg", DEFAULT_SCENARIO),
+        ("hardware.svg", DIAGRAMS / "hil_virtual_can.yaml"),
     ],
 )
-def test_committed_pictures_show_the_real_diagrams(name, scenario, hardware):
+def test_committed_pictures_show_the_real_diagrams(name, scenario):
     svg = (DIAGRAMS / name).read_text()
     shown = {re.sub(r"^name=", "", t) for t in re.findall(r">([^<>]+)</text>", svg)}
-    diagram = walking_diagram(load_scenario(scenario), hardware=hardware)
+    diagram = walking_diagram(load_scenario(scenario))
     missing = {n for n in system_and_port_names(diagram) if n not in shown}
     assert not missing, f"{name} is out of date (run saurian diagram): {sorted(missing)}"

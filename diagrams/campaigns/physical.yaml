@@ -65,7 +65,7 @@ bisections:
 # damping, how soft a spring (at that damping) and how much backlash it takes.
   - label: "series damping at 20000 N·m/rad, AK80-9 rotor, 0.125 ms step (N·m·s/rad)"
     fields: [plant.actuators.damping_Nms_per_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+    holding: {plant_config.time_step: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
               plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.69e-3,
               plant.actuators.stiffness_Nm_per_rad: 20000.0}
     start: 4.0
@@ -73,7 +73,7 @@ bisections:
     tolerance: 0.1
   - label: "series stiffness at 4 N·m·s/rad, AK80-9 rotor, 0.125 ms step (N·m/rad)"
     fields: [plant.actuators.stiffness_Nm_per_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+    holding: {plant_config.time_step: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
               plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.69e-3,
               plant.actuators.damping_Nms_per_rad: 4.0}
     start: 20000.0
@@ -81,7 +81,7 @@ bisections:
     tolerance: 500.0
   - label: "backlash at 20000 N·m/rad and 4 N·m·s/rad, AK80-9 rotor, 0.125 ms step (rad)"
     fields: [plant.actuators.backlash_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+    holding: {plant_config.time_step: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
               plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 4.69e-3,
               plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 4.0}
     start: 0.0
@@ -93,7 +93,7 @@ bisections:
 # 4.69e-3 + 2.5e-3 kg·m².
   - label: "series damping at 20000 N·m/rad with the drive loop (kd 5), 0.125 ms step (N·m·s/rad)"
     fields: [plant.actuators.damping_Nms_per_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+    holding: {plant_config.time_step: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
               plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 7.19e-3,
               controller.drive_damping_Nms_per_rad: 5.0,
               plant.actuators.stiffness_Nm_per_rad: 20000.0}
@@ -102,7 +102,7 @@ bisections:
     tolerance: 0.1
   - label: "backlash at 20000 N·m/rad, 3 N·m·s/rad, with the drive loop (kd 5), 0.125 ms step (rad)"
     fields: [plant.actuators.backlash_rad]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+    holding: {plant_config.time_step: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
               plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 7.19e-3,
               controller.drive_damping_Nms_per_rad: 5.0,
               plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 3.0}
@@ -116,7 +116,7 @@ sweeps:
   - label: "the drive loop's kd at 20000 N·m/rad, 3 N·m·s/rad, 3.5 mrad backlash, 0.125 ms step (N·m·s/rad)"
     fields: [controller.drive_damping_Nms_per_rad]
     values: [0, 2, 5]
-    holding: {plant.time_step_s: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
+    holding: {plant_config.time_step: 0.000125, plant.actuators.rotor_inertia_kg_m2: 5.79e-5,
               plant.actuators.gear_ratio: 9.0, controller.reflected_inertia_kg_m2: 7.19e-3,
               plant.actuators.stiffness_Nm_per_rad: 20000.0, plant.actuators.damping_Nms_per_rad: 3.0,
               plant.actuators.backlash_rad: 0.0035}

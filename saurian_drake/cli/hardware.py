@@ -10,7 +10,6 @@ from pathlib import Path
 
 import can
 import numpy as np
-import yaml
 
 from saurian_drake.cli.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError, ScenarioError
@@ -21,19 +20,6 @@ from saurian_drake.systems.hardware.signals import Interrupted, last_scope_signa
 from saurian_drake.systems.hardware.transport import CanFault
 
 log = logging.getLogger(__name__)
-
-
-class _AnyTagLoader(yaml.SafeLoader):
-    """Reads a scenario's YAML with its `!Tag`s as nulls: for its top-level keys."""
-
-
-_AnyTagLoader.add_multi_constructor("!", lambda loader, suffix, node: None)
-
-
-def has_hardware_section(path) -> bool:
-    """Whether a scenario file has a top-level `hardware:` key."""
-    raw = yaml.load(Path(path).read_text(), Loader=_AnyTagLoader)
-    return isinstance(raw, dict) and "hardware" in raw
 
 
 def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
@@ -101,12 +87,10 @@ def _run_hardware(args) -> int:
     from saurian_drake.systems.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if not has_hardware_section(args.scenario):
-        raise ScenarioError(
-            f"{args.scenario}: no `hardware:` section; a run on hardware needs the robot's "
-            "buses, drives and watchdog described there (see diagrams/hil_virtual_can.yaml)"
-        )
-    config = scenario.hardware
+    try:
+        config = scenario.hardware  # the station must be the robot over CAN
+    except ScenarioError as e:
+        raise ScenarioError(f"{args.scenario}: {e}") from None
     check_hardware(config, period_s=scenario.controller.period_s)
     output = Path(args.output)
     loads = bus_loads(config, 1.0 / scenario.controller.period_s)
@@ -125,7 +109,7 @@ def _run_hardware(args) -> int:
     inline_buses = [i for i, b in enumerate(config.buses) if b.interface == inline.INTERFACE]
     if inline_buses and not args.emulate:
         raise ScenarioError(
-            f"{args.scenario}: field 'hardware.buses[{inline_buses[0]}].interface': "
+            f"{args.scenario}: field 'station.buses[{inline_buses[0]}].interface': "
             f"{inline.INTERFACE} reaches only the emulator in this process: add --emulate "
             "(or name the robot's buses, e.g. socketcan)"
         )
@@ -163,7 +147,7 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
                     )
                 session = stack.enter_context(hardware_session(output))
                 # Paced by the interface's own schedule, not by the simulator.
-                result = walk(scenario=scenario, steps=args.steps, hardware=True)
+                result = walk(scenario=scenario, steps=args.steps)
         except (SaurianError, Interrupted):
             raise
         except Exception as e:  # a signal's exception may surface as another error
@@ -279,7 +263,7 @@ def _run_emulate(args) -> int:
     for i, bus in enumerate(config.buses):
         if bus.interface == inline.INTERFACE:
             raise ScenarioError(
-                f"{args.scenario}: field 'hardware.buses[{i}].interface': {inline.INTERFACE} "
+                f"{args.scenario}: field 'station.buses[{i}].interface': {inline.INTERFACE} "
                 "joins the host and the emulator inside one process: use `saurian hardware "
                 "--emulate`, or saurian_loopback buses for a host in another process"
             )

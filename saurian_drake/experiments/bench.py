@@ -248,7 +248,7 @@ def bench(
     runs = [_interleaved_seconds(scenario, library, steps) for _ in range(repeats)]
     ratios = [walk_s / bare_s for walk_s, bare_s, _ in runs]
     ticks, exchanges = _tick_times_us(scenario, library, steps)
-    plant_step_us = 1e6 * scenario.plant.time_step_s * min(b / t for _, b, t in runs)
+    plant_step_us = 1e6 * scenario.plant_config.time_step * min(b / t for _, b, t in runs)
     return {
         "scenario": str(scenario_path),
         "steps": m["steps"],

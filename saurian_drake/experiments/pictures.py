@@ -12,15 +12,17 @@ import pydot
 from saurian_drake.cli.arguments import non_negative_int
 from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.experiments.outputs import check_output_file, write_file_atomically
+from saurian_drake.systems.hardware.config import CanHardware
 from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 
 
-def walking_diagram(scenario, hardware: bool = False):
+def walking_diagram(scenario):
+    """The walking diagram of the world `scenario.station` declares."""
     from saurian_drake.experiments.walk import build_walking_diagram
 
-    return build_walking_diagram(scenario, hardware=hardware).diagram
+    return build_walking_diagram(scenario).diagram
 
 
 def _show_stages(dot: str) -> str:
@@ -68,9 +70,12 @@ def system_and_port_names(diagram) -> set[str]:
 
 def _run(args) -> int:
     scenario = load_scenario(args.scenario)
+    if args.hardware and not isinstance(scenario.station, CanHardware):
+        raise ScenarioError(f"{args.scenario}: --hardware needs `station: !CanHardware {{...}}`")
     output = check_output_file(args.output)
     try:
-        diagram = walking_diagram(scenario, hardware=args.hardware)
+        # --hardware: the CAN station's diagram; else the scenario in simulation.
+        diagram = walking_diagram(scenario if args.hardware else scenario.simulated())
     except ScenarioError as e:  # a field the diagram refused: name the file too
         raise ScenarioError(f"{args.scenario}: {e}") from None
     write_file_atomically(output, diagram_svg(diagram, args.depth))

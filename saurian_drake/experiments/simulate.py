@@ -100,7 +100,7 @@ def simulate(*, scenario: Scenario, duration_s: float | None = None) -> Tape:
     hip_force = builder.AddNamedSystem("no_hip_force", ConstantVectorSource(np.zeros(2)))
     builder.Connect(hip_force.get_output_port(), station.GetInputPort("hip_force"))
 
-    period = scenario.plant.time_step_s
+    period = scenario.plant_config.time_step
     state_log = LogVectorOutput(station.GetOutputPort("measured_state"), builder, period)
     force_log = LogVectorOutput(station.GetOutputPort("contact_forces"), builder, period)
     other_log = LogVectorOutput(station.GetOutputPort("nonfoot_contact"), builder, period)

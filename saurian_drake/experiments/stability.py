@@ -64,7 +64,7 @@ from saurian_drake.model.kernels import FOOT_AXIS, FOOT_P, M
 from saurian_drake.model.pinned import feet, station_values, theta_rate
 from saurian_drake.model.robot import GRAVITY, foot_sphere
 from saurian_drake.systems.actuators import adds_state
-from saurian_drake.systems.scenario import Flat, Scenario, load_scenario
+from saurian_drake.systems.scenario import Flat, Rigid, Scenario, Simulated, load_scenario
 from saurian_drake.systems.station import set_station_state
 from saurian_drake.systems.terrain import make_profile
 
@@ -225,7 +225,7 @@ class ClosedLoopMap:
         self.check(scenario)
         self._library = library or load_library(scenario.gait.library)
         self._scenario = scenario
-        self._rigid = scenario.plant.kind == "rigid"
+        self._rigid = isinstance(scenario.station, Rigid)
         parameters = scenario.plant.model
         self._model = pinned_model(parameters)
         self._kernels = kernels.load_kernels()
@@ -483,16 +483,17 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
     theta_guard, surface_delta2 = surface_guard(library, sl, scenario.plant.model)
     start = np.array([gait.fixed_point[0], theta_guard])
     analysis = analyse(ClosedLoopMap(scenario, library), start)
+    plant = "rigid" if isinstance(scenario.station, Rigid) else "contact"
     log.debug(
         "%.3f m on the %s plant: |λ| %s in %d steps of the loop",
         sl,
-        scenario.plant.kind,
+        plant,
         np.round(analysis.eigenvalues_abs, 6),
         analysis.evaluations,
     )
     return {
         "step_length_m": float(sl),
-        "plant": scenario.plant.kind,
+        "plant": plant,
         "hzd_eigenvalue": float(gait.poincare_eigenvalues_abs[0]),
         "surface_hzd_eigenvalue": surface_delta2,
         "closed_loop_jacobian": analysis.jacobian.tolist(),
@@ -559,9 +560,8 @@ def format_table(rows) -> str:
 def _run(args) -> int:
     scenario = load_scenario(args.scenario)
     if args.plant:
-        scenario = dataclasses.replace(
-            scenario, plant=dataclasses.replace(scenario.plant, kind=args.plant)
-        )
+        station = Rigid() if args.plant == "rigid" else Simulated()
+        scenario = dataclasses.replace(scenario, station=station)
     lengths = parse_step_lengths(args.step_lengths) if args.step_lengths else None
     if lengths:
         lo, hi = load_library(scenario.gait.library).surfaces.step_length_range_m

@@ -16,7 +16,6 @@ import numpy as np
 from pydrake.systems.analysis import (
     ApplySimulatorConfig,
     Simulator,
-    SimulatorConfig,
     SimulatorStatus,
 )
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
@@ -39,6 +38,7 @@ from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.systems.disturbances import DisturbanceSource
+from saurian_drake.systems.hardware.config import CanHardware
 from saurian_drake.systems.scenario import Scenario, load_scenario
 from saurian_drake.systems.schedule import StepLengthSchedule, settling
 from saurian_drake.systems.station import MakeSaurianStation, contact_sensing, set_station_state
@@ -163,7 +163,6 @@ def build_walking_diagram(
     library=None,
     meshcat=None,
     live_controls: bool = False,
-    hardware: bool = False,
     steps: int | None = None,
 ) -> WalkingDiagram:
     """The station and the compound controller, wired as in Fig. 12.
@@ -174,11 +173,11 @@ def build_walking_diagram(
     The target step length is the scenario's constant, its
     `gait.step_length_schedule` (a StepLengthSchedule on the step count) or,
     with a `meshcat` and `live_controls` and no schedule, the page's slider
-    (the page also has push and stop buttons). With `hardware`, the station
-    is the CAN hardware branch: the controller is the same, the detector then
-    works from kinematics alone (no foot forces are measured) and nothing
-    pushes the hip. The monitor ends the run after `steps` exchanges
-    (default: the scenario's) or a fall.
+    (the page also has push and stop buttons). The station is the world
+    `scenario.station` declares; on `!CanHardware` the controller is the
+    same, the detector then works from kinematics alone (no foot forces are
+    measured) and nothing pushes the hip. The monitor ends the run after
+    `steps` exchanges (default: the scenario's) or a fall.
     """
     library = library or load_library(scenario.gait.library)
     lo, hi = library.surfaces.step_length_range_m
@@ -193,10 +192,11 @@ def build_walking_diagram(
             raise ScenarioError(
                 f"field 'gait.{name}': {value} m is outside the gait library's range [{lo}, {hi}] m"
             )
+    # Only the simulated worlds push the hip and report their contacts.
+    simulated = not isinstance(scenario.station, CanHardware)
+    sensing = contact_sensing(scenario)
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem(
-        "station", MakeSaurianStation(scenario, meshcat, hardware=hardware)
-    )
+    station = builder.AddNamedSystem("station", MakeSaurianStation(scenario, meshcat))
     control = scenario.controller
     q0, v0 = initial_walking_state(scenario, library)
     profile = make_profile(scenario.terrain)
@@ -206,7 +206,7 @@ def build_walking_diagram(
             controller=control,
             detector=scenario.gait.detector,
             trajectory=scenario.gait.trajectory,
-            contact_sensing=None if hardware else contact_sensing(scenario),
+            contact_sensing=sensing,
             terrain_segments=profile.segments,
             initial_state=np.concatenate([q0, v0]),
             initial_step_length_m=scenario.gait.initial_step_length_m,
@@ -216,8 +216,7 @@ def build_walking_diagram(
     builder.AddNamedSystem("compound_controller", controller)
     state = station.GetOutputPort("measured_state")
     builder.Connect(state, controller.GetInputPort("measured_state"))
-    simulated = station.HasOutputPort("generalized_contact_forces")
-    if controller.HasInputPort("generalized_contact_forces"):
+    if sensing is not None:
         builder.Connect(
             station.GetOutputPort("generalized_contact_forces"),
             controller.GetInputPort("generalized_contact_forces"),
@@ -276,12 +275,12 @@ def build_walking_diagram(
             steps=steps if steps is not None else scenario.steps,
             limits=scenario.fall,
             profile=profile,
-            check_nonfoot=station.HasOutputPort("nonfoot_contact"),
+            check_nonfoot=simulated,
         ),
     )
     builder.Connect(state, monitor.GetInputPort("measured_state"))
     builder.Connect(phase, monitor.GetInputPort("gait_phase"))
-    if station.HasOutputPort("nonfoot_contact"):
+    if simulated:
         builder.Connect(
             station.GetOutputPort("nonfoot_contact"), monitor.GetInputPort("nonfoot_contact")
         )
@@ -330,26 +329,20 @@ def walking_simulator(
     walking: WalkingDiagram,
     scenario: Scenario,
     *,
-    realtime_rate: float = 0.0,
-    hardware: bool = False,
+    realtime_rate: float | None = None,
 ) -> Simulator:
-    """The walk's Simulator, its robot at the initial state (not on hardware:
-    the robot is where it is); not initialized."""
+    """The walk's Simulator, configured by `scenario.simulator_config` (its
+    `target_realtime_rate` unless `realtime_rate` is given), its robot at the
+    initial state (not on CAN hardware: the robot is where it is); not
+    initialized."""
     simulator = Simulator(walking.diagram)
-    if walking.diagram.CreateDefaultContext().num_continuous_states():
-        # The rigid model: error-controlled integration between events.
-        ApplySimulatorConfig(
-            SimulatorConfig(
-                integration_scheme="runge_kutta3",
-                accuracy=1e-6,
-                max_step_size=scenario.controller.period_s,
-            ),
-            simulator,
-        )
-    simulator.set_target_realtime_rate(realtime_rate)
+    config = scenario.simulator_config
+    ApplySimulatorConfig(config, simulator)
+    if realtime_rate is not None:
+        simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
-    context.SetAccuracy(1e-6)
-    if not hardware:
+    context.SetAccuracy(config.accuracy)
+    if not isinstance(scenario.station, CanHardware):
         station_context = walking.station.GetMyMutableContextFromRoot(context)
         set_station_state(
             walking.station, station_context, walking.initial_q, walking.initial_v, stance=0
@@ -370,8 +363,7 @@ def walk(
     meshcat=None,
     live_controls: bool = False,
     record_html: Path | None = None,
-    realtime_rate: float = 0.0,
-    hardware: bool = False,
+    realtime_rate: float | None = None,
 ) -> WalkResult:
     """Walks the scenario; returns a WalkResult (logs and metrics).
 
@@ -381,8 +373,11 @@ def walk(
 
     With a `meshcat`, the walk is shown there (with the page's controls if
     `live_controls`) and, with `record_html`, recorded into a standalone page.
-    With `hardware`, the station is the CAN branch (see build_walking_diagram);
-    its robot is not set to the initial state (it is where it is).
+    `realtime_rate` paces it (default: `scenario.simulator_config`'s). It
+    runs in the world `scenario.station` declares: on `!CanHardware` its
+    robot is not set to the initial state (it is where it is) and is stopped
+    at the end; `scenario.simulated()` walks a CAN scenario's robot in
+    simulation.
     """
     library = library or load_library(scenario.gait.library)
     steps = steps if steps is not None else scenario.steps
@@ -391,10 +386,9 @@ def walk(
         library=library,
         meshcat=meshcat,
         live_controls=live_controls,
-        hardware=hardware,
         steps=steps,
     )
-    simulator = walking_simulator(walking, scenario, realtime_rate=realtime_rate, hardware=hardware)
+    simulator = walking_simulator(walking, scenario, realtime_rate=realtime_rate)
     context = simulator.get_mutable_context()
     max_time = walk_time_limit(scenario, library, steps)
     if record_html is not None:
@@ -409,7 +403,9 @@ def walk(
             raise
         status, solver_failure = None, str(e).split(".")[0]
     wall = time.perf_counter() - start
-    if hardware:  # the robot stops with the loop, before the results are computed
+    if isinstance(scenario.station, CanHardware):
+        # The robot stops with the loop, before the results are computed.
+        # Imported here: python-can, the hardware branch's own dependency.
         from saurian_drake.systems.hardware.station import stop_robot
 
         ended = status.message() if status is not None else ""
@@ -562,8 +558,9 @@ def summary_line(m: dict, output: Path) -> str:
 
 
 def _run(args) -> int:
-    # Everything the user named is checked before the walk starts.
-    scenario = load_scenario(args.scenario)
+    # Everything the user named is checked before the walk starts. A CAN
+    # scenario walks its robot in simulation (`saurian hardware` drives it).
+    scenario = load_scenario(args.scenario).simulated()
     output = check_output_folder(args.output)
     record = check_output_file(args.record, "--record") if args.record else None
     if args.screenshots and not (args.meshcat or record):

@@ -51,6 +51,7 @@ from pydrake.systems.primitives import (
 
 from saurian_drake.errors import ScenarioError
 from saurian_drake.model.robot import ACTUATED_JOINTS, BOOM_JOINTS, STATION_JOINTS, add_saurian
+from saurian_drake.systems.fields import non_negative, positive
 from saurian_drake.systems.hardware.config import DriveRanges
 from saurian_drake.systems.hardware.protocol import (
     BOOM_HEIGHT_M,
@@ -72,11 +73,11 @@ class Sensing:
     # Quantize the torque command to the protocol's 12 bits over ±18 N·m.
     quantize_torque: bool = False
     # Whole control periods by which `measured_state` lags the robot.
-    delay_periods: int = 0
+    delay_periods: int = non_negative(0)
     # Standard deviation of white noise on each measured angle (rad) and
     # rate (rad/s) of the joints and the torso, drawn once a control period.
-    position_noise_rad: float = 0.0
-    velocity_noise_rad_per_s: float = 0.0
+    position_noise_rad: float = non_negative(0.0)
+    velocity_noise_rad_per_s: float = non_negative(0.0)
     # Seed of the noise (the same seed gives the same noise).
     seed: int = 0
 
@@ -87,13 +88,13 @@ class Boom:
 
     # The boom's mass felt at the hip (kg): its inertia along x and z and
     # its weight.
-    mass_kg: float = 0.0
+    mass_kg: float = non_negative(0.0)
     # Viscous friction on the hip's travel and height (N·s/m).
-    viscous_Ns_per_m: float = 0.0
+    viscous_Ns_per_m: float = non_negative(0.0)
     # Coulomb friction on the hip's travel and height (N), regularised
     # below `coulomb_velocity_m_per_s`.
-    coulomb_N: float = 0.0
-    coulomb_velocity_m_per_s: float = 0.01
+    coulomb_N: float = non_negative(0.0)
+    coulomb_velocity_m_per_s: float = positive(0.01)
 
 
 @dataclasses.dataclass
@@ -102,25 +103,23 @@ class Actuators:
 
     # The motor's rotor inertia, motor side (kg·m²), and the gear ratio
     # (motor turns per joint turn): the joint feels G²·J.
-    rotor_inertia_kg_m2: float = 0.0
-    gear_ratio: float = 1.0
+    rotor_inertia_kg_m2: float = non_negative(0.0)
+    gear_ratio: float = positive(1.0)
     # Viscous friction (N·m·s/rad) and Coulomb friction (N·m), joint side.
-    viscous_Nms_per_rad: float = 0.0
-    coulomb_Nm: float = 0.0
+    viscous_Nms_per_rad: float = non_negative(0.0)
+    coulomb_Nm: float = non_negative(0.0)
     # Coulomb friction is F_c·tanh(v / v_s) with this v_s (rad/s).
-    coulomb_velocity_rad_per_s: float = 0.05
+    coulomb_velocity_rad_per_s: float = positive(0.05)
     # Total play between rotor and link (rad); needs a stiffness.
-    backlash_rad: float = 0.0
+    backlash_rad: float = non_negative(0.0)
     # Series stiffness (N·m/rad) and damping (N·m·s/rad) between rotor and
     # link; 0 is a rigid transmission.
-    stiffness_Nm_per_rad: float = 0.0
-    damping_Nms_per_rad: float = 0.0
+    stiffness_Nm_per_rad: float = non_negative(0.0)
+    damping_Nms_per_rad: float = non_negative(0.0)
     sensing: Sensing = dataclasses.field(default_factory=Sensing)
     boom: Boom = dataclasses.field(default_factory=Boom)
 
 
-# Leaf names for the scenario's schema check (scenario.py).
-POSITIVE_FIELDS = {"gear_ratio", "coulomb_velocity_rad_per_s", "coulomb_velocity_m_per_s"}
 NON_NEGATIVE_FIELDS = {
     "rotor_inertia_kg_m2",
     "reflected_inertia_kg_m2",
@@ -204,20 +203,17 @@ def _inertias(model_key: tuple) -> tuple[float, float]:
     return float(min(mass[j, j] for j in joints)), float(mass[hip_x, hip_x])
 
 
-def check_actuators(plant_config) -> None:
+def check_actuators(a: Actuators, model, time_step_s: float) -> None:
     """Raises ScenarioError("field 'plant.actuators.…': why") for a bad combination.
 
-    `plant_config` is the scenario's PlantConfig. Checks what one field
-    cannot say alone: the backlash needs a stiffness, a compliant drive a
-    rotor, and the explicit forces (spring, damper, Coulomb slopes) must be
-    stable at the plant's time step.
+    `model` is the simulated robot's ModelParameters, `time_step_s` the
+    plant's step (s). Checks what one field cannot say alone: the backlash
+    needs a stiffness, a compliant drive a rotor, and the explicit forces
+    (spring, damper, Coulomb slopes) must be stable at the plant's time step.
     """
-    a: Actuators = plant_config.actuators
     if is_ideal(a):
         return
-    if plant_config.kind != "contact":
-        raise ScenarioError(f"field '{_FIELD}': only the contact plant models the drives")
-    h = plant_config.time_step_s
+    h = time_step_s
     reflected = a.gear_ratio**2 * a.rotor_inertia_kg_m2
     if a.backlash_rad > 0 and a.stiffness_Nm_per_rad == 0:
         raise ScenarioError(
@@ -229,7 +225,7 @@ def check_actuators(plant_config) -> None:
             f"field '{_FIELD}.stiffness_Nm_per_rad': a compliant drive needs "
             "rotor_inertia_kg_m2 > 0 (the motor side of the spring)"
         )
-    link, robot_mass = _inertias(plant_config.model.key())
+    link, robot_mass = _inertias(model.key())
     # What the explicit forces act on: the rotor with a transmission, else
     # the lightest joint (with the rotor's reflected inertia).
     inertia = reflected if has_transmission(a) else link + reflected
@@ -268,38 +264,24 @@ def check_actuators(plant_config) -> None:
         )
 
 
-def check_drive_loop(scenario) -> None:
+def check_drive_loop(kd: float, a: Actuators, model, time_step_s: float) -> None:
     """Raises ScenarioError("field 'controller.drive_damping_Nms_per_rad': why")
-    when the drives' loop cannot run: beyond what a drive's MIT kd field
-    carries (its range, joint side: G²·kd_max), a plant without drives, or a
-    kd the drive's sampled loop (one plant step) cannot hold on what it
+    when the drives' loop (its kd, joint side, N·m·s/rad) cannot be held by
+    the drive's sampled loop (one plant step of `time_step_s`) on what it
     drives, the rotor of a compliant drive or the lightest joint (kd·h/J at
     most 1; a sampled rate loop on an inertia diverges at 2)."""
-    kd = drive_damping(scenario)
     if kd == 0:
         return
     field = "field 'controller.drive_damping_Nms_per_rad'"
-    for drive in scenario.hardware.drives:
-        top = drive.gear_ratio**2 * drive.ranges.kd_Nms_per_rad[1]
-        if kd > top:
-            raise ScenarioError(
-                f"{field}: {kd:g} N·m·s/rad is beyond what drive {drive.joint}'s MIT kd "
-                f"field carries ({top:g} N·m·s/rad at the joint: "
-                "hardware.drives[].ranges.kd_Nms_per_rad times gear_ratio²)"
-            )
-    config = scenario.plant
-    if config.kind != "contact":
-        raise ScenarioError(f"{field}: only the contact plant models the drives' own loop")
-    a = config.actuators
     reflected = a.gear_ratio**2 * a.rotor_inertia_kg_m2
-    link, _ = _inertias(config.model.key())
+    link, _ = _inertias(model.key())
     inertia = reflected if has_transmission(a) else link + reflected
-    h = config.time_step_s
+    h = time_step_s
     if kd * h / inertia > _MAX_DAMPING_H:
         raise ScenarioError(
             f"{field}: {kd:g} N·m·s/rad on {inertia:.3g} kg·m² gives kd·h/J = "
             f"{kd * h / inertia:.2f} with the drive's {h:g} s step (at most "
-            f"{_MAX_DAMPING_H}): lower it or plant.time_step_s"
+            f"{_MAX_DAMPING_H}): lower it or plant_config.time_step"
         )
 
 
@@ -644,8 +626,9 @@ def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
     a: Actuators = config.actuators
     if is_ideal(a) and drive_damping(scenario) == 0:
         return None
-    check_actuators(config)
-    check_drive_loop(scenario)
+    time_step_s = scenario.plant_config.time_step
+    check_actuators(a, config.model, time_step_s)
+    check_drive_loop(drive_damping(scenario), a, config.model, time_step_s)
     rotor_joints = {}
     for name in ACTUATED_JOINTS:
         link = plant.GetJointByName(name)

@@ -8,6 +8,8 @@ import typing
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from saurian_drake.systems.fields import listed, non_negative, positive
+
 
 @dataclasses.dataclass
 class Impulse:
@@ -15,17 +17,15 @@ class Impulse:
 
     # Start in the step that begins with this support-leg exchange (1 = the
     # first exchange).
-    after_step: int = 10
+    after_step: int = positive(10)
     # Delay after that exchange (s); half a step is mid-swing.
-    delay_s: float = 0.2
+    delay_s: float = non_negative(0.2)
     # Length of the pulse (s).
-    duration_s: float = 0.02
+    duration_s: float = positive(0.02)
     # Extra joint torques [h_l, h_r, k_l, k_r] (N·m) during the pulse.
-    joint_torques_Nm: typing.List[float] = dataclasses.field(
-        default_factory=lambda: [0.0, 0.0, 0.0, 0.0]
-    )
+    joint_torques_Nm: typing.List[float] = listed(lambda: [0.0, 0.0, 0.0, 0.0], lengths=(4,))
     # Extra hip force [F_x, F_z] (N) during the pulse.
-    hip_force_N: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    hip_force_N: typing.List[float] = listed(lambda: [0.0, 0.0], lengths=(2,))
 
 
 @dataclasses.dataclass
@@ -33,7 +33,7 @@ class Disturbances:
     """External disturbances during a walk."""
 
     # A persistent force on the hip [F_x, F_z] (N), Sec. 6.3.
-    hip_force_N: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    hip_force_N: typing.List[float] = listed(lambda: [0.0, 0.0], lengths=(2,))
     impulses: typing.List[Impulse] = dataclasses.field(default_factory=list)
 
 

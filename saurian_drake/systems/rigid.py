@@ -14,6 +14,8 @@ held to `dynamics.PinnedDynamics` by the tests: a derivative costs a few
 µs instead of the plant queries' 50 µs.
 """
 
+import dataclasses
+
 import numpy as np
 from pydrake.systems.framework import (
     BasicVector,
@@ -36,6 +38,16 @@ from saurian_drake.model.pinned import (
     station_values,
 )
 from saurian_drake.model.robot import ModelParameters
+from saurian_drake.systems.terrain import make_profile
+
+
+@dataclasses.dataclass
+class Rigid:
+    """The station's rigid world (`station: !Rigid {}`): the pinned model with
+    rigid impacts, with the masses of the scenario's `plant.model`, integrated
+    with error control as its `simulator_config` says (`plant_config`,
+    `plant.contact` and the drives do not apply)."""
+
 
 # The swing foot must be this far ahead of the stance foot to land (m).
 _MIN_STEP_M = 0.04
@@ -186,9 +198,8 @@ class RigidWalker(LeafSystem):
 
 
 def make_rigid_station(scenario):
-    """The rigid-model station, with the simulated station's port names."""
-    from saurian_drake.systems.terrain import make_profile
-
+    """The rigid-model station's builder, with the simulated station's port
+    names exported, and its RigidWalker; `station.MakeSaurianStation` builds it."""
     builder = DiagramBuilder()
     walker = builder.AddNamedSystem(
         "rigid_walker",
@@ -203,6 +214,4 @@ def make_rigid_station(scenario):
         "generalized_contact_forces",
     ):
         builder.ExportOutput(walker.GetOutputPort(name), name)
-    station = builder.Build()
-    station.set_name("saurian_rigid_station")
-    return station
+    return builder, walker

@@ -2,13 +2,41 @@
 
 A scenario is a tree of dataclasses with a default for every field, so a file
 names only what differs from the nominal robot on flat ground. Variants are
-chosen with YAML tags, e.g. `terrain: !Stairs {steps: [...]}`.
+chosen with YAML tags, e.g. `terrain: !Stairs {steps: [...]}`. Each config
+lives beside the system it configures (the terrain's in `terrain`, the
+simulated robot's in `station`, the controller's in `control.config`, the
+CAN hardware's in `hardware.config`, ...); this module composes them, and
+the plant and the integrator are Drake's own `MultibodyPlantConfig`
+(`plant_config`) and `SimulatorConfig` (`simulator_config`).
+
+The world the station is, is declared once, by the tag of `station`:
+
+- `!Simulated {}` (the default): the MultibodyPlant with point contact on the
+  terrain, stepped as `plant_config` says, the robot `plant` describes;
+- `!Rigid {}`: the paper's pinned model with rigid impacts (`plant.model`'s
+  masses), integrated as `simulator_config` says;
+- `!CanHardware {buses: ..., drives: ..., watchdog: ...}`: the robot over CAN,
+  which `saurian hardware` walks.
+
+One union rather than a `kind` string beside a `hardware:` section: the
+fields that belong to one world only (the buses, drives and watchdog) sit in
+that world's branch, and nothing downstream has to guess the world from
+port or subsystem names. The robot's own description (`plant`: masses,
+contact, drives) stays outside the union because every world uses it: the
+rigid model its masses, and a CAN scenario its whole for the emulator's
+plant and for `saurian walk`, which simulates a CAN scenario's robot
+(`Scenario.simulated()`) rather than driving the motors.
 
 Errors are reported as `ScenarioError("FILE: field 'a.b[2].c': why")`: the raw
 YAML is checked against the schema before it is loaded, so that an unknown
-key, a wrong type or a bad value names the field it is in.
+key, a wrong type or a value against its field's rule (`systems.fields`)
+names the field it is in; the rules between fields (`__post_init__`) run on
+the loaded tree, with the same path in their message. A file written for an
+older layout (`plant.time_step_s`, `plant.kind`, a top-level `hardware:`)
+is refused in one line that says what to write instead.
 """
 
+import copyreg
 import dataclasses
 import math
 import re
@@ -17,198 +45,98 @@ from pathlib import Path
 
 import yaml
 from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from saurian_drake.errors import ScenarioError
-from saurian_drake.gaits.library import LIBRARIES, GaitLibraryError, read_library
-from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM, ModelParameters
-from saurian_drake.systems import actuators
-from saurian_drake.systems.actuators import Actuators
-from saurian_drake.systems.control.impact import ImpactDetectorConfig
-from saurian_drake.systems.control.trajectory import TrajectoryConfig
-from saurian_drake.systems.disturbances import Disturbances
-from saurian_drake.systems.hardware.config import CanHardware
+from saurian_drake.errors import FieldError, ScenarioError
+from saurian_drake.model.falls import FallLimits
+from saurian_drake.model.robot import LinkScale
+from saurian_drake.systems.actuators import check_actuators, check_drive_loop, is_ideal
+from saurian_drake.systems.control.config import ControllerConfig, GaitConfig
+from saurian_drake.systems.disturbances import Disturbances, Impulse
+from saurian_drake.systems.fields import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Rule,
+    listed,
+    non_negative,
+    positive,
+    rule_of,
+    sign_problem,
+)
+from saurian_drake.systems.hardware.config import CanHardware, Drive
+from saurian_drake.systems.rigid import Rigid
 from saurian_drake.systems.schedule import StepLengthChange
+from saurian_drake.systems.station import ContactParameters, InitialState, PlantConfig, Simulated
+from saurian_drake.systems.terrain import Flat, Rough, Slope, Slopes, Stairs, Step, Terrain
+
+# The configs composed here, importable from this module by their names.
+__all__ = [
+    "CanHardware",
+    "ContactParameters",
+    "ControllerConfig",
+    "Disturbances",
+    "FallLimits",
+    "Flat",
+    "GaitConfig",
+    "Impulse",
+    "InitialState",
+    "JointHold",
+    "PlantConfig",
+    "Rigid",
+    "Rough",
+    "Scenario",
+    "ScenarioError",
+    "Simulated",
+    "Slope",
+    "Slopes",
+    "Stairs",
+    "Station",
+    "Step",
+    "StepLengthChange",
+    "Terrain",
+    "check_schema",
+    "load_scenario",
+]
 
 
-@dataclasses.dataclass
-class ContactParameters:
-    """Point contact between the robot and the terrain (effective values)."""
-
-    # Effective normal stiffness of a foot on the ground (N/m).
-    stiffness_N_per_m: float = 1.0e6
-    # Hunt-Crossley dissipation (s/m).
-    dissipation_s_per_m: float = 20.0
-    # Coulomb friction coefficient (static and dynamic).
-    friction: float = FRICTION_COEFFICIENT
+def _drake_config(kind, values: dict):
+    return kind(**values)
 
 
-@dataclasses.dataclass
-class PlantConfig:
-    """The simulated robot."""
-
-    # "contact": the MultibodyPlant with point contact on the terrain;
-    # "rigid": the pinned model with rigid impacts (eqs. 1, 7-10).
-    kind: str = "contact"
-    # Discrete time step of the plant (s).
-    time_step_s: float = 1.0e-3
-    # Drake's discrete contact approximation: tamsi, sap, similar or lagged.
-    discrete_contact_approximation: str = "tamsi"
-    # Masses and inertias of the simulated robot (the real one, in studies).
-    model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
-    contact: ContactParameters = dataclasses.field(default_factory=ContactParameters)
-    # The physical robot's imperfections (Sec. 6.5), all off by default.
-    actuators: Actuators = dataclasses.field(default_factory=Actuators)
+def _reduce_drake_config(config):
+    values = {f.name: getattr(config, f.name) for f in config.__fields__}
+    return _drake_config, (type(config), values)
 
 
-@dataclasses.dataclass
-class Flat:
-    """Level ground at height 0."""
+# Drake's config structs do not pickle, and a scenario travels by pickle to
+# the processes that run its parts (the emulator's plant, a campaign's runs).
+for _kind in (MultibodyPlantConfig, SimulatorConfig):
+    copyreg.pickle(_kind, _reduce_drake_config)
 
-
-@dataclasses.dataclass
-class Slope:
-    # Inclination (rad); positive is uphill in the walking direction.
-    angle_rad: float = 0.0
-    # Horizontal length of this slope (m).
-    length_m: float = 0.5
-    # Height change at the start of this slope, a stair edge (m); + is up.
-    height_m: float = 0.0
-
-
-@dataclasses.dataclass
-class Slopes:
-    """Level ground until start_x_m, then the slopes in order, then level.
-
-    A slope may start with a height change (`height_m`), so one walk can have
-    both slopes and stairs.
-    """
-
-    segments: typing.List[Slope] = dataclasses.field(default_factory=list)
-    # Where the first slope starts (m).
-    start_x_m: float = 0.5
-
-
-@dataclasses.dataclass
-class Step:
-    # Height change at the start of this step (m); positive is up.
-    height_m: float = 0.0
-    # Horizontal length of the step's tread (m).
-    length_m: float = 0.3
-
-
-@dataclasses.dataclass
-class Stairs:
-    """Level ground until start_x_m, then steps up or down, then level."""
-
-    steps: typing.List[Step] = dataclasses.field(default_factory=list)
-    # Where the first height change is (m).
-    start_x_m: float = 0.5
-
-
-@dataclasses.dataclass
-class Rough:
-    """Seeded random ground: a piecewise-linear profile of random heights."""
-
-    # Seed of the random heights (the same seed gives the same ground).
-    seed: int = 0
-    # Heights are uniform in [-amplitude_m, amplitude_m].
-    amplitude_m: float = 0.005
-    # Horizontal distance between the profile's vertices (m).
-    segment_length_m: float = 0.1
-    # Where the rough part starts, and its length (m).
-    start_x_m: float = 0.5
-    length_m: float = 5.0
-
-
-Terrain = typing.Union[Flat, Slopes, Stairs, Rough]
-
-
-@dataclasses.dataclass
-class InitialState:
-    """The robot at rest at t = 0."""
-
-    # Hip position along the walk (m).
-    hip_x_m: float = 0.0
-    # Height of the lowest foot above the terrain below it (m).
-    clearance_m: float = 0.0
-    # Torso pitch q_T (rad).
-    torso_pitch_rad: float = 0.0
-    # Joint angles [h_l, h_r, k_l, k_r] (rad).
-    joints_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+# The world of the station (see the module docstring), chosen by its tag.
+Station = typing.Union[Simulated, Rigid, CanHardware]
 
 
 @dataclasses.dataclass
 class JointHold:
-    """A saturated PD that holds the joints at a posture (tests, drop)."""
+    """A saturated PD that holds the joints at a posture (`saurian simulate`)."""
 
     # Posture [h_l, h_r, k_l, k_r] (rad); empty holds the initial joints.
-    posture_rad: typing.List[float] = dataclasses.field(default_factory=list)
+    posture_rad: typing.List[float] = listed(list, lengths=(0, 4))
     # Proportional gain (N·m/rad) and derivative gain (N·m·s/rad).
-    kp_Nm_per_rad: float = 40.0
-    kd_Nms_per_rad: float = 1.0
+    kp_Nm_per_rad: float = non_negative(40.0)
+    kd_Nms_per_rad: float = non_negative(1.0)
 
 
-@dataclasses.dataclass
-class ControllerConfig:
-    """The GPI controller (Sec. 3) and its sampling."""
-
-    # Closed-loop roots of the dominant polynomial (33) (1/s), Sec. 6.
-    roots: typing.List[float] = dataclasses.field(
-        default_factory=lambda: [-40.0, -50.0, -60.0, -65.0, -70.0, -75.0]
-    )
-    # Sampling period of the controller, generator and detector (s).
-    period_s: float = 1.0e-3
-    # Torque saturation of every joint (N·m), eq. (52).
-    torque_limit_Nm: float = TORQUE_LIMIT_NM
-    # The controller's own model (feedback linearization, z⁻); it stays
-    # nominal when the simulated robot's masses change.
-    internal_model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
-    # The drives' reflected inertia G²·J its model adds on each joint
-    # (kg·m²; `plant.actuators`); 0 is the paper's model, without rotors.
-    reflected_inertia_kg_m2: float = 0.0
-    # The MIT command's kd, joint side (N·m·s/rad): each drive then closes
-    # τ = τ_GPI + kd·(q̇_tick - q̇_motor) on its own encoder at its own rate
-    # (each plant step in simulation), q̇_tick the rates the controller
-    # measured at its latest tick; 0 sends pure torque commands, the
-    # paper's controller. To the controller the loop is an inertia of about
-    # kd·1.5 ms a joint, which its model may add (reflected_inertia_kg_m2).
-    drive_damping_Nms_per_rad: float = 0.0
-    # Torque reversals through a backlashed drive (0, the default: off).
-    # When a joint's command changes sign, its magnitude is held at most
-    # this (N·m) for `reversal_dwell_s`, so that the rotor crosses the play
-    # slowly and meets the other flank softly; a rotor of J kg·m² crosses a
-    # play b under a torque τ in about sqrt(2·b·J/τ) with the link at rest.
-    reversal_torque_Nm: float = 0.0
-    reversal_dwell_s: float = 0.0
+def _plant_config() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(time_step=1.0e-3, discrete_contact_approximation="tamsi")
 
 
-@dataclasses.dataclass
-class GaitConfig:
-    """The adaptive trajectory generator (Sec. 5.3)."""
-
-    # Target step length sl_d (m), within the gait library's range.
-    step_length_m: float = 0.15
-    # The gait whose fixed point starts the walk (m).
-    initial_step_length_m: float = 0.15
-    # The gait library: a shipped one, `efficient` (the least effort, 0.31-
-    # 0.37 m/s) or `paper` (every gait at the paper's 0.42 m/s), or a library
-    # file (relative to the working directory) that `saurian design-gaits` wrote.
-    library: str = "efficient"
-    # Changes of the target during the walk, e.g. [{after_step: 8,
-    # step_length_m: 0.19}]: after that many completed steps sl_d becomes it.
-    step_length_schedule: typing.List[StepLengthChange] = dataclasses.field(default_factory=list)
-    trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
-    detector: ImpactDetectorConfig = dataclasses.field(default_factory=ImpactDetectorConfig)
-
-
-@dataclasses.dataclass
-class FallLimits:
-    """When a walk counts as a fall (it then ends)."""
-
-    # Lowest hip height above the ground below it (m).
-    min_hip_height_m: float = 0.2
-    # Largest |torso pitch| (rad).
-    max_torso_pitch_rad: float = 1.0
+def _simulator_config() -> SimulatorConfig:
+    # The rigid model's error-controlled integration between its events; a
+    # step at most the controller's period (1 ms).
+    return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1.0e-6, max_step_size=1.0e-3)
 
 
 @dataclasses.dataclass
@@ -220,11 +148,20 @@ class Scenario:
     field's name or comment.
     """
 
+    # How Drake steps the simulated plant (Drake's names: time_step in s,
+    # discrete_contact_approximation tamsi, sap, similar or lagged, ...).
+    plant_config: MultibodyPlantConfig = dataclasses.field(default_factory=_plant_config)
+    # How Drake's Simulator integrates (the rigid model's continuous state;
+    # Drake's names: integration_scheme, accuracy, max_step_size in s, ...).
+    simulator_config: SimulatorConfig = dataclasses.field(default_factory=_simulator_config)
+    # The simulated robot: masses, contact, drives.
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
+    # The world the station is: !Simulated {}, !Rigid {} or !CanHardware {...}.
+    station: Station = dataclasses.field(default_factory=Simulated)
     terrain: Terrain = dataclasses.field(default_factory=Flat)
     initial: InitialState = dataclasses.field(default_factory=InitialState)
     # Simulated time (s).
-    duration_s: float = 2.0
+    duration_s: float = positive(2.0)
     # Joint hold for `saurian simulate`; none means zero torque.
     joint_hold: typing.Optional[JointHold] = None
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
@@ -232,9 +169,56 @@ class Scenario:
     disturbances: Disturbances = dataclasses.field(default_factory=Disturbances)
     fall: FallLimits = dataclasses.field(default_factory=FallLimits)
     # Support-leg exchanges a walk takes (`saurian walk --steps` overrides).
-    steps: int = 20
-    # The robot over CAN (the station's hardware branch, `saurian hardware`).
-    hardware: CanHardware = dataclasses.field(default_factory=CanHardware)
+    steps: int = positive(20)
+
+    def __post_init__(self):
+        """The rules between configs: the drives need the contact plant, and
+        their explicit forces and own loop must be stable at its step."""
+        a, model = self.plant.actuators, self.plant.model
+        time_step_s = self.plant_config.time_step
+        kd = self.controller.drive_damping_Nms_per_rad
+        rigid = isinstance(self.station, Rigid)
+        if rigid and not is_ideal(a):
+            raise FieldError("plant.actuators", "only the contact plant models the drives")
+        check_actuators(a, model, time_step_s)
+        if kd == 0:
+            return
+        drives = self.station.drives if isinstance(self.station, CanHardware) else [Drive()]
+        for drive in drives:
+            top = drive.gear_ratio**2 * drive.ranges.kd_Nms_per_rad[1]
+            if kd > top:
+                raise FieldError(
+                    "controller.drive_damping_Nms_per_rad",
+                    f"{kd:g} N·m·s/rad is beyond what drive {drive.joint}'s MIT kd field "
+                    f"carries ({top:g} N·m·s/rad at the joint: the drives' "
+                    "ranges.kd_Nms_per_rad times gear_ratio²)",
+                )
+        if rigid:
+            raise FieldError(
+                "controller.drive_damping_Nms_per_rad",
+                "only the contact plant models the drives' own loop",
+            )
+        check_drive_loop(kd, a, model, time_step_s)
+
+    @property
+    def hardware(self) -> CanHardware:
+        """The robot over CAN that the station is; raises ScenarioError when
+        the station is simulated."""
+        if not isinstance(self.station, CanHardware):
+            raise ScenarioError(
+                f"the station is !{type(self.station).__name__}; a run on hardware needs "
+                "`station: !CanHardware {...}` with the robot's buses, drives and watchdog "
+                "(see diagrams/hil_virtual_can.yaml)"
+            )
+        return self.station
+
+    def simulated(self) -> "Scenario":
+        """This scenario in simulation: a CAN station becomes the Simulated
+        plant its emulator runs (`plant_config`, `plant`); a simulated
+        scenario is returned as it is."""
+        if isinstance(self.station, CanHardware):
+            return dataclasses.replace(self, station=Simulated())
+        return self
 
 
 # ---- loading and checking ---------------------------------------------------
@@ -260,64 +244,67 @@ _TagLoader.add_implicit_resolver(
     list("-+0123456789."),
 )
 
-# Fields that must be strictly positive, by name.
-_POSITIVE = {
-    "period_s",
-    "torque_limit_Nm",
-    "step_length_m",
-    "initial_step_length_m",
-    "tau_sl_s",
-    "k_tau_per_s",
-    "curvature_fade_rad",
-    "min_swing_time_s",
-    "contact_force_N",
-    "min_hip_height_m",
-    "max_torso_pitch_rad",
-    "steps",
-    "after_step",
-    "mass",
-    "inertia",
-    "time_step_s",
-    "stiffness_N_per_m",
-    "friction",
-    "length_m",
-    "segment_length_m",
-    "duration_s",
-} | actuators.POSITIVE_FIELDS
-_NON_NEGATIVE = {
-    "extend_rad",
-    "dissipation_s_per_m",
-    "clearance_m",
-    "amplitude_m",
-    "kp_Nm_per_rad",
-    "kd_Nms_per_rad",
-    "min_step_length_m",
-    "height_tolerance_m",
-    "delay_s",
-    "duration_s",
-    "reversal_torque_Nm",
-    "reversal_dwell_s",
-} | actuators.NON_NEGATIVE_FIELDS
-_NEGATIVE = {"roots"}
-# Where a field's rule is not its name's, by path (list indices left out).
-_NON_NEGATIVE_AT = {"gait.step_length_schedule.after_step"}
-# Lists whose entries' field must increase strictly, by the list's name.
-_INCREASING = {"step_length_schedule": "after_step"}
-_CHOICES = {
-    "discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged"),
-    "kind": ("contact", "rigid"),
+# The rules of the fields of configs that are not ours, in the form of our
+# fields' metadata (`systems.fields.Rule`), by type and field.
+FOREIGN_RULES = {
+    MultibodyPlantConfig: {
+        # Our station is a discrete plant.
+        "time_step": Rule(sign=POSITIVE),
+        "penetration_allowance": Rule(sign=POSITIVE),
+        "stiction_tolerance": Rule(sign=POSITIVE),
+        "contact_model": Rule(choices=("point", "hydroelastic", "hydroelastic_with_fallback")),
+        "discrete_contact_approximation": Rule(choices=("tamsi", "sap", "similar", "lagged")),
+        "contact_surface_representation": Rule(choices=("triangle", "polygon")),
+        "sap_near_rigid_threshold": Rule(sign=NON_NEGATIVE),
+    },
+    SimulatorConfig: {
+        "integration_scheme": Rule(choices=tuple(GetIntegrationSchemes())),
+        "max_step_size": Rule(sign=POSITIVE),
+        "accuracy": Rule(sign=POSITIVE),
+        "target_realtime_rate": Rule(sign=NON_NEGATIVE),
+    },
+    LinkScale: {"mass": Rule(sign=POSITIVE), "inertia": Rule(sign=POSITIVE)},
 }
-_LENGTHS = {
-    "joints_rad": (4,),
-    "posture_rad": (0, 4),
-    "roots": (6,),
-    "hip_force_N": (2,),
-    "joint_torques_Nm": (4,),
+
+# Fields of an older layout, and what to write instead (one line each).
+MOVED = {
+    "plant.time_step_s": "now `plant_config: {time_step: ...}` (Drake's MultibodyPlantConfig)",
+    "plant.discrete_contact_approximation": (
+        "now `plant_config: {discrete_contact_approximation: ...}` (Drake's MultibodyPlantConfig)"
+    ),
+    "plant.kind": (
+        "the world is now declared by `station: !Simulated {}` (was kind: contact) or "
+        "`station: !Rigid {}` (was kind: rigid)"
+    ),
+    "hardware": (
+        "the robot over CAN is now the station: write `station: !CanHardware {...}` "
+        "with this section's fields"
+    ),
 }
 
 
-def check_schema(schema, raw, path: str) -> None:
-    """Raises ScenarioError(message) naming the first bad field under path."""
+def _fields(schema) -> list:
+    """(name, type, Rule or None) of each field of a dataclass or of one of
+    Drake's serializable config structs (`__fields__`)."""
+    foreign = FOREIGN_RULES.get(schema, {})
+    if dataclasses.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return [
+            (f.name, hints[f.name], rule_of(f) or foreign.get(f.name))
+            for f in dataclasses.fields(schema)
+        ]
+    return [(f.name, f.type, foreign.get(f.name)) for f in schema.__fields__]
+
+
+def _is_config(schema) -> bool:
+    return dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__")
+
+
+def check_schema(schema, raw, path: str, rule: Rule | None = None) -> None:
+    """Raises ScenarioError(message) naming the first bad field under path.
+
+    `rule` is the field's own (its metadata), for the raw value at path.
+    """
     where = f"field '{path}'" if path else "the top level"
     origin = typing.get_origin(schema)
     args = typing.get_args(schema)
@@ -326,7 +313,7 @@ def check_schema(schema, raw, path: str) -> None:
         if raw is None and type(None) in args:
             return
         if len(options) == 1:
-            return check_schema(options[0], raw, path)
+            return check_schema(options[0], raw, path, rule)
         names = [o.__name__ for o in options]
         tag = raw.get("__tag__") if isinstance(raw, dict) else None
         if tag is None:
@@ -339,15 +326,17 @@ def check_schema(schema, raw, path: str) -> None:
     if origin in (list, typing.List):
         if not isinstance(raw, list):
             raise ScenarioError(f"{where}: expected a list, got {raw!r}")
+        entries = Rule(sign=rule.sign) if rule is not None and rule.sign else None
         for i, item in enumerate(raw):
-            check_schema(args[0], item, f"{path}[{i}]")
-        name = path.rsplit(".", 1)[-1]
-        if name in _LENGTHS and len(raw) not in _LENGTHS[name]:
+            check_schema(args[0], item, f"{path}[{i}]", entries)
+        if rule is None:
+            return
+        if rule.lengths and len(raw) not in rule.lengths:
             raise ScenarioError(
-                f"{where}: expected {' or '.join(map(str, _LENGTHS[name]))} values, got {len(raw)}"
+                f"{where}: expected {' or '.join(map(str, rule.lengths))} values, got {len(raw)}"
             )
-        if name in _INCREASING:
-            key = _INCREASING[name]
+        if rule.increasing:
+            key = rule.increasing
             default = getattr(args[0](), key)
             values = [item.get(key, default) for item in raw]
             for i in range(1, len(values)):
@@ -357,31 +346,32 @@ def check_schema(schema, raw, path: str) -> None:
                         f"{values[i - 1]!r} (it must increase strictly)"
                     )
         return
-    if dataclasses.is_dataclass(schema):
+    if _is_config(schema):
         if raw is None:
             raw = {}
         if not isinstance(raw, dict):
             raise ScenarioError(f"{where}: expected a mapping, got {raw!r}")
-        hints = typing.get_type_hints(schema)
-        known = {f.name for f in dataclasses.fields(schema)}
+        fields = {name: (kind, rule) for name, kind, rule in _fields(schema)}
         for key, value in raw.items():
             if key == "__tag__":
                 continue
             sub = f"{path}.{key}" if path else str(key)
-            if key not in known:
+            if key not in fields:
+                if sub in MOVED:
+                    raise ScenarioError(f"field '{sub}': moved; {MOVED[sub]}")
                 raise ScenarioError(
-                    f"field '{sub}': unknown; known fields: {', '.join(sorted(known))}"
+                    f"field '{sub}': unknown; known fields: {', '.join(sorted(fields))}"
                 )
-            check_schema(hints[key], value, sub)
+            check_schema(fields[key][0], value, sub, fields[key][1])
         return
-    name = path.rsplit(".", 1)[-1].split("[")[0]
     if schema is str:
         if not isinstance(raw, str):
             raise ScenarioError(f"{where}: expected text, got {raw!r}")
-        if name in _CHOICES and raw not in _CHOICES[name]:
-            raise ScenarioError(f"{where}: {raw!r} is not one of {', '.join(_CHOICES[name])}")
-        if path == "gait.library":
-            _check_library(raw, where)
+        if rule is not None and rule.choices and raw not in rule.choices:
+            raise ScenarioError(f"{where}: {raw!r} is not one of {', '.join(rule.choices)}")
+        why = rule.check(raw) if rule is not None and rule.check else None
+        if why is not None:
+            raise ScenarioError(f"{where}: {why}")
         return
     if schema in (float, int):
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
@@ -390,47 +380,33 @@ def check_schema(schema, raw, path: str) -> None:
             raise ScenarioError(f"{where}: expected a whole number, got {raw!r}")
         if not math.isfinite(raw):
             raise ScenarioError(f"{where}: must be finite, got {raw!r}")
-        non_negative = re.sub(r"\[\d+\]", "", path) in _NON_NEGATIVE_AT
-        if name in _POSITIVE and not non_negative and raw <= 0:
-            raise ScenarioError(f"{where}: must be positive, got {raw!r}")
-        if (name in _NON_NEGATIVE or non_negative) and raw < 0:
-            raise ScenarioError(f"{where}: must not be negative, got {raw!r}")
-        if name in _NEGATIVE and raw >= 0:
-            raise ScenarioError(f"{where}: must be negative (a stable root), got {raw!r}")
+        why = sign_problem(rule.sign, raw) if rule is not None else None
+        if why is not None:
+            raise ScenarioError(f"{where}: {why}")
         return
     if schema is bool and not isinstance(raw, bool):
         raise ScenarioError(f"{where}: expected true or false, got {raw!r}")
 
 
-def _check_library(name: str, where: str) -> None:
-    """A shipped library's name or a readable library file."""
-    if name in LIBRARIES:
+def check_rules(config, path: str = "") -> None:
+    """Runs the rules between fields (`__post_init__`) of every dataclass in
+    a loaded tree, innermost first; raises ScenarioError("field 'PATH.f': why")."""
+    if isinstance(config, list):
+        for i, item in enumerate(config):
+            check_rules(item, f"{path}[{i}]")
         return
-    if not Path(name).is_file():
-        raise ScenarioError(
-            f"{where}: {name!r} is neither a shipped library ({', '.join(LIBRARIES)}) "
-            "nor a library file"
-        )
+    if not dataclasses.is_dataclass(config):
+        return
+    for f in dataclasses.fields(config):
+        check_rules(getattr(config, f.name), f"{path}.{f.name}" if path else f.name)
+    post_init = getattr(config, "__post_init__", None)
+    if post_init is None:
+        return
     try:
-        read_library(name)
-    except GaitLibraryError as e:
-        raise ScenarioError(f"{where}: {e}") from None
-
-
-def check_reversals(controller: ControllerConfig) -> None:
-    """Raises ScenarioError("field 'controller.reversal_…': why") when the
-    reversals' shaping has a cap without a dwell or a dwell without a cap."""
-    torque, dwell = controller.reversal_torque_Nm, controller.reversal_dwell_s
-    if torque > 0 and dwell == 0:
-        raise ScenarioError(
-            "field 'controller.reversal_dwell_s': needs > 0 with reversal_torque_Nm > 0 "
-            "(how long a reversed command is held at the cap, s)"
-        )
-    if dwell > 0 and torque == 0:
-        raise ScenarioError(
-            "field 'controller.reversal_torque_Nm': needs > 0 with reversal_dwell_s > 0 "
-            "(the cap on a reversed command, N·m; both 0 leave reversals alone)"
-        )
+        post_init()
+    except FieldError as e:
+        field = f"{path}.{e.field}" if path else e.field
+        raise ScenarioError(f"field '{field}': {e.why}") from None
 
 
 def load_scenario(filename=None, *, data=None, schema=Scenario):
@@ -475,11 +451,8 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             result = yaml_load_typed(schema=schema, data=text, defaults=result)
         except (RuntimeError, ValueError) as e:  # what the check did not catch
             raise ScenarioError(f"{name}: {e}") from None
-    if isinstance(result, Scenario):
-        try:
-            actuators.check_actuators(result.plant)
-            actuators.check_drive_loop(result)
-            check_reversals(result.controller)
-        except ScenarioError as e:
-            raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
+    try:
+        check_rules(result)
+    except ScenarioError as e:
+        raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
     return result

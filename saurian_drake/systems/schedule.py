@@ -21,6 +21,8 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, Saturation
 
+from saurian_drake.systems.fields import non_negative, positive
+
 # A step has settled to its target within this (m).
 SETTLED_TOLERANCE_M = 0.005
 
@@ -31,9 +33,9 @@ class StepLengthChange:
 
     # Completed support-leg exchanges after which the target changes (0: from
     # the start); strictly increasing along the schedule.
-    after_step: int = 0
+    after_step: int = non_negative(0)
     # The new target sl_d (m), within the gait library's range.
-    step_length_m: float = 0.15
+    step_length_m: float = positive(0.15)
 
 
 def step_length_targets(step_length_m: float, schedule, step_count) -> np.ndarray:

@@ -1,7 +1,11 @@
 """The Saurian station: the robot behind the ports every controller uses.
 
-`MakeSaurianStation(scenario)` builds the simulated station, a Diagram around
-a discrete MultibodyPlant with point contact on the scenario's terrain.
+`MakeSaurianStation(scenario)` builds the station of the world the
+scenario declares (`scenario.station`): `!Simulated` (the default), a Diagram
+around a discrete MultibodyPlant with point contact on the scenario's
+terrain; `!Rigid`, the pinned model with rigid impacts (`rigid`); or
+`!CanHardware`, the robot over CAN (`hardware.station`). The configs of the
+simulated robot (`PlantConfig`: its masses, contact and drives) live here.
 
 .. pydrake_system::
 
@@ -29,7 +33,8 @@ slow for every tick, where the controller splits `generalized_contact_forces`
 itself (`contact_sensing` says how).
 """
 
-from __future__ import annotations
+import dataclasses
+import typing
 
 import numpy as np
 from pydrake.geometry import (
@@ -39,33 +44,82 @@ from pydrake.geometry import (
     RoleAssign,
 )
 from pydrake.multibody.plant import (
-    AddMultibodyPlantSceneGraph,
+    AddMultibodyPlant,
     ContactResults,
     CoulombFriction,
-    DiscreteContactApproximation,
     MultibodyPlant,
 )
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
 from saurian_drake.model.robot import (
     FOOT_BODIES,
+    FRICTION_COEFFICIENT,
     STATION_JOINTS,
     CoordinateMap,
+    ModelParameters,
     add_saurian,
     foot_sphere,
 )
-from saurian_drake.systems.actuators import add_drives, settle_drives
+from saurian_drake.systems.actuators import Actuators, add_drives, settle_drives
 from saurian_drake.systems.control.compound import ContactSensing
-from saurian_drake.systems.scenario import ContactParameters, Scenario
+from saurian_drake.systems.fields import listed, non_negative, positive
+from saurian_drake.systems.hardware.config import CanHardware
+from saurian_drake.systems.rigid import Rigid, make_rigid_station
 from saurian_drake.systems.terrain import add_terrain, make_profile
 
-_APPROXIMATIONS = {
-    "tamsi": DiscreteContactApproximation.kTamsi,
-    "sap": DiscreteContactApproximation.kSap,
-    "similar": DiscreteContactApproximation.kSimilar,
-    "lagged": DiscreteContactApproximation.kLagged,
-}
+if typing.TYPE_CHECKING:
+    from saurian_drake.systems.scenario import Scenario
+
+
+@dataclasses.dataclass
+class ContactParameters:
+    """Point contact between the robot and the terrain (effective values)."""
+
+    # Effective normal stiffness of a foot on the ground (N/m).
+    stiffness_N_per_m: float = positive(1.0e6)
+    # Hunt-Crossley dissipation (s/m).
+    dissipation_s_per_m: float = non_negative(20.0)
+    # Coulomb friction coefficient (static and dynamic).
+    friction: float = positive(FRICTION_COEFFICIENT)
+
+
+@dataclasses.dataclass
+class PlantConfig:
+    """The simulated robot: what it is, beside how Drake steps it.
+
+    A scenario's `plant`; Drake's MultibodyPlantConfig (`plant_config`: time
+    step, contact approximation) says how the plant steps. The rigid model
+    uses the masses only; a CAN scenario's emulator (and `saurian walk` on
+    it) simulates all of it.
+    """
+
+    # Masses and inertias of the simulated robot (the real one, in studies).
+    model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
+    contact: ContactParameters = dataclasses.field(default_factory=ContactParameters)
+    # The physical robot's imperfections (Sec. 6.5), all off by default.
+    actuators: Actuators = dataclasses.field(default_factory=Actuators)
+
+
+@dataclasses.dataclass
+class Simulated:
+    """The station's simulated world: the MultibodyPlant with point contact on
+    the terrain (`station: !Simulated {}`, the default), stepped as
+    `plant_config` says, the robot `plant` describes."""
+
+
+@dataclasses.dataclass
+class InitialState:
+    """The robot at rest at t = 0 (`saurian simulate`)."""
+
+    # Hip position along the walk (m).
+    hip_x_m: float = 0.0
+    # Height of the lowest foot above the terrain below it (m).
+    clearance_m: float = non_negative(0.0)
+    # Torso pitch q_T (rad).
+    torso_pitch_rad: float = 0.0
+    # Joint angles [h_l, h_r, k_l, k_r] (rad).
+    joints_rad: typing.List[float] = listed(lambda: [0.0, 0.0, 0.0, 0.0], lengths=(4,))
 
 
 def contact_properties(contact: ContactParameters, *, side_stiffness_factor=2.0):
@@ -146,8 +200,26 @@ def _assign_robot_contact(plant, scene_graph, instance, properties):
             )
 
 
-def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardware: bool = False):
-    """Builds the simulated station; returns it as a Diagram named "saurian_station".
+class SaurianStation(Diagram):
+    """A simulated station: the Diagram, and the world it was built for.
+
+    `world` is the scenario's declared station (Simulated or Rigid), which
+    `set_station_state` follows; `plant` is the MultibodyPlant (Simulated),
+    `walker` the RigidWalker (Rigid).
+    """
+
+    def __init__(self, builder: DiagramBuilder, world, *, plant=None, walker=None):
+        super().__init__()
+        builder.BuildInto(self)
+        self.world = world
+        self.plant = plant
+        self.walker = walker
+
+
+def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
+    """Builds the station of the world `scenario.station` declares; returns a
+    Diagram named "saurian_station" (simulated), "saurian_rigid_station" or
+    the CAN station.
 
     Ports (the module docstring has the full list): `actuation` in (4: [h_l,
     h_r, k_l, k_r], N·m); `measured_state` out (14: [hip_x, hip_z, q_T, h_l,
@@ -160,25 +232,27 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
     (`saurian_drake.systems.actuators`: drives, sensing, the boom) behind the same
     ports; `measured_state` is then what the encoders read.
 
-    With `hardware`, the robot over CAN instead (`hardware.station`), with
-    the ports `actuation` and `measured_state` only. With
-    `scenario.plant.kind == "rigid"` it is the pinned model with rigid
-    impacts (`rigid.RigidWalker`), with the same ports but for
-    `contact_results`, and no visualization.
+    `!CanHardware`: the robot over CAN (`hardware.station`), with the ports
+    `actuation` and `measured_state` only. `!Rigid`: the pinned model with
+    rigid impacts (`rigid.RigidWalker`), with the same ports but for
+    `contact_results`, and no visualization. To simulate a CAN scenario's
+    robot, build `scenario.simulated()`'s station.
     """
-    if hardware:
+    world = scenario.station
+    if isinstance(world, CanHardware):
+        # Imported here: python-can, the hardware branch's own dependency.
         from saurian_drake.systems.hardware.station import MakeCanHardwareStation
 
         return MakeCanHardwareStation(scenario, meshcat=meshcat)
-    if scenario.plant.kind == "rigid":
-        from saurian_drake.systems.rigid import make_rigid_station
-
-        return make_rigid_station(scenario)
+    if isinstance(world, Rigid):
+        builder, walker = make_rigid_station(scenario)
+        station = SaurianStation(builder, world, walker=walker)
+        station.set_name("saurian_rigid_station")
+        return station
     builder = DiagramBuilder()
     config = scenario.plant
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step_s)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
-    plant.set_discrete_contact_approximation(_APPROXIMATIONS[config.discrete_contact_approximation])
     instance = add_saurian(plant, config.model)
     drives = add_drives(plant, instance, scenario)
     properties = contact_properties(config.contact)
@@ -230,24 +304,29 @@ def MakeSaurianStation(scenario: Scenario, meshcat: Meshcat | None = None, hardw
 
         add_visualization(builder, plant, scene_graph, meshcat, state.get_output_port())
 
-    station = builder.Build()
+    station = SaurianStation(builder, world, plant=plant)
     station.set_name("saurian_station")
     return station
 
 
-def contact_sensing(scenario: Scenario) -> ContactSensing:
-    """Returns how the simulated station's `generalized_contact_forces` arise.
+def contact_sensing(scenario: "Scenario") -> ContactSensing | None:
+    """Returns how the station's `generalized_contact_forces` arise, or None
+    on CAN hardware (no foot forces are measured).
 
     The contact plant: forces on the URDF's foot spheres, of the discrete
     step that produced the state. The rigid model: point feet, at the state.
     """
-    if scenario.plant.kind == "rigid":
+    if isinstance(scenario.station, CanHardware):
+        return None
+    if isinstance(scenario.station, Rigid):
         return ContactSensing()
     radius, center = foot_sphere(scenario.plant.model)
     return ContactSensing(radius_m=radius, center_m=center, lagged=True)
 
 
-def set_station_state(station, station_context, q_station, v_station, stance=0) -> None:
+def set_station_state(
+    station: SaurianStation, station_context, q_station, v_station, stance=0
+) -> None:
     """Sets the simulated robot from station-order q (7) and v (7); returns None.
 
     q is [hip_x, hip_z, q_T, h_l, h_r, k_l, k_r] (m, m, then rad) and v its
@@ -257,8 +336,8 @@ def set_station_state(station, station_context, q_station, v_station, stance=0) 
     `stance` (0 left, 1 right) only matters for the rigid model, whose state
     is pinned at that foot.
     """
-    if station.HasSubsystemNamed("rigid_walker"):
-        walker = station.GetSubsystemByName("rigid_walker")
+    if isinstance(station.world, Rigid):
+        walker = station.walker
         walker.set_station_state(
             station.GetMutableSubsystemContext(walker, station_context),
             q_station,
@@ -266,7 +345,7 @@ def set_station_state(station, station_context, q_station, v_station, stance=0) 
             stance,
         )
         return
-    plant = station.GetSubsystemByName("plant")
+    plant = station.plant
     coordinates = CoordinateMap(plant)
     plant_context = station.GetMutableSubsystemContext(plant, station_context)
     plant.SetPositions(plant_context, coordinates.plant_q(q_station))

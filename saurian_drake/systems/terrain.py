@@ -1,4 +1,4 @@
-"""Terrain: a height profile z(x) built from the scenario, and its geometry.
+"""Terrain: its configs (a scenario's `terrain`), its height profile z(x) and its geometry.
 
 Every terrain is a sequence of straight segments (x0, z0) -> (x1, z1) along
 the walk; a stair is a jump between two level segments. Each segment becomes
@@ -6,18 +6,81 @@ one box welded to the world (collision and visual) whose top face is the
 segment, so the contact geometry and `height(x)` describe the same ground.
 """
 
-from __future__ import annotations
-
 import bisect
 import dataclasses
 import math
+import typing
 
 import numpy as np
 from pydrake.geometry import Box, ProximityProperties
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 
-from saurian_drake.systems.scenario import Flat, Rough, Slopes, Stairs, Terrain
+from saurian_drake.systems.fields import non_negative, positive
+
+
+@dataclasses.dataclass
+class Flat:
+    """Level ground at height 0."""
+
+
+@dataclasses.dataclass
+class Slope:
+    # Inclination (rad); positive is uphill in the walking direction.
+    angle_rad: float = 0.0
+    # Horizontal length of this slope (m).
+    length_m: float = positive(0.5)
+    # Height change at the start of this slope, a stair edge (m); + is up.
+    height_m: float = 0.0
+
+
+@dataclasses.dataclass
+class Slopes:
+    """Level ground until start_x_m, then the slopes in order, then level.
+
+    A slope may start with a height change (`height_m`), so one walk can have
+    both slopes and stairs.
+    """
+
+    segments: typing.List[Slope] = dataclasses.field(default_factory=list)
+    # Where the first slope starts (m).
+    start_x_m: float = 0.5
+
+
+@dataclasses.dataclass
+class Step:
+    # Height change at the start of this step (m); positive is up.
+    height_m: float = 0.0
+    # Horizontal length of the step's tread (m).
+    length_m: float = positive(0.3)
+
+
+@dataclasses.dataclass
+class Stairs:
+    """Level ground until start_x_m, then steps up or down, then level."""
+
+    steps: typing.List[Step] = dataclasses.field(default_factory=list)
+    # Where the first height change is (m).
+    start_x_m: float = 0.5
+
+
+@dataclasses.dataclass
+class Rough:
+    """Seeded random ground: a piecewise-linear profile of random heights."""
+
+    # Seed of the random heights (the same seed gives the same ground).
+    seed: int = 0
+    # Heights are uniform in [-amplitude_m, amplitude_m].
+    amplitude_m: float = non_negative(0.005)
+    # Horizontal distance between the profile's vertices (m).
+    segment_length_m: float = positive(0.1)
+    # Where the rough part starts, and its length (m).
+    start_x_m: float = 0.5
+    length_m: float = positive(5.0)
+
+
+# A scenario's `terrain`, chosen by its tag: `!Flat {}`, `!Slopes {...}`, ...
+Terrain = typing.Union[Flat, Slopes, Stairs, Rough]
 
 # How far the ground extends behind the start and beyond the last feature (m).
 _BEHIND_M = 2.0

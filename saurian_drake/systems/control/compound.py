@@ -39,6 +39,7 @@ from saurian_drake.model.pinned import (
     theta_joint_acceleration_into,
     theta_rate,
 )
+from saurian_drake.systems.control.config import ControllerConfig
 from saurian_drake.systems.control.gpi import GPI_SCRATCH_SIZE, gpi_gains, gpi_torques_into
 from saurian_drake.systems.control.impact import ImpactDetectorConfig, landed
 from saurian_drake.systems.control.trajectory import (
@@ -47,7 +48,6 @@ from saurian_drake.systems.control.trajectory import (
     references_into,
     reset_step_length,
 )
-from saurian_drake.systems.scenario import ControllerConfig
 
 log = logging.getLogger(__name__)
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from saurian_drake.model.jit import jit
 from saurian_drake.model.pinned import foot_motion
+from saurian_drake.systems.fields import NON_NEGATIVE, POSITIVE, require
 
 
 @dataclasses.dataclass
@@ -33,6 +34,10 @@ class ImpactDetectorConfig:
     contact_force_N: float = 5.0
     # Height above the terrain that counts as touching, by kinematics (m).
     height_tolerance_m: float = 0.001
+
+    def __post_init__(self):
+        require(self, POSITIVE, "min_swing_time_s", "contact_force_N")
+        require(self, NON_NEGATIVE, "min_step_length_m", "height_tolerance_m")
 
     def as_array(self) -> np.ndarray:
         return np.array(dataclasses.astuple(self), dtype=float)

@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from saurian_drake.model.jit import jit
+from saurian_drake.systems.fields import NON_NEGATIVE, POSITIVE, require
 
 
 @dataclasses.dataclass
@@ -62,6 +63,10 @@ class TrajectoryConfig:
     # Over this much Θ past Θ⁻ the surfaces' curvature fades to zero (rad),
     # so that q̈_d and its rate are continuous there.
     curvature_fade_rad: float = 0.01
+
+    def __post_init__(self):
+        require(self, POSITIVE, "tau_sl_s", "k_tau_per_s", "curvature_fade_rad")
+        require(self, NON_NEGATIVE, "extend_rad")
 
     def as_array(self) -> np.ndarray:
         """[τ_sl, k_τ, extend_rad, curvature_fade_rad], as `references` takes it."""

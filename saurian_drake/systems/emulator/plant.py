@@ -96,7 +96,7 @@ class Plant:
         from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 
         self.period_s = scenario.controller.period_s
-        self.station = MakeSaurianStation(scenario)
+        self.station = MakeSaurianStation(scenario.simulated())
         self.simulator = Simulator(self.station)
         self.context = self.simulator.get_mutable_context()
         q, v = (

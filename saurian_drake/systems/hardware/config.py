@@ -1,7 +1,8 @@
-"""The scenario's description of the robot over CAN (`Scenario.hardware`).
+"""The scenario's description of the robot over CAN (`station: !CanHardware {...}`).
 
 Plain dataclasses with a default for every field, loaded with
-`yaml_load_typed` as part of the scenario. Joint and motor sides are related
+`yaml_load_typed` as part of the scenario; `CanHardware` is the CAN branch
+of the scenario's station (`systems.scenario.Station`). Joint and motor sides are related
 per drive by
 
     joint angle  = direction * motor position / gear_ratio + zero_offset_rad
@@ -18,6 +19,7 @@ import os
 import typing
 
 from saurian_drake.errors import ScenarioError
+from saurian_drake.systems.fields import non_negative, positive
 
 # The station's actuation order; drives are named by these.
 JOINTS = ("h_l", "h_r", "k_l", "k_r")
@@ -38,9 +40,9 @@ class DriveRanges:
         default_factory=lambda: [-25.64, 25.64]
     )
     # Stiffness range [lo, hi] of the 12-bit field (N·m/rad).
-    kp_Nm_per_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 500.0])
+    kp_Nm_per_rad: typing.List[float] = non_negative(factory=lambda: [0.0, 500.0])
     # Damping range [lo, hi] of the 12-bit field (N·m·s/rad).
-    kd_Nms_per_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [0.0, 5.0])
+    kd_Nms_per_rad: typing.List[float] = non_negative(factory=lambda: [0.0, 5.0])
     # Torque range [lo, hi] of the 12-bit fields, command and reply (N·m).
     torque_Nm: typing.List[float] = dataclasses.field(default_factory=lambda: [-18.0, 18.0])
 
@@ -58,7 +60,7 @@ class Drive:
     # +1 or -1: the sign between motor and joint rotation.
     direction: int = 1
     # Motor turns per joint turn.
-    gear_ratio: float = 1.0
+    gear_ratio: float = positive(1.0)
     # Joint angle at motor position zero (rad).
     zero_offset_rad: float = 0.0
     # Joint angles [lo, hi] beyond which the run stops (rad).
@@ -99,7 +101,7 @@ class BoomNode:
     # Its standard CAN id.
     frame_id: int = 0x0B0
     # How often it broadcasts (s); for the bus budget and the emulator.
-    period_s: float = 1.0e-3
+    period_s: float = positive(1.0e-3)
     # Cutoff of the low-pass filter on its difference quotients, the rates (Hz).
     rate_cutoff_Hz: float = 60.0
 
@@ -164,7 +166,7 @@ class DelayReplies:
 
     joint: str = ""
     # Wall-clock delay of every reply (s).
-    delay_s: float = 0.1
+    delay_s: float = non_negative(0.1)
     # Emulated time the fault starts (s).
     start_s: float = 0.0
 
@@ -298,7 +300,12 @@ class Emulation:
 
 @dataclasses.dataclass
 class CanHardware:
-    """The robot over CAN: buses, drives, boom node, watchdog and capture."""
+    """The robot over CAN: buses, drives, boom node, watchdog and capture.
+
+    A scenario's `station: !CanHardware {...}`: `saurian hardware` runs the
+    walk on it, and the scenario's `plant` is the robot its emulator (and
+    `saurian walk`) simulates.
+    """
 
     # The buses, with the drives split between them.
     buses: typing.List[CanBus] = dataclasses.field(default_factory=lambda: [CanBus()])
@@ -328,13 +335,13 @@ def _range_ok(values) -> bool:
 
 
 def check_hardware(config: CanHardware, *, period_s: float) -> None:
-    """Raises ScenarioError naming the first inconsistent `hardware` field.
+    """Raises ScenarioError naming the first inconsistent field of the station.
 
     `period_s` is the control period (`controller.period_s`).
     """
 
     def bad(field, why):
-        raise ScenarioError(f"field 'hardware.{field}': {why}")
+        raise ScenarioError(f"field 'station.{field}': {why}")
 
     if not config.buses:
         bad("buses", "needs at least one bus")

@@ -1,0 +1,101 @@
+"""The controller's and the gait's configs: a scenario's `controller` and `gait`.
+
+Plain dataclasses with a default for every field (loaded with
+`yaml_load_typed` as part of the scenario); the rules on a field sit in its
+metadata (`systems.fields`), the rules between fields in `__post_init__`.
+"""
+
+import dataclasses
+import typing
+from pathlib import Path
+
+from saurian_drake.errors import FieldError
+from saurian_drake.gaits.library import LIBRARIES, GaitLibraryError, read_library
+from saurian_drake.model.robot import TORQUE_LIMIT_NM, ModelParameters
+from saurian_drake.systems.control.impact import ImpactDetectorConfig
+from saurian_drake.systems.control.trajectory import TrajectoryConfig
+from saurian_drake.systems.fields import NEGATIVE, checked, listed, non_negative, positive
+from saurian_drake.systems.schedule import StepLengthChange
+
+
+@dataclasses.dataclass
+class ControllerConfig:
+    """The GPI controller (Sec. 3) and its sampling."""
+
+    # Closed-loop roots of the dominant polynomial (33) (1/s), Sec. 6.
+    roots: typing.List[float] = listed(
+        lambda: [-40.0, -50.0, -60.0, -65.0, -70.0, -75.0], sign=NEGATIVE, lengths=(6,)
+    )
+    # Sampling period of the controller, generator and detector (s).
+    period_s: float = positive(1.0e-3)
+    # Torque saturation of every joint (N·m), eq. (52).
+    torque_limit_Nm: float = positive(TORQUE_LIMIT_NM)
+    # The controller's own model (feedback linearization, z⁻); it stays
+    # nominal when the simulated robot's masses change.
+    internal_model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
+    # The drives' reflected inertia G²·J its model adds on each joint
+    # (kg·m²; `plant.actuators`); 0 is the paper's model, without rotors.
+    reflected_inertia_kg_m2: float = non_negative(0.0)
+    # The MIT command's kd, joint side (N·m·s/rad): each drive then closes
+    # τ = τ_GPI + kd·(q̇_tick - q̇_motor) on its own encoder at its own rate
+    # (each plant step in simulation), q̇_tick the rates the controller
+    # measured at its latest tick; 0 sends pure torque commands, the
+    # paper's controller. To the controller the loop is an inertia of about
+    # kd·1.5 ms a joint, which its model may add (reflected_inertia_kg_m2).
+    drive_damping_Nms_per_rad: float = non_negative(0.0)
+    # Torque reversals through a backlashed drive (0, the default: off).
+    # When a joint's command changes sign, its magnitude is held at most
+    # this (N·m) for `reversal_dwell_s`, so that the rotor crosses the play
+    # slowly and meets the other flank softly; a rotor of J kg·m² crosses a
+    # play b under a torque τ in about sqrt(2·b·J/τ) with the link at rest.
+    # Both or neither are set.
+    reversal_torque_Nm: float = non_negative(0.0)
+    reversal_dwell_s: float = non_negative(0.0)
+
+    def __post_init__(self):
+        torque, dwell = self.reversal_torque_Nm, self.reversal_dwell_s
+        if torque > 0 and dwell == 0:
+            raise FieldError(
+                "reversal_dwell_s",
+                "needs > 0 with reversal_torque_Nm > 0 "
+                "(how long a reversed command is held at the cap, s)",
+            )
+        if dwell > 0 and torque == 0:
+            raise FieldError(
+                "reversal_torque_Nm",
+                "needs > 0 with reversal_dwell_s > 0 "
+                "(the cap on a reversed command, N·m; both 0 leave reversals alone)",
+            )
+
+
+def library_problem(name: str) -> str | None:
+    """Why `name` is neither a shipped gait library's name nor a readable
+    library file, or None."""
+    if name in LIBRARIES:
+        return None
+    if not Path(name).is_file():
+        return f"{name!r} is neither a shipped library ({', '.join(LIBRARIES)}) nor a library file"
+    try:
+        read_library(name)
+    except GaitLibraryError as e:
+        return str(e)
+    return None
+
+
+@dataclasses.dataclass
+class GaitConfig:
+    """The adaptive trajectory generator (Sec. 5.3)."""
+
+    # Target step length sl_d (m), within the gait library's range.
+    step_length_m: float = positive(0.15)
+    # The gait whose fixed point starts the walk (m).
+    initial_step_length_m: float = positive(0.15)
+    # The gait library: a shipped one, `efficient` (the least effort, 0.31-
+    # 0.37 m/s) or `paper` (every gait at the paper's 0.42 m/s), or a library
+    # file (relative to the working directory) that `saurian design-gaits` wrote.
+    library: str = checked("efficient", library_problem)
+    # Changes of the target during the walk, e.g. [{after_step: 8,
+    # step_length_m: 0.19}]: after that many completed steps sl_d becomes it.
+    step_length_schedule: typing.List[StepLengthChange] = listed(list, increasing="after_step")
+    trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
+    detector: ImpactDetectorConfig = dataclasses.field(default_factory=ImpactDetectorConfig)
