@@ -479,8 +479,8 @@ def test_the_can_emulator_is_the_physical_robot(tmp_path):
     # The emulator's robot is the station's, which the boom and the drives
     # slow (0.394 against 0.415 m/s for the ideal robot on the same gaits
     # over three steps).
-    direct = walk(scenario=scenario, steps=3).metrics["mean_speed_mps"]
-    ideal_scenario = hil_scenario()
+    direct = walk(scenario=scenario.simulated(), steps=3).metrics["mean_speed_mps"]
+    ideal_scenario = hil_scenario().simulated()
     ideal_scenario.gait = physical.gait
     ideal = walk(scenario=ideal_scenario, steps=3).metrics["mean_speed_mps"]
     assert hil.metrics["mean_speed_mps"] == pytest.approx(direct, rel=0.03)

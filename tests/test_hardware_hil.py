@@ -90,7 +90,7 @@ def assert_safe_stop_was_last(scenario, emulator, capture):
 
 @pytest.fixture(scope="module")
 def direct():
-    return walk(scenario=load_scenario(HIL), steps=STEPS)
+    return walk(scenario=load_scenario(HIL).simulated(), steps=STEPS)
 
 
 def test_hil_walks_like_the_direct_simulation(direct, tmp_path, capsys):

@@ -236,7 +236,7 @@ def delayed_walks():
     paper's, 6 steps each."""
     results = {}
     for roots in ("file", "paper"):
-        scenario = load_scenario(DIAGRAMS / "hil_realtime.yaml")
+        scenario = load_scenario(DIAGRAMS / "hil_realtime.yaml").simulated()
         scenario.plant.actuators.sensing.delay_periods = 2
         if roots == "paper":
             scenario.controller.roots = [-40.0, -50.0, -60.0, -65.0, -70.0, -75.0]
