@@ -111,7 +111,7 @@ def simulate(*, scenario: Scenario, duration_s: float | None = None) -> Tape:
     q, v = initial_state(scenario)
     set_station_state(station, station.GetMyMutableContextFromRoot(context), q, v)
 
-    plant = station.GetSubsystemByName("plant")
+    plant = station.plant
     plant_context = plant.GetMyContextFromRoot(context)
     deepest = [0.0]
 

@@ -261,7 +261,7 @@ class ClosedLoopMap:
         self._pristine = context.Clone()  # time, accuracy, state, parameters
         self._station = self._walking.station
         self._tick = self._walking.controller.GetSubsystemByName("detector_generator_gpi")
-        self._walker = self._station.GetSubsystemByName("rigid_walker") if self._rigid else None
+        self._walker = self._station.walker if self._rigid else None
         self._simulator.set_monitor(self._watch)
         self._result = None
         # The leads before the guard (s) whose steps' median is P(z⁻): on the

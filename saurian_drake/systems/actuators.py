@@ -596,7 +596,7 @@ class Drives:
 def settle_drives(station, station_context) -> None:
     """After the links' state is set: the rotors (if any) on the links, the
     measurement delay's memory (if any) full of the present measurement."""
-    plant = station.GetSubsystemByName("plant")
+    plant = station.plant
     plant_context = station.GetMutableSubsystemContext(plant, station_context)
     for name in ACTUATED_JOINTS:
         if plant.HasJointNamed(f"{name}_rotor"):
