@@ -1,7 +1,8 @@
 """The wheel carries every package, the robots' URDFs and the scenarios."""
 
-import tomllib
 from pathlib import Path
+
+import tomllib
 
 from saurian_drake.model.resources import scenario_path, urdf_path
 

@@ -91,7 +91,7 @@ class Plant:
 
     def __init__(self, scenario, initial_state=None):
         self.period_s = scenario.controller.period_s
-        self.station = MakeSaurianStation(scenario)
+        self.station = MakeSaurianStation(scenario.simulated())
         self.simulator = Simulator(self.station)
         self.context = self.simulator.get_mutable_context()
         q, v = (
