@@ -28,7 +28,8 @@ from saurian_drake.model.dynamics import (
     theta,
 )
 from saurian_drake.model.robot import ModelParameters
-from saurian_drake.systems.control.compound import CompoundController, ContactSensing
+from saurian_drake.systems.contact import ContactSensing
+from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.systems.control.impact import ImpactDetectorConfig
 from saurian_drake.systems.control.trajectory import TrajectoryConfig
 from saurian_drake.systems.scenario import ControllerConfig, Scenario, load_scenario

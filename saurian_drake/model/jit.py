@@ -6,14 +6,25 @@ cache. Every compiled function of the package is therefore declared with
 `jit` and cached under one stamp, a hash of all the files that hold compiled
 code (`COMPILED_SOURCES`): a change to any of them recompiles them all. The
 cache lives beside the generated kernels (`cache_dir()`), not in the package.
+
+A compiled function that closes over another robot's compiled functions (a
+control tick over one robot's kernels, `jit_keyed`) is cached under a key
+that names what it closes over: numba's own key hashes the closure's cells
+by pickle, and a compiled function pickles with a random per-process id, so
+it would never be found again.
+
+The compiled functions take their configs as numpy records (`record_dtype`,
+`fill_record`), the fields named as the config dataclasses name them.
 """
 
+import dataclasses
 import functools
 import hashlib
 import os
 from pathlib import Path
 
 import numba
+import numpy as np
 from numba.core import caching
 
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -40,14 +51,11 @@ def cache_dir() -> Path:
 
 @functools.lru_cache(maxsize=None)
 def sources_hash() -> str:
-    """Hash of the compiled sources and of the robot's kernels (the control
-    tick has them compiled in: a URDF change must recompile it too)."""
-    from saurian_drake.model.kernels import kernel_key
-
+    """Hash of the compiled sources. (A robot's kernels enter only the
+    functions compiled over them, cached by their key: `jit_keyed`.)"""
     digest = hashlib.sha256()
     for name in COMPILED_SOURCES:
         digest.update((_PACKAGE / name).read_bytes())
-    digest.update(kernel_key().encode())
     return digest.hexdigest()
 
 
@@ -79,3 +87,50 @@ if _PackageLocator not in caching.CacheImpl._locator_classes:
 # Compiled, cached, with numpy's floating-point semantics (no exceptions on
 # a division by zero: a NaN torque is caught and zeroed by the GPI).
 jit = numba.njit(cache=True, error_model="numpy")
+
+
+class _KeyedCache(caching.FunctionCache):
+    """A function's cache whose index names its closure by `key` (stable
+    across processes) instead of numba's pickle of the closure's cells."""
+
+    def __init__(self, py_func, key: str):
+        super().__init__(py_func)
+        self._key = key
+
+    def _index_key(self, sig, codegen):
+        code = hashlib.sha256(self._py_func.__code__.co_code).hexdigest()
+        return (sig, codegen.magic_tuple(), (code, self._key))
+
+
+def jit_keyed(py_func, key: str):
+    """`jit` for a closure over compiled functions that `key` names (for
+    example a robot's kernels, by their `kernel_key`): each closure compiles
+    on its own, numba freezing what it closes over, and is cached under the
+    key. (Replaces the dispatcher's cache: numba has no public hook for it.)"""
+    dispatcher = jit(py_func)
+    dispatcher._cache = _KeyedCache(py_func, key)
+    return dispatcher
+
+
+def record_dtype(config_class, *, align: bool = True) -> np.dtype:
+    """A numpy record of a config dataclass's fields, by name: float64, or
+    bool for a field annotated `bool`."""
+    fields = []
+    for field in dataclasses.fields(config_class):
+        kind = "?" if field.type in (bool, "bool") else "f8"
+        fields.append((field.name, kind))
+    return np.dtype(fields, align=align)
+
+
+def fill_record(record, config) -> None:
+    """Sets each field of the numpy record `record` from the attribute of
+    `config` of the same name."""
+    for name in record.dtype.names:
+        record[name] = getattr(config, name)
+
+
+def as_record(config, dtype: np.dtype | None = None):
+    """A config dataclass as a numpy record (a structured scalar) by name."""
+    record = np.zeros((), dtype or record_dtype(type(config)))
+    fill_record(record, config)
+    return record[()]

@@ -56,7 +56,7 @@ from saurian_drake.model.robot import (
     foot_sphere,
 )
 from saurian_drake.systems.actuators import add_drives, settle_drives
-from saurian_drake.systems.control.compound import ContactSensing
+from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.scenario import ContactParameters, Scenario
 from saurian_drake.systems.terrain import add_terrain, make_profile
 

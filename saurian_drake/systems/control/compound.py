@@ -18,7 +18,7 @@ One Python callback per tick is what a 1 kHz loop can afford (see the style
 note, item 11): the blocks are functions, not systems.
 """
 
-import dataclasses
+import functools
 import logging
 import math
 import time
@@ -28,7 +28,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Leaf
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
 from saurian_drake.model import kernels
-from saurian_drake.model.jit import cache_dir, jit
+from saurian_drake.model.jit import cache_dir, fill_record, jit, jit_keyed, record_dtype
 from saurian_drake.model.pinned import (
     angular_momentum,
     foot_forces_into,
@@ -39,9 +39,11 @@ from saurian_drake.model.pinned import (
     theta_joint_acceleration_into,
     theta_rate,
 )
+from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.control.gpi import GPI_SCRATCH_SIZE, gpi_gains, gpi_torques_into
-from saurian_drake.systems.control.impact import ImpactDetectorConfig, landed
+from saurian_drake.systems.control.impact import DETECTOR_RECORD, ImpactDetectorConfig, landed
 from saurian_drake.systems.control.trajectory import (
+    GENERATOR_RECORD,
     SurfaceArrays,
     TrajectoryConfig,
     references_into,
@@ -58,97 +60,103 @@ STAGES = (
     ("GpiController", "Sec. 3"),
 )
 
-# The outputs (one vector, split into ports by `OUTPUT_PORTS`).
-PHASE = slice(0, 3)  # [stance 0 left / 1 right, t of the last exchange s, steps]
-ACTUATION = slice(3, 7)  # [h_l, h_r, k_l, k_r], N·m
-REFERENCES = slice(7, 19)  # q_d, q̇_d, q̈_d of [h_l, h_r, k_l, k_r]
-SL_R = 19  # sl_r, m
-LAST_STEP = slice(20, 25)  # the last exchange, `impact.STEP_RECORD_FIELDS`
-FOOT_FORCES = slice(25, 29)  # [F_x, F_z] left, right, N (NaN unmeasured)
-TRACKING_ERROR = slice(29, 33)  # q - q_d of [h_l, h_r, k_l, k_r] at the tick, rad
-OUTPUTS_SIZE = 33
-OUTPUT_PORTS = (
-    ("gait_phase", PHASE),
-    ("actuation", ACTUATION),
-    ("references", REFERENCES),
-    ("step_length_reference", slice(SL_R, SL_R + 1)),
-    ("last_step", LAST_STEP),
-    ("foot_forces", FOOT_FORCES),
-    ("tracking_error", TRACKING_ERROR),
-)
-# The memory between ticks.
-INTEGRATORS = slice(0, 20)  # GPI: 5 x 4, row-major (see gpi.gpi_command)
-Q_PLUS = slice(20, 24)  # generator: joints after the exchange (role order)
-V_PLUS = slice(24, 28)  # ... and their rates, from the impact map
-T0 = 28  # ... time of the exchange (s); NaN before the first tick
-PREVIOUS_STATE = slice(29, 43)  # the measured state one sample ago
-PREVIOUS_TERMS = slice(43, 43 + kernels.TERMS_SIZE)  # the kernels' there
-# ... the sign of each joint's latest command (0 before its first) and when
-# it last changed (s), station order, for the reversals' shaping.
-REVERSAL_SIGN = slice(PREVIOUS_TERMS.stop, PREVIOUS_TERMS.stop + 4)
-REVERSAL_TIME = slice(REVERSAL_SIGN.stop, REVERSAL_SIGN.stop + 4)
-MEMORY_SIZE = REVERSAL_TIME.stop
-
-# Layout of the tick's workspace, its one vector besides the inputs and the
-# state (each array argument of a compiled call costs its own allocation):
-# the parameters, ...
-_DETECTOR = slice(0, 4)
-_GENERATOR = slice(4, 8)
-_GAINS = slice(8, 14)
-_PERIOD, _LIMIT, _RADIUS, _CENTER, _DECAY = 14, 15, 16, 17, 18
-_ROTOR = 19  # the drives' reflected inertia G²·J in the model (kg·m²)
-_HAS_FORCES, _LAGGED = 20, 21  # 1.0 or 0.0: `ContactSensing` given, and its `lagged`
-_SURFACE_SHAPE = slice(22, 24)  # (n, m) of `SurfaceArrays.coefficients` (4 x n x m)
-_RANGE_TERMS, _SEGMENT_COUNT = 24, 25  # columns of theta_range, rows of the terrain's
-_REVERSAL_TORQUE, _REVERSAL_DWELL = 26, 27  # `shape_reversals` (0: off), N·m and s
-_LINK_SCALES = slice(28, 28 + len(kernels.parameter_vector()))  # the kernels' p
-_SCALES = slice(_LINK_SCALES.stop, _LINK_SCALES.stop + 6)  # `SurfaceArrays.scales`
-_PARAMETERS_SIZE = _SCALES.stop
+# The tick's state, Drake's one discrete-state vector, as a record of float64
+# fields: the outputs (exported as ports of the same names, in this order),
+# then the memory between ticks. Compiled code views the vector as this
+# record (`x.view(STATE)[0]`); Python code may too.
+OUTPUTS = np.dtype([
+    ("gait_phase", "f8", 3),  # [stance 0 left / 1 right, t of the last exchange s, steps]
+    ("actuation", "f8", 4),  # [h_l, h_r, k_l, k_r], N·m
+    ("references", "f8", 12),  # q_d, q̇_d, q̈_d of [h_l, h_r, k_l, k_r]
+    ("step_length_reference", "f8"),  # sl_r, m
+    ("last_step", "f8", 5),  # the last exchange, `impact.STEP_RECORD_FIELDS`
+    ("foot_forces", "f8", 4),  # [F_x, F_z] left, right, N (NaN unmeasured)
+    ("tracking_error", "f8", 4),  # q - q_d of [h_l, h_r, k_l, k_r] at the tick, rad
+])  # fmt: skip
+MEMORY = np.dtype([
+    ("integrators", "f8", (5, 4)),  # GPI: see gpi.gpi_command
+    ("q_plus", "f8", 4),  # generator: joints after the exchange (role order)
+    ("v_plus", "f8", 4),  # ... and their rates, from the impact map
+    ("t0", "f8"),  # ... time of the exchange (s); NaN before the first tick
+    ("previous_state", "f8", 14),  # the measured state one sample ago
+    ("previous_terms", "f8", kernels.TERMS_SIZE),  # the kernels' there
+    # The sign of each joint's latest command (0 before its first) and when
+    # it last changed (s), station order, for the reversals' shaping.
+    ("reversal_sign", "f8", 4),
+    ("reversal_time", "f8", 4),
+])  # fmt: skip
+STATE = np.dtype([("outputs", OUTPUTS), ("memory", MEMORY)])
 
 
-def _scratch(*sizes):
-    """Consecutive slices of the given sizes after the parameters."""
-    start = _PARAMETERS_SIZE
-    slices = []
-    for size in sizes:
-        slices.append(slice(start, start + size))
-        start += size
+def _slices(record: np.dtype) -> dict:
+    """Each field of a float64 record as the slice of the vector it views
+    (an index for a scalar field)."""
+    slices = {}
+    for name in record.names:
+        field, offset = record.fields[name][:2]
+        start, size = offset // 8, field.itemsize // 8
+        slices[name] = start if field.shape == () else slice(start, start + size)
     return slices
 
 
-# ... scratch that the tick's functions write into instead of allocating
-# (its contents between ticks mean nothing), ...
-(_TERMS, _BIAS, _CONTACT_A, _CONTACT_N, _MT, _D, _G, _JOINTS, _THETA_ROW, _REFERENCES, _JET,
- _GPI, _U) = _scratch(kernels.TERMS_SIZE, kernels.BIAS_SIZE, 28, 16, 35, 25, 5, 4, 4, 16, 24,
-                      GPI_SCRATCH_SIZE, 4)  # fmt: skip
-# ... and from here the surfaces' coefficients (4 x n x m), theta_range (2 x
-# columns), the terrain's segments (rows x 4), and the scratch of the
-# powers of Θ and sl (2 x 3 x n), see `_surfaces_and_terrain`.
-_VARIABLE = _U.stop
+# The outputs' parts as slices of the `outputs` vector, for its readers.
+_OUT = _slices(OUTPUTS)
+PHASE, ACTUATION, REFERENCES = _OUT["gait_phase"], _OUT["actuation"], _OUT["references"]
+SL_R, LAST_STEP = _OUT["step_length_reference"], _OUT["last_step"]
+FOOT_FORCES, TRACKING_ERROR = _OUT["foot_forces"], _OUT["tracking_error"]
+OUTPUTS_SIZE = OUTPUTS.itemsize // 8
+MEMORY_SIZE = MEMORY.itemsize // 8
+OUTPUT_PORTS = tuple(
+    (name, part if isinstance(part, slice) else slice(part, part + 1))
+    for name, part in _OUT.items()
+)
 
-
-@dataclasses.dataclass(frozen=True)
-class ContactSensing:
-    """How a station's `generalized_contact_forces` arise, for the feet's split.
-
-    Each foot is a sphere of `radius_m` whose centre is `center_m` above the
-    foot frame along its +z axis (both 0: a point foot). `lagged`: the forces
-    are those of the plant step that produced the measured state (a discrete
-    plant), so they are split at the configuration one sample before.
-    """
-
-    radius_m: float = 0.0
-    center_m: float = 0.0
-    lagged: bool = False
+# The tick's parameters, a record built by name from the configs, ...
+PARAMETERS = np.dtype([
+    ("detector", DETECTOR_RECORD),  # ImpactDetectorConfig
+    ("generator", GENERATOR_RECORD),  # TrajectoryConfig
+    ("contact", record_dtype(ContactSensing)),  # how the feet's forces are split
+    ("gains", "f8", 6),  # GPI: gpi_gains of the controller's roots
+    # ... and these of ControllerConfig, by the same names:
+    ("period_s", "f8"),
+    ("torque_limit_Nm", "f8"),
+    ("reflected_inertia_kg_m2", "f8"),  # the drives' G²·J in the model
+    ("reversal_torque_Nm", "f8"),  # `shape_reversals` (0: off)
+    ("reversal_dwell_s", "f8"),
+    ("link_scales", "f8", len(kernels.parameter_vector())),  # the kernels' p
+    ("step_length_decay", "f8"),  # exp(-period / tau_sl), the transition (56)
+    ("surface_scales", "f8", 6),  # `SurfaceArrays.scales`
+    ("has_forces", "?"),  # `ContactSensing` given
+], align=True)  # fmt: skip
+# ... and the scratch that the tick's functions write into instead of
+# allocating (its contents between ticks mean nothing).
+SCRATCH = np.dtype([
+    ("terms", "f8", kernels.TERMS_SIZE),
+    ("bias", "f8", kernels.BIAS_SIZE),
+    ("contact_a", "f8", (7, 4)),
+    ("contact_n", "f8", (4, 4)),
+    ("mt", "f8", (7, 5)),
+    ("D", "f8", (5, 5)),
+    ("G", "f8", 5),
+    ("joints", "f8", 4),
+    ("theta_row", "f8", 4),
+    ("references", "f8", (4, 4)),
+    ("jet", "f8", (6, 4)),
+    ("gpi", "f8", GPI_SCRATCH_SIZE),
+    ("u", "f8", 4),
+], align=True)  # fmt: skip
+# The tick's workspace: one record (an array of one), besides the inputs, the
+# state and the arrays whose shapes vary (the surfaces', the terrain's).
+WORKSPACE = np.dtype([("parameters", PARAMETERS), ("scratch", SCRATCH)], align=True)
 
 
 @jit
-def _put(destination, start, source):
-    """destination[start : start + len(source)] = source, as a loop: an
-    array's slice assignment makes numba compile its shape-mismatch error
-    message (string formatting), seconds of a cold start."""
+def _copy(destination, source):
+    """destination[: len(source)] = source, as a loop: an array's slice
+    assignment makes numba compile its shape-mismatch error message (string
+    formatting), seconds of a cold start."""
     for i in range(len(source)):
-        destination[start + i] = source[i]
+        destination[i] = source[i]
 
 
 @jit
@@ -174,140 +182,115 @@ def shape_reversals(u, stance, t, signs, times, cap_Nm, dwell_s):
             u[i] = sign * min(abs(u[i]), cap_Nm)
 
 
-# The robot's kernels, which `control_tick` calls: bound (before its first
-# compilation) by the first ControlTick, see `_bind_kernels`.
-_mass_terms = _bias_terms = None
-
-
-def _bind_kernels() -> None:
-    """The robot's kernels, bound for `control_tick`."""
-    global _mass_terms, _bias_terms
-    module = kernels.load_kernels()
-    _mass_terms, _bias_terms = module.mass_terms, module.bias_terms
-
-
-@jit
-def model_terms(q, p, rotor_kg_m2):
+def model_terms(q, p, rotor_kg_m2, model_kernels=None) -> np.ndarray:
     """The kernels' mass terms at q (link scales p), with the drives'
     reflected inertia on each actuated joint's diagonal of M, as the plant's
-    `JointActuator` adds it."""
+    `JointActuator` adds it. `model_kernels`: the robot's
+    (`kernels.load_kernels`), by default the nominal URDF's."""
     terms = np.empty(kernels.TERMS_SIZE)
-    model_terms_into(q, p, rotor_kg_m2, terms)
+    (model_kernels or kernels.load_kernels()).mass_terms(q, p, terms)
+    _add_reflected_inertia(terms, rotor_kg_m2)
     return terms
 
 
 @jit
-def model_terms_into(q, p, rotor_kg_m2, terms):
-    """`model_terms` into `terms`."""
-    _mass_terms(q, p, terms)
+def _add_reflected_inertia(terms, rotor_kg_m2):
     for i in range(3, 7):
         terms[kernels.M.start + i * (kernels.NUM_V + 1)] += rotor_kg_m2
 
 
-@jit
-def _surfaces_and_terrain(w):
-    """Views of the workspace w past its fixed part: the surfaces'
-    coefficients, scales and theta_range, the terrain's segments, and the
-    scratch of the powers of Θ and sl (3 x n each)."""
-    n, m = int(w[_SURFACE_SHAPE.start]), int(w[_SURFACE_SHAPE.start + 1])
-    columns, rows = int(w[_RANGE_TERMS]), int(w[_SEGMENT_COUNT])
-    at = _VARIABLE
-    c = w[at : at + 4 * n * m].reshape(4, n, m)
-    at += 4 * n * m
-    theta_poly = w[at : at + 2 * columns].reshape(2, columns)
-    at += 2 * columns
-    segments = w[at : at + 4 * rows].reshape(rows, 4)
-    at += 4 * rows
-    theta_powers = w[at : at + 3 * n].reshape(3, n)
-    sl_powers = w[at + 3 * n : at + 6 * n].reshape(3, n)
-    return c, w[_SCALES], theta_poly, segments, theta_powers, sl_powers
+@functools.lru_cache(maxsize=None)
+def tick_function(model_kernels):
+    """`control_tick(t, inputs, x, workspace, coefficients, theta_range,
+    segments, powers)` compiled over one robot's kernels (a module of
+    `kernels.load_kernels`), cached by their key.
 
+    It evaluates the kernels at the measured state, with the workspace's link
+    scales, into the workspace's scratch, then runs `_tick`. numba freezes
+    the kernels into the compiled code, so each robot has its own tick.
+    """
+    mass_terms, bias_terms = model_kernels.mass_terms, model_kernels.bias_terms
 
-def _workspace(parameters, surfaces, segments) -> np.ndarray:
-    """The tick's workspace (see its layout above) from its parameters (up to
-    `_LINK_SCALES` set), the library's `SurfaceArrays` and the terrain's
-    segments ([x0, z0, x1, z1] rows)."""
-    c, theta_poly = surfaces.coefficients, surfaces.theta_range
-    if c.shape[0] != 4:
-        raise ValueError(f"surfaces for 4 joints, got {c.shape[0]}")
-    head = np.zeros(_VARIABLE)
-    head[:_PARAMETERS_SIZE] = parameters
-    head[_SURFACE_SHAPE] = c.shape[1:]
-    head[_RANGE_TERMS], head[_SEGMENT_COUNT] = theta_poly.shape[1], segments.shape[0]
-    head[_SCALES] = surfaces.scales
-    parts = [head, c.ravel(), theta_poly.ravel(), segments.ravel(), np.zeros(6 * c.shape[1])]
-    return np.concatenate(parts).astype(float)
+    def control_tick(t, inputs, x, workspace, coefficients, theta_range, segments, powers):
+        w = workspace[0]
+        p, terms, bias = w.parameters.link_scales, w.scratch.terms, w.scratch.bias
+        mass_terms(inputs, p, terms)
+        _add_reflected_inertia(terms, w.parameters.reflected_inertia_kg_m2)
+        bias_terms(inputs, inputs[7:14], p, bias)
+        _tick(t, inputs, x, workspace, coefficients, theta_range, segments, powers)
+
+    return jit_keyed(control_tick, model_kernels.KEY)
 
 
 @jit
-def control_tick(t, inputs, x, w):
-    """One control tick, in place on the state x (outputs, then memory).
+def _tick(t, inputs, x, workspace, c, theta_poly, segments, powers):
+    """One control tick, in place on the state x (a `STATE` vector), the
+    kernels' terms at the measured state already in the workspace's scratch.
 
     `inputs` is [measured state (14), generalized contact forces (7), target
-    step length]; `w` the tick's workspace (parameters, surfaces, terrain and
-    scratch, see `_workspace`). The kernels are evaluated here, at the
-    measured state with the workspace's link scales (one call of compiled
-    code a tick: a wrapper around it would cost its own link of every
-    callee, about 1 s of a cold start). Outside an exchange nothing is
-    allocated: the functions write into the workspace's scratch.
+    step length]; `workspace` the tick's parameters and scratch (a `WORKSPACE`
+    array of one); c (4 x n x m) and theta_poly (2 x columns) the surfaces'
+    (`SurfaceArrays`), segments the terrain's ([x0, z0, x1, z1] rows) and
+    powers (2 x 3 x n) the scratch of the powers of Θ and sl. Outside an
+    exchange nothing is allocated: the functions write into the scratch.
     """
-    c, scales, theta_poly, segments, theta_powers, sl_powers = _surfaces_and_terrain(w)
-    p = w[_LINK_SCALES]
-    terms = w[_TERMS]
-    model_terms_into(inputs, p, w[_ROTOR], terms)
-    bias = w[_BIAS]
-    _bias_terms(inputs, inputs[7:14], p, bias)
-    has_forces = w[_HAS_FORCES] != 0.0
+    w = workspace[0]
+    prm, scratch = w.parameters, w.scratch
+    state = x.view(STATE)[0]
+    out, memory = state.outputs, state.memory
+    scales = prm.surface_scales
+    theta_powers, sl_powers = powers[0], powers[1]
+    terms, bias = scratch.terms, scratch.bias
+    has_forces = prm.has_forces
     y, tau_c, sl_target = inputs[:14], inputs[14:21], inputs[21]
-    out, memory = x[:OUTPUTS_SIZE], x[OUTPUTS_SIZE:]
-    previous_y = memory[PREVIOUS_STATE]
-    previous_terms = memory[PREVIOUS_TERMS]
-    stance = int(round(out[0]))
-    forces = out[FOOT_FORCES]
+    previous_y = memory.previous_state
+    previous_terms = memory.previous_terms
+    phase = out.gait_phase
+    stance = int(round(phase[0]))
+    forces = out.foot_forces
     if has_forces:
-        contact_a = w[_CONTACT_A].reshape(7, 4)
-        contact_n = w[_CONTACT_N].reshape(4, 4)
-        if w[_LAGGED] != 0.0:
+        contact = prm.contact
+        if contact.lagged:
             foot_forces_into(
-                previous_terms, previous_y[:2], tau_c, w[_RADIUS], w[_CENTER], segments,
-                contact_a, contact_n, forces,
+                previous_terms, previous_y[:2], tau_c, contact.radius_m, contact.center_m,
+                segments, scratch.contact_a, scratch.contact_n, forces,
             )  # fmt: skip
         else:
-            foot_forces_into(terms, y[:2], tau_c, w[_RADIUS], w[_CENTER], segments, contact_a,
-                             contact_n, forces)  # fmt: skip
+            foot_forces_into(terms, y[:2], tau_c, contact.radius_m, contact.center_m, segments,
+                             scratch.contact_a, scratch.contact_n, forces)  # fmt: skip
     else:
         for i in range(4):
             forces[i] = np.nan
-    integrators = memory[INTEGRATORS].reshape(5, 4)
+    integrators = memory.integrators
 
     # 1. The impact detector.
-    exchange, step = landed(w[_DETECTOR], t, out[1], stance, terms, y, forces, has_forces)
-    if math.isnan(memory[T0]):
+    exchange, step = landed(prm.detector, t, phase[1], stance, terms, y, forces, has_forces)
+    if math.isnan(memory.t0):
         # The first tick starts the first step from what it measures: the
         # trend from the measured joints and rates, zero tracking error, so
         # nothing kicks. (The robot starts just after an exchange.)
         q_s = role_values(y[:7], stance)
-        _put(memory, Q_PLUS.start, q_s[:4])
-        _put(memory, V_PLUS.start, role_values(y[7:], stance)[:4])
-        memory[T0] = t
+        _copy(memory.q_plus, q_s[:4])
+        _copy(memory.v_plus, role_values(y[7:], stance)[:4])
+        memory.t0 = t
         integrators[:, :] = 0.0
     elif exchange:
         old = stance
         v_minus = previous_y[7:]
         theta_minus, _ = theta_rate(previous_terms, old, v_minus)
         eta_minus = angular_momentum(previous_terms, old, v_minus)
-        record = out[LAST_STEP]
+        record = out.last_step
         record[0], record[1], record[2], record[3], record[4] = (
             t,
             eta_minus,
             theta_minus,
             step,
-            t - out[1],
+            t - phase[1],
         )
         stance = 1 - old
-        out[0] = stance
-        out[1] = t
-        out[2] += 1
+        phase[0] = stance
+        phase[1] = t
+        phase[2] += 1
         # 2a. The generator's reset: the passive trend starts at the joints
         # measured now (positions do not jump) with the rates the internal
         # model's impact map predicts from the sample before (during a
@@ -315,53 +298,56 @@ def control_tick(t, inputs, x, w):
         _, v_s_plus, _ = impact_map(previous_terms, old, v_minus)
         q_s = role_values(y[:7], stance)
         theta_plus, _ = theta_rate(terms, stance, y[7:])
-        _put(memory, Q_PLUS.start, q_s[:4])
-        _put(memory, V_PLUS.start, v_s_plus[:4])
-        memory[T0] = t
-        out[SL_R] = reset_step_length(c, scales, theta_poly, theta_plus, q_s[:4])
+        _copy(memory.q_plus, q_s[:4])
+        _copy(memory.v_plus, v_s_plus[:4])
+        memory.t0 = t
+        out.step_length_reference = reset_step_length(c, scales, theta_poly, theta_plus, q_s[:4])
         integrators[:, :] = 0.0
 
     # 2b. The generator's references.
     theta, theta_dot = theta_rate(terms, stance, y[7:])
-    references = w[_REFERENCES].reshape(4, 4)
+    references = scratch.references
     references_into(
-        c, scales, theta_poly, w[_GENERATOR], theta, theta_dot, out[SL_R], sl_target,
-        t - memory[T0], memory[Q_PLUS], memory[V_PLUS], theta_powers, sl_powers,
-        w[_JET].reshape(6, 4), references,
+        c, scales, theta_poly, prm.generator, theta, theta_dot, out.step_length_reference,
+        sl_target, t - memory.t0, memory.q_plus, memory.v_plus, theta_powers, sl_powers,
+        scratch.jet, references,
     )  # fmt: skip
     q_d, v_d, a_d, theta_gain = references[0], references[1], references[2], references[3]
 
     # 3. The GPI controller, with the whole feed-forward q̈_d = a_d + ∂q_d/∂Θ Θ̈.
-    D, G = w[_D].reshape(5, 5), w[_G]
-    pinned_mass_gravity_into(terms, stance, w[_MT].reshape(7, 5), D, G)
-    joints = w[_JOINTS]
+    D, G = scratch.D, scratch.G
+    pinned_mass_gravity_into(terms, stance, scratch.mt, D, G)
+    joints = scratch.joints
     role_values_into(y[:7], stance, joints)
-    w_theta = w[_THETA_ROW]
+    w_theta = scratch.theta_row
     r_theta = theta_joint_acceleration_into(terms, bias, stance, y[7:], D, G, w_theta)
-    u = w[_U]
+    u = scratch.u
     theta_ddot = gpi_torques_into(
-        w[_GAINS], w[_PERIOD], w[_LIMIT], integrators, joints, q_d, a_d, theta_gain, w_theta,
-        r_theta, D, G, w[_GPI], u,
+        prm.gains, prm.period_s, prm.torque_limit_Nm, integrators, joints, q_d, a_d,
+        theta_gain, w_theta, r_theta, D, G, scratch.gpi, u,
     )  # fmt: skip
 
     # The reversals' shaping, after the GPI: its reconstructor integrates the
     # unshaped command, and sees the shaping as a disturbance it rejects.
-    if w[_REVERSAL_TORQUE] > 0.0:
-        shape_reversals(u, stance, t, memory[REVERSAL_SIGN], memory[REVERSAL_TIME],
-                        w[_REVERSAL_TORQUE], w[_REVERSAL_DWELL])  # fmt: skip
+    if prm.reversal_torque_Nm > 0.0:
+        shape_reversals(u, stance, t, memory.reversal_sign, memory.reversal_time,
+                        prm.reversal_torque_Nm, prm.reversal_dwell_s)  # fmt: skip
     # Role order -> station order ([h_l, h_r, k_l, k_r]).
+    actuation, station_references, error = out.actuation, out.references, out.tracking_error
     for i in range(4):
         j = i ^ stance  # the right leg in support swaps the legs' pairs
-        out[ACTUATION.start + j] = u[i]
-        out[REFERENCES.start + j] = q_d[i]
-        out[REFERENCES.start + 4 + j] = v_d[i]
-        out[REFERENCES.start + 8 + j] = a_d[i] + theta_gain[i] * theta_ddot
-        out[TRACKING_ERROR.start + j] = joints[i] - q_d[i]
+        actuation[j] = u[i]
+        station_references[j] = q_d[i]
+        station_references[4 + j] = v_d[i]
+        station_references[8 + j] = a_d[i] + theta_gain[i] * theta_ddot
+        error[j] = joints[i] - q_d[i]
     # The step-length transition (56), exact over the period.
-    if t > memory[T0]:
-        out[SL_R] = sl_target + (out[SL_R] - sl_target) * w[_DECAY]
-    _put(memory, PREVIOUS_STATE.start, y)
-    _put(memory, PREVIOUS_TERMS.start, terms)
+    if t > memory.t0:
+        out.step_length_reference = (
+            sl_target + (out.step_length_reference - sl_target) * prm.step_length_decay
+        )
+    _copy(memory.previous_state, y)
+    _copy(memory.previous_terms, terms)
 
 
 class ControlTick(LeafSystem):
@@ -374,41 +360,50 @@ class ControlTick(LeafSystem):
         - inputs (22: measured state 14, generalized contact forces 7 N and
           N·m, target step length 1 m)
         output_ports:
-        - state (the outputs, `OUTPUTS_SIZE`, then the memory, `MEMORY_SIZE`)
+        - state (a `STATE` vector: the outputs, `OUTPUTS_SIZE`, then the
+          memory, `MEMORY_SIZE`)
 
     One input and one state vector, so that a tick costs one port evaluation
-    and one call of compiled code (`control_tick`, the kernels included),
-    with one more array, the workspace of its parameters and scratch: the
+    and one call of compiled code (`tick_function(model_kernels)`, the
+    kernels included), with its workspace (a `WORKSPACE` record of its
+    parameters and scratch) and the surfaces' and terrain's arrays: the
     scratch is shared by every context of the system, which is safe as the
     compiled call holds the interpreter lock and reads only what it wrote.
+    `model_kernels` is the robot's compiled model (`kernels.load_kernels`
+    of its URDF; by default the nominal robot's).
     """
 
     def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
-                 terrain_segments, initial_state, initial_step_length_m):  # fmt: skip
+                 terrain_segments, initial_state, initial_step_length_m,
+                 model_kernels=None):  # fmt: skip
         super().__init__()
-        _bind_kernels()
+        self._kernels = model_kernels or kernels.load_kernels()
+        self._tick = tick_function(self._kernels)
         self._p = kernels.parameter_vector(controller.internal_model)
-        self._surfaces = SurfaceArrays.from_surfaces(library.surfaces)
-        self._segments = np.ascontiguousarray(terrain_segments, dtype=float)
-        self._has_forces = contact_sensing is not None
-        sensing = contact_sensing or ContactSensing()
-        self._lagged = bool(sensing.lagged)
-        parameters = np.zeros(_PARAMETERS_SIZE)
-        parameters[_DETECTOR] = detector.as_array()
-        parameters[_GENERATOR] = trajectory.as_array()
-        parameters[_GAINS] = gpi_gains(controller.roots)
-        parameters[_PERIOD] = controller.period_s
-        parameters[_LIMIT] = controller.torque_limit_Nm
-        parameters[_RADIUS] = sensing.radius_m
-        parameters[_CENTER] = sensing.center_m
-        parameters[_DECAY] = np.exp(-controller.period_s / trajectory.tau_sl_s)
-        parameters[_ROTOR] = controller.reflected_inertia_kg_m2
-        parameters[_REVERSAL_TORQUE] = controller.reversal_torque_Nm
-        parameters[_REVERSAL_DWELL] = controller.reversal_dwell_s
-        parameters[_HAS_FORCES] = float(self._has_forces)
-        parameters[_LAGGED] = float(self._lagged)
-        parameters[_LINK_SCALES] = self._p
-        self._workspace = _workspace(parameters, self._surfaces, self._segments)
+        surfaces = SurfaceArrays.from_surfaces(library.surfaces)
+        if surfaces.coefficients.shape[0] != 4:
+            raise ValueError(f"surfaces for 4 joints, got {surfaces.coefficients.shape[0]}")
+        self._workspace = np.zeros(1, WORKSPACE)
+        parameters = self._workspace[0]["parameters"]
+        fill_record(parameters["detector"], detector)
+        fill_record(parameters["generator"], trajectory)
+        fill_record(parameters["contact"], contact_sensing or ContactSensing())
+        parameters["has_forces"] = contact_sensing is not None
+        for name in ("period_s", "torque_limit_Nm", "reflected_inertia_kg_m2",
+                     "reversal_torque_Nm", "reversal_dwell_s"):  # fmt: skip
+            parameters[name] = getattr(controller, name)
+        parameters["gains"] = gpi_gains(controller.roots)
+        parameters["link_scales"] = self._p
+        parameters["step_length_decay"] = np.exp(-controller.period_s / trajectory.tau_sl_s)
+        parameters["surface_scales"] = surfaces.scales
+        # The arrays of `control_tick` after the state, whose shapes vary.
+        self._arguments = (
+            self._workspace,
+            surfaces.coefficients,
+            surfaces.theta_range,
+            np.ascontiguousarray(terrain_segments, dtype=float),
+            np.zeros((2, 3, surfaces.coefficients.shape[1])),
+        )
         y0 = np.zeros(14) if initial_state is None else np.asarray(initial_state, float)
         start = time.perf_counter()
         state = self.start_state(y0, initial_step_length_m)  # compiles, or loads, the tick
@@ -427,7 +422,7 @@ class ControlTick(LeafSystem):
         )
 
     def start_state(self, y, step_length_m: float, *, step_ends: bool = False) -> np.ndarray:
-        """The tick's state (outputs, then memory) for a start at y (14, station
+        """The tick's state (a `STATE` vector) for a start at y (14, station
         order), the left leg in support.
 
         By default the robot is just after an exchange: the first tick starts
@@ -441,30 +436,34 @@ class ControlTick(LeafSystem):
         the references at its posture.
         """
         y = np.asarray(y, float)
-        terms = model_terms(y[:7], self._p, self._workspace[_ROTOR])
-        state = np.zeros(OUTPUTS_SIZE + MEMORY_SIZE)
-        outputs, memory = state[:OUTPUTS_SIZE], state[OUTPUTS_SIZE:]
-        outputs[SL_R] = step_length_m
-        memory[PREVIOUS_STATE] = y
-        memory[PREVIOUS_TERMS] = terms
+        rotor = self._workspace[0]["parameters"]["reflected_inertia_kg_m2"]
+        terms = model_terms(y[:7], self._p, rotor, self._kernels)
+        state = np.zeros(STATE.itemsize // 8)
+        named = state.view(STATE)[0]
+        outputs, memory = named["outputs"], named["memory"]
+        outputs["step_length_reference"] = step_length_m
+        memory["previous_state"] = y
+        memory["previous_terms"] = terms
         if step_ends:  # the last exchange long ago (s)
-            memory[T0] = outputs[1] = -1.0
+            memory["t0"] = outputs["gait_phase"][1] = -1.0
         else:  # none yet: the first tick starts the step
-            memory[T0] = np.nan
+            memory["t0"] = np.nan
         warm = state.copy()
-        control_tick(0.0, np.concatenate([y, np.zeros(7), [step_length_m]]), warm, self._workspace)
-        outputs[ACTUATION] = warm[ACTUATION]
-        outputs[REFERENCES] = warm[REFERENCES]
-        outputs[FOOT_FORCES] = np.nan  # nothing measured yet
+        inputs = np.concatenate([y, np.zeros(7), [step_length_m]])
+        self._tick(0.0, inputs, warm, *self._arguments)
+        ticked = warm.view(STATE)[0]["outputs"]
+        outputs["actuation"] = ticked["actuation"]
+        outputs["references"] = ticked["references"]
+        outputs["foot_forces"] = np.nan  # nothing measured yet
         return state
 
     def _update(self, context, discrete_state):
         # Every Python call here costs about 0.3-1 µs: this is all of them.
-        control_tick(
+        self._tick(
             context.get_time(),
             self._inputs.Eval(context),
             discrete_state.get_mutable_value(0),
-            self._workspace,
+            *self._arguments,
         )
         return self._succeeded
 
@@ -504,7 +503,10 @@ class CompoundController(Diagram):
     forces into the feet's (None: no force is measured, as on the robot) and
     `terrain_segments` ([x0, z0, x1, z1] rows, m) where the ground is.
     `initial_state` (station order, 14) is where the robot starts, just
-    after an exchange with the left leg in support.
+    after an exchange with the left leg in support. `model_kernels` is the
+    compiled model of the robot the controller's internal model is
+    (`kernels.load_kernels(urdf)`; by default the nominal URDF's), whose
+    link scales are `controller.internal_model`.
     """
 
     def __init__(
@@ -518,6 +520,7 @@ class CompoundController(Diagram):
         terrain_segments=None,
         initial_state=None,
         initial_step_length_m: float | None = None,
+        model_kernels=None,
     ):
         super().__init__()
         builder = DiagramBuilder()
@@ -538,6 +541,7 @@ class CompoundController(Diagram):
                 initial_step_length_m=(
                     initial_step_length_m or float(np.mean(library.surfaces.step_length_range_m))
                 ),
+                model_kernels=model_kernels,
             ),
         )
         inputs = builder.AddNamedSystem("inputs", Multiplexer([14, 7, 1]))

@@ -14,9 +14,7 @@ very sample of the exchange.
 
 import dataclasses
 
-import numpy as np
-
-from saurian_drake.model.jit import jit
+from saurian_drake.model.jit import jit, record_dtype
 from saurian_drake.model.pinned import foot_motion
 
 
@@ -34,9 +32,9 @@ class ImpactDetectorConfig:
     # Height above the terrain that counts as touching, by kinematics (m).
     height_tolerance_m: float = 0.001
 
-    def as_array(self) -> np.ndarray:
-        return np.array(dataclasses.astuple(self), dtype=float)
 
+# `ImpactDetectorConfig` as `landed` takes it (`jit.as_record`).
+DETECTOR_RECORD = record_dtype(ImpactDetectorConfig)
 
 STEP_RECORD_FIELDS = ("time_s", "eta1_minus", "theta_minus", "step_length_m", "duration_s")
 
@@ -45,19 +43,20 @@ STEP_RECORD_FIELDS = ("time_s", "eta1_minus", "theta_minus", "step_length_m", "d
 def landed(config, t, t_last, stance, terms, y, forces, has_forces):
     """(exchange at this sample?, step length m) of the measured state y.
 
-    `terms` are the kernels' at y; `forces` the feet's [F_x, F_z] (4, N),
-    used when `has_forces` (contact onset), else the kinematic guard.
+    `config` is an `ImpactDetectorConfig` as a `DETECTOR_RECORD`; `terms`
+    are the kernels' at y; `forces` the feet's [F_x, F_z] (4, N), used when
+    `has_forces` (contact onset), else the kinematic guard.
     """
-    if t - t_last < config[0]:
+    if t - t_last < config.min_swing_time_s:
         return False, 0.0
     swing = 1 - stance
     x_swing, z_swing, _, zd_swing = foot_motion(terms, y, swing)
     x_stance, z_stance, _, _ = foot_motion(terms, y, stance)
     step = x_swing - x_stance
-    if step < config[1]:
+    if step < config.min_step_length_m:
         return False, step
     if has_forces:  # contact onset
-        return forces[2 * swing + 1] > config[2], step
+        return forces[2 * swing + 1] > config.contact_force_N, step
     # Kinematics only (no foot sensors): the guard of eq. (10), the ground
     # level with the stance foot.
-    return z_swing - z_stance <= config[3] and zd_swing < 0, step
+    return z_swing - z_stance <= config.height_tolerance_m and zd_swing < 0, step

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from saurian_drake.model.jit import jit
+from saurian_drake.model.jit import jit, record_dtype
 
 
 @dataclasses.dataclass
@@ -63,9 +63,9 @@ class TrajectoryConfig:
     # so that q̈_d and its rate are continuous there.
     curvature_fade_rad: float = 0.01
 
-    def as_array(self) -> np.ndarray:
-        """[τ_sl, k_τ, extend_rad, curvature_fade_rad], as `references` takes it."""
-        return np.array(dataclasses.astuple(self), dtype=float)
+
+# `TrajectoryConfig` as `references` takes it (`jit.as_record`).
+GENERATOR_RECORD = record_dtype(TrajectoryConfig)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -322,11 +322,12 @@ def references_into(c, scales, theta_poly, config, theta, theta_dot, sl, sl_targ
     of out (4 x 4); x, y and jet are `surface_jet_into`'s scratch.
 
     The references' second derivative is q̈_d = a_d + (∂q_d/∂Θ) Θ̈. `config`
-    is `TrajectoryConfig.as_array()`; Θ and Θ̇ are measured, sl is sl_r, τ the time
-    since the exchange, q_plus and v_plus the joints and their rates after it
-    (the passive trend's start).
+    is a `TrajectoryConfig` as a `GENERATOR_RECORD`; Θ and Θ̇ are measured, sl
+    is sl_r, τ the time since the exchange, q_plus and v_plus the joints and
+    their rates after it (the passive trend's start).
     """
-    tau_sl, k, extend, fade_length = config[0], config[1], config[2], config[3]
+    tau_sl, k = config.tau_sl_s, config.k_tau_per_s
+    extend, fade_length = config.extend_rad, config.curvature_fade_rad
     # Outside the gaits' range of Θ the surfaces are not extrapolated:
     # before Θ⁺ the references hold the posture at Θ⁺; past Θ⁻ they go
     # on from Θ⁻, the curvature fading, for `extend_rad`, then hold.
