@@ -90,7 +90,6 @@ def test_the_controllers_model_adds_the_plants_reflected_inertia():
         _station(f"plant: {{actuators: {{rotor_inertia_kg_m2: {rotor}, gear_ratio: {gear}}}}}")
     )
     plant_added = dut.CalcMassMatrix(context) - ideal.CalcMassMatrix(ideal_context)
-    compound._bind_kernels()
     p = kernels.parameter_vector()
     model_added = (
         compound.model_terms(Q_AIR, p, gear**2 * rotor) - compound.model_terms(Q_AIR, p, 0.0)

@@ -7,8 +7,11 @@ from scipy.optimize import minimize_scalar
 from saurian_drake.gaits.library import load_library
 from saurian_drake.model import kernels
 from saurian_drake.model.dynamics import pinned_model
+from saurian_drake.model.jit import as_record
+from saurian_drake.model.robot import urdf_text
+from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.control import compound
-from saurian_drake.systems.control.compound import CompoundController, ContactSensing
+from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.systems.control.impact import ImpactDetectorConfig, landed
 from saurian_drake.systems.control.trajectory import (
     SurfaceArrays,
@@ -128,7 +131,7 @@ def test_detector_exchanges_only_on_a_real_landing(t, ahead, force, exchanged):
     y = _landing_state(ahead)
     forces = np.zeros(4)
     forces[3] = force  # the right (swing) foot's normal force
-    config = ImpactDetectorConfig().as_array()
+    config = as_record(ImpactDetectorConfig())
     dut, step = landed(config, t, 0.0, 0, _terms(y), y, forces, True)
     assert dut == exchanged
     if t > 0.12:
@@ -141,7 +144,7 @@ def test_detector_exchanges_only_on_a_real_landing(t, ahead, force, exchanged):
 def test_detector_by_kinematics_without_foot_forces():
     # Right foot ahead on the ground, pitching forward: the foot goes down.
     y = _landing_state(True, v_s=np.array([0.0, 0.0, 0.0, 0.0, 1.0]))
-    config = ImpactDetectorConfig().as_array()
+    config = as_record(ImpactDetectorConfig())
     assert landed(config, 0.3, 0.0, 0, _terms(y), y, np.full(4, np.nan), False)[0]
     y = _landing_state(True, v_s=np.array([0.0, 0.0, 0.0, 0.0, -1.0]))  # foot going up
     assert not landed(config, 0.3, 0.0, 0, _terms(y), y, np.full(4, np.nan), False)[0]
@@ -151,7 +154,9 @@ def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
     library = load_library()
     s = SurfaceArrays.from_surfaces(library.surfaces)
     c, scales, poly = s.coefficients, s.scales, s.theta_range
-    config = np.array([0.05, 5.0, 0.1])  # tau_sl, k_tau, extend_rad
+    # No curvature fade: past Θ⁻ straight along the tangent (the fade has its own test).
+    config = as_record(TrajectoryConfig(tau_sl_s=0.05, k_tau_per_s=5.0, extend_rad=0.1,
+                                        curvature_fade_rad=0.0))  # fmt: skip
     lo, hi = theta_range(poly, scales, 0.15)
     rate = -1.0
 
@@ -259,6 +264,76 @@ def test_one_tick_at_an_exchange_swaps_the_legs_and_starts_on_the_measurement():
     assert np.all(np.abs(dut.GetOutputPort("actuation").Eval(context)) <= 5.0)
 
 
+def _one_tick(dut, y):
+    """The controller's tick state (a `compound.STATE` record) after one tick at y."""
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("measured_state").FixValue(context, y)
+    dut.GetInputPort("step_length").FixValue(context, [0.15])
+    tick = dut.GetSubsystemByName("detector_generator_gpi")
+    tick_context = tick.GetMyMutableContextFromRoot(context)
+    tick_context.SetDiscreteState(tick.EvalUniquePeriodicDiscreteUpdate(tick_context))
+    return tick_context.get_discrete_state(0).get_value().view(compound.STATE)[0].copy()
+
+
+def test_controllers_of_two_robots_in_one_process_each_run_their_own_model():
+    """Controllers of different robots (another URDF, longer shins; the
+    nominal one with a heavier torso) built one after the other in one
+    process: each tick evaluates its own robot's kernels at its own link
+    scales (numba freezes what a compiled function calls at its first
+    compilation: one shared tick would run the first robot's model)."""
+    from saurian_drake.model.robot import LinkScale, ModelParameters
+    from saurian_drake.systems.scenario import ControllerConfig
+
+    library = load_library()
+    longer = urdf_text().replace('xyz="0 0 -0.185"', 'xyz="0 0 -0.21"')
+    heavy = ModelParameters(torso=LinkScale(mass=1.5))
+    robots = {
+        "nominal": (kernels.load_kernels(), ModelParameters()),
+        "longer shins": (kernels.load_kernels(longer), ModelParameters()),
+        "heavier torso": (kernels.load_kernels(), heavy),
+    }
+    y = _landing_state(True, v_s=np.array([0.3, -0.5, 0.2, -1.0, 0.8]))
+    torques = {}
+    for name in ("nominal", "longer shins", "heavier torso", "nominal"):
+        module, model = robots[name]
+        dut = CompoundController(library, controller=ControllerConfig(internal_model=model),
+                                 initial_state=y, initial_step_length_m=0.15,
+                                 model_kernels=module)  # fmt: skip
+        state = _one_tick(dut, y)
+        expected = np.empty(kernels.TERMS_SIZE)
+        module.mass_terms(y[:7], kernels.parameter_vector(model), expected)
+        np.testing.assert_array_equal(state["memory"]["previous_terms"], expected)
+        torques.setdefault(name, state["outputs"]["actuation"])
+        np.testing.assert_array_equal(state["outputs"]["actuation"], torques[name])
+    assert np.abs(torques["longer shins"] - torques["nominal"]).max() > 1e-3
+    assert np.abs(torques["heavier torso"] - torques["nominal"]).max() > 1e-3
+
+
+def test_the_ticks_parameters_are_the_configs_by_name():
+    """The workspace's parameters record holds each config's fields under
+    their own names (no positional layout to get wrong)."""
+    from saurian_drake.systems.scenario import ControllerConfig
+
+    detector = ImpactDetectorConfig(min_swing_time_s=0.2, contact_force_N=7.0)
+    trajectory = TrajectoryConfig(extend_rad=0.2)
+    sensing = ContactSensing(radius_m=0.01, center_m=0.02, lagged=True)
+    controller = ControllerConfig(period_s=2e-3, reversal_torque_Nm=1.5)
+    dut = CompoundController(load_library(), controller=controller, detector=detector,
+                             trajectory=trajectory, contact_sensing=sensing)  # fmt: skip
+    tick = dut.GetSubsystemByName("detector_generator_gpi")
+    parameters = tick._workspace[0]["parameters"]
+    assert parameters["detector"]["min_swing_time_s"] == 0.2
+    assert parameters["detector"]["contact_force_N"] == 7.0
+    assert parameters["generator"]["extend_rad"] == 0.2
+    assert parameters["contact"]["center_m"] == 0.02 and parameters["contact"]["lagged"]
+    assert parameters["has_forces"]
+    assert parameters["period_s"] == 2e-3 and parameters["reversal_torque_Nm"] == 1.5
+    assert parameters["step_length_decay"] == np.exp(-2e-3 / 0.05)
+    assert not CompoundController(load_library()).GetSubsystemByName(
+        "detector_generator_gpi"
+    )._workspace[0]["parameters"]["has_forces"]
+
+
 def test_config_defaults_are_the_scenarios():
     from saurian_drake.systems.scenario import GaitConfig
 
@@ -282,7 +357,7 @@ def test_past_theta_minus_the_curvature_fades_and_q_ddot_stays_continuous():
     assert fade(0.0, length) == (0.0, 0.0, 1.0)
     library = load_library()
     s = SurfaceArrays.from_surfaces(library.surfaces)
-    config = TrajectoryConfig().as_array()
+    config = as_record(TrajectoryConfig())
     lo, _ = theta_range(s.theta_range, s.scales, 0.15)
     rate = -1.3
 

@@ -56,6 +56,7 @@ from saurian_drake.experiments.walk import (
 )
 from saurian_drake.gaits.library import load_library
 from saurian_drake.model import kernels
+from saurian_drake.model.jit import as_record
 from saurian_drake.model.pinned import (
     foot_forces,
     pinned_mass_gravity,
@@ -180,10 +181,10 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
         module.bias_terms(states[i, :7], states[i, 7:], p, bias[i])
     stance = logs["stance"].round().astype(int)
     forces = logs["foot_forces"].reshape(-1, 4)
-    detector = scenario.gait.detector.as_array()
+    detector = as_record(scenario.gait.detector)
     surfaces = SurfaceArrays.from_surfaces(library.surfaces)
     trajectory = scenario.gait.trajectory
-    generator = trajectory.as_array()
+    generator = as_record(trajectory)
     gains = gpi_gains(scenario.controller.roots)
     segments = np.array([[-1e3, 0.0, 1e3, 0.0]])
     tau_c = np.zeros(7)

@@ -16,6 +16,31 @@ feed-forward), each used by every block; those of the sample before are kept
 in the state for the impact map and z⁻.
 One Python callback per tick is what a 1 kHz loop can afford (see the style
 note, item 11): the blocks are functions, not systems.
+
+The tick's data are named records, numpy structured dtypes built from the
+configs by name (`jit.record_dtype`, `jit.fill_record`): `WORKSPACE` holds
+the `PARAMETERS` (the detector's, generator's and contact sensing's configs
+as nested records of their own fields; the controller's fields under their
+names; flags as bools) and the `SCRATCH`; `STATE`, the outputs then the
+memory, is Drake's one discrete-state vector, which compiled code views as
+that record (`x.view(STATE)[0]`), and whose output ports are its fields.
+Arrays whose shapes vary (the surfaces', the terrain's) are arguments of
+their own: in a dtype their shapes would make a new type, and a new
+compilation, per library and terrain. Why a dtype, measured on the 2-core
+machine of the bench (a call of an empty compiled function with the tick's
+t, inputs and state and then): one float vector, 0.16 µs; a record array
+and four arrays, 0.34 µs; a numba `structref` holding them, 0.49 µs (its
+proxy has no fast path in numba's argument typing); a `jitclass`, 0.46 µs,
+and a function that takes one never loads from numba's cache. The tick itself is about 5 µs of
+a 27 µs plant step.
+
+The robot's kernels are compiled into the tick (`tick_function`, one per
+kernels' module, `kernels.load_kernels(urdf)`): a closure over the module's
+`mass_terms` and `bias_terms`, which numba freezes at compilation, cached on
+disk under the kernels' key (`jit.jit_keyed`); the rest of the tick
+(`_tick`) is shared by every robot. A compiled function passed as an
+argument instead costs 3.8 µs a call to type, and never loads from numba's
+cache (it pickles with a random id per process).
 """
 
 import functools
