@@ -62,7 +62,7 @@ from saurian_drake.model.robot import (
     foot_sphere,
 )
 from saurian_drake.systems.actuators import Actuators, add_drives, settle_drives
-from saurian_drake.systems.control.compound import ContactSensing
+from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.fields import listed, non_negative, positive
 from saurian_drake.systems.hardware.config import CanHardware
 from saurian_drake.systems.rigid import Rigid, make_rigid_station
