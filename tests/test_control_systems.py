@@ -154,9 +154,11 @@ def test_generator_follows_the_surfaces_then_reaches_on_past_theta_minus():
     library = load_library()
     s = SurfaceArrays.from_surfaces(library.surfaces)
     c, scales, poly = s.coefficients, s.scales, s.theta_range
-    # No curvature fade: past Θ⁻ straight along the tangent (the fade has its own test).
-    config = as_record(TrajectoryConfig(tau_sl_s=0.05, k_tau_per_s=5.0, extend_rad=0.1,
-                                        curvature_fade_rad=0.0))  # fmt: skip
+    # No curvature fade: past Θ⁻ straight along the tangent (the fade has its
+    # own test). A scenario cannot ask for a fade of 0 (TrajectoryConfig
+    # refuses it), so the tick's record is given one directly.
+    config = as_record(TrajectoryConfig(tau_sl_s=0.05, k_tau_per_s=5.0, extend_rad=0.1))
+    config["curvature_fade_rad"] = 0.0
     lo, hi = theta_range(poly, scales, 0.15)
     rate = -1.0
 
@@ -312,12 +314,12 @@ def test_controllers_of_two_robots_in_one_process_each_run_their_own_model():
 def test_the_ticks_parameters_are_the_configs_by_name():
     """The workspace's parameters record holds each config's fields under
     their own names (no positional layout to get wrong)."""
-    from saurian_drake.systems.scenario import ControllerConfig
+    from saurian_drake.systems.control.config import ControllerConfig
 
     detector = ImpactDetectorConfig(min_swing_time_s=0.2, contact_force_N=7.0)
     trajectory = TrajectoryConfig(extend_rad=0.2)
     sensing = ContactSensing(radius_m=0.01, center_m=0.02, lagged=True)
-    controller = ControllerConfig(period_s=2e-3, reversal_torque_Nm=1.5)
+    controller = ControllerConfig(period_s=2e-3, reversal_torque_Nm=1.5, reversal_dwell_s=0.02)
     dut = CompoundController(load_library(), controller=controller, detector=detector,
                              trajectory=trajectory, contact_sensing=sensing)  # fmt: skip
     tick = dut.GetSubsystemByName("detector_generator_gpi")
