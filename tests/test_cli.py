@@ -24,6 +24,16 @@ from tests.test_scenario import DIAGRAMS
 
 # The package's `walk` is the function; the module is reached by name.
 walk_module = importlib.import_module("saurian_drake.experiments.walk")
+# `saurian walk`'s module, which binds `walk`, `scenario_stability` and `make_meshcat`.
+walk_command = importlib.import_module("saurian_drake.cli.walk")
+# Every module that binds the walk a command starts.
+WALK_CALLERS = (
+    walk_command,
+    importlib.import_module("saurian_drake.experiments.campaign"),
+    importlib.import_module("saurian_drake.experiments.report"),
+    importlib.import_module("saurian_drake.experiments.hardware_run"),
+    importlib.import_module("saurian_drake.experiments.bench"),
+)
 
 REPO = DIAGRAMS.parent
 
@@ -45,7 +55,8 @@ def no_simulation(monkeypatch):
     def refuse(**kwargs):
         raise AssertionError("a walk started despite the bad input")
 
-    monkeypatch.setattr(walk_module, "walk", refuse)
+    for module in WALK_CALLERS:
+        monkeypatch.setattr(module, "walk", refuse)
 
 
 @pytest.fixture(scope="module")
@@ -58,10 +69,8 @@ def short_walk():
 def replay(monkeypatch, short_walk):
     """`saurian walk` returns the short walk instead of simulating again, and
     leaves out the closed-loop Poincaré map (tests/test_stability.py has it)."""
-    from saurian_drake.experiments import stability
-
-    monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short_walk)
-    monkeypatch.setattr(stability, "scenario_stability", lambda scenario, library=None: None)
+    monkeypatch.setattr(walk_command, "walk", lambda **kwargs: short_walk)
+    monkeypatch.setattr(walk_command, "scenario_stability", lambda scenario, library=None: None)
     return short_walk
 
 
@@ -370,9 +379,7 @@ def test_record_without_meshcat_announces_no_live_url(tmp_path, capsys, replay, 
         def web_url(self):
             return "http://localhost:7000"
 
-    import saurian_drake.systems.visualization as visualization
-
-    monkeypatch.setattr(visualization, "make_meshcat", FakeMeshcat)
+    monkeypatch.setattr(walk_command, "make_meshcat", FakeMeshcat)
     argv = ["walk", "--output", str(tmp_path / "out"), "--record", str(tmp_path / "w.html")]
     assert main(argv) == 0
     captured = capsys.readouterr()
@@ -396,7 +403,7 @@ def test_a_meshcat_that_only_records_is_not_announced(caplog):
 def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
     tmp_path, monkeypatch, capsys
 ):
-    import saurian_drake.gaits.design as design
+    import saurian_drake.experiments.gait_design as design
 
     library = read_library(LIBRARY_PATH)
     requested = []

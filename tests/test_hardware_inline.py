@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from saurian_drake.cli import main
-from saurian_drake.cli.hardware import _capture_periods
 from saurian_drake.errors import ScenarioError
+from saurian_drake.experiments.hardware_run import capture_periods as _capture_periods
 from saurian_drake.experiments.realtime_bench import realtime_scenario
 from saurian_drake.experiments.walk import walk
 from saurian_drake.systems.emulator import plant as emulated_plant

@@ -198,9 +198,9 @@ def test_walk_writes_the_closed_loop_map_beside_the_papers(
     from saurian_drake.experiments import stability
     from saurian_drake.experiments.walk import walk
 
-    walk_module = importlib.import_module("saurian_drake.experiments.walk")
+    walk_command = importlib.import_module("saurian_drake.cli.walk")
     short = walk(scenario=load_scenario(DEFAULT_SCENARIO), steps=3)
-    monkeypatch.setattr(walk_module, "walk", lambda **kwargs: short)
+    monkeypatch.setattr(walk_command, "walk", lambda **kwargs: short)
     asked = []
 
     def known(scenario, library=None):

@@ -1,9 +1,11 @@
-"""The `saurian` command line: one subcommand per job.
+"""The `saurian` command line: one subcommand per job, one module per command.
 
-Each job's module has a `register(subparsers)` that adds its parser and sets
-`func`; `main` turns the errors a user can cause into one line on stderr and
-exit code 2: a bad argument (argparse, with the `type=` checks below), a bad
-scenario or output path (SaurianError) or a file-system error.
+Each command's module here has a `register(subparsers)` that adds its parser
+and sets `func`, which reads the arguments, calls the experiments layer and
+prints; all argparse is in this package. `main` turns the errors a user can
+cause into one line on stderr and exit code 2: a bad argument (argparse, with
+the `type=` checks of `arguments`), a bad scenario or output path
+(SaurianError) or a file-system error.
 """
 
 from __future__ import annotations
@@ -15,22 +17,23 @@ import re
 import sys
 import textwrap
 
+from saurian_drake.cli import (
+    bench,
+    campaign,
+    diagram,
+    gaits,
+    hardware,
+    report,
+    simulate,
+    stability,
+    walk,
+)
 from saurian_drake.errors import SaurianError
 
 log = logging.getLogger("saurian")
 
 # Modules that contribute subcommands, in the order `--help` lists them.
-_COMMAND_MODULES = (
-    "saurian_drake.experiments.walk",
-    "saurian_drake.experiments.simulate",
-    "saurian_drake.cli.gaits",
-    "saurian_drake.experiments.campaign",
-    "saurian_drake.experiments.report",
-    "saurian_drake.experiments.stability",
-    "saurian_drake.cli.hardware",
-    "saurian_drake.experiments.pictures",
-    "saurian_drake.experiments.bench",
-)
+_COMMAND_MODULES = (walk, simulate, gaits, campaign, report, stability, hardware, diagram, bench)
 
 
 # ---- parsers ------------------------------------------------------------------
@@ -70,8 +73,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    import importlib
-
     parser = _Parser(
         prog="saurian",
         description=(
@@ -82,8 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
-    for name in _COMMAND_MODULES:
-        importlib.import_module(name).register(subparsers)
+    for module in _COMMAND_MODULES:
+        module.register(subparsers)
     return parser
 
 
@@ -118,4 +119,3 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"saurian {args.command}: interrupted", file=sys.stderr)
         return 130
-

@@ -1,105 +1,29 @@
 """`saurian hardware` (walk the robot over CAN) and `saurian emulate`."""
 
-import contextlib
-import dataclasses
 import logging
 import sys
-import time
 import traceback
 from pathlib import Path
 
-import can
-import numpy as np
-import yaml
-
 from saurian_drake.cli.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError, ScenarioError
-from saurian_drake.systems.hardware import inline, loopback
+from saurian_drake.experiments.hardware_run import (
+    HardwareRun,
+    emulate,
+    has_hardware_section,
+    plan_lines,
+)
+from saurian_drake.systems.hardware import inline
 from saurian_drake.systems.hardware.budget import bus_loads, overloaded
-from saurian_drake.systems.hardware.config import JOINTS, bus_of, check_hardware, drive_of
-from saurian_drake.systems.hardware.signals import Interrupted, last_scope_signal
+from saurian_drake.systems.hardware.config import check_hardware
+from saurian_drake.systems.hardware.signals import Interrupted
 from saurian_drake.systems.hardware.transport import CanFault
+from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 
 
-class _AnyTagLoader(yaml.SafeLoader):
-    """Reads a scenario's YAML with its `!Tag`s as nulls: for its top-level keys."""
-
-
-_AnyTagLoader.add_multi_constructor("!", lambda loader, suffix, node: None)
-
-
-def has_hardware_section(path) -> bool:
-    """Whether a scenario file has a top-level `hardware:` key."""
-    raw = yaml.load(Path(path).read_text(), Loader=_AnyTagLoader)
-    return isinstance(raw, dict) and "hardware" in raw
-
-
-def plan_lines(scenario_name: str, scenario, output: Path | None) -> list[str]:
-    """What a run would do: rate, buses, drives, loads, watchdog, capture."""
-    config = scenario.hardware
-    rate = 1.0 / scenario.controller.period_s
-    lines = [
-        f"plan for {scenario_name}: {rate:g} Hz control rate "
-        f"({scenario.controller.period_s * 1e3:g} ms), host id {config.host_id}, "
-        + (
-            "as fast as the replies come"
-            if config.realtime_rate == 0
-            else f"real-time rate {config.realtime_rate:g}"
-        ),
-    ]
-    for load in bus_loads(config, rate):
-        members = [
-            f"{j} (id {drive_of(config, j).drive_id})"
-            for j in JOINTS
-            if bus_of(config, j) == load.bus
-        ]
-        if load.boom:
-            members.append(
-                f"boom node (id 0x{config.boom.frame_id:03X}, {1.0 / config.boom.period_s:g} Hz)"
-            )
-        flag = "  ABOVE THE CEILING" if load.worst_case > config.max_bus_load else ""
-        lines.append(
-            f"  bus {load.bus} {load.name} at {load.bitrate / 1e3:g} kbit/s: "
-            f"{', '.join(members)}; load {100 * load.nominal:.1f} % nominal, "
-            f"{100 * load.worst_case:.1f} % worst case "
-            f"(ceiling {100 * config.max_bus_load:g} %){flag}"
-        )
-    for j in JOINTS:
-        d = drive_of(config, j)
-        lines.append(
-            f"  {j}: direction {d.direction:+d}, gear {d.gear_ratio:g}, offset "
-            f"{d.zero_offset_rad:g} rad, limits {d.limits_rad} rad, |torque| <= "
-            f"{d.max_torque_Nm:g} N·m"
-        )
-    w = config.watchdog
-    lines.append(
-        f"  watchdog: replies within {w.reply_deadline_s * 1e3:g} ms of sending, a "
-        f"drive silent > {w.reply_timeout_s * 1e3:g} ms or a boom frame older than "
-        f"{w.boom_timeout_s * 1e3:g} ms stops the run"
-        + (
-            f"; more than {w.max_missed_ticks} deadline misses in a row or a tick "
-            f"{w.max_lateness_s * 1e3:g} ms late is a loop overrun"
-            if config.realtime_rate > 0
-            else ""
-        )
-        + f"; the stop retries for {w.stop_deadline_s * 1e3:g} ms"
-    )
-    if config.realtime_rate > 0:
-        for name, wanted in (("loop", config.scheduling), ("emulator", config.emulator.scheduling)):
-            policy = f"SCHED_FIFO {wanted.fifo_priority}" if wanted.fifo_priority else "default"
-            cpus = f"CPUs {wanted.cpus}" if wanted.cpus else "any CPU"
-            polling = ", polling when idle" if wanted.poll_idle else ""
-            lines.append(f"  {name} thread: {policy} scheduling, {cpus}{polling}")
-    capture = output / config.capture_file if output and config.capture_file else None
-    lines.append(f"  capture: {capture or 'none'}")
-    return lines
-
-
 def _run_hardware(args) -> int:
-    from saurian_drake.systems.scenario import load_scenario
-
     scenario = load_scenario(args.scenario)
     if not has_hardware_section(args.scenario):
         raise ScenarioError(
@@ -138,40 +62,13 @@ def _us(value: float | None) -> str:
     return "-" if value is None else f"{value:.0f} µs"
 
 
-def _fault_of(session) -> str | None:
-    return session.fault if session is not None else None
-
-
 def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     """The run; every way it ends is one line on stderr and an exit code."""
-    from saurian_drake.experiments.walk import walk, write_outputs
-    from saurian_drake.systems.emulator.robot import CanRobotEmulator, EmulatorProcess
-    from saurian_drake.systems.hardware.station import hardware_session
-
-    session = emulator = None
+    run = HardwareRun(scenario, output, emulate=args.emulate)
     try:
-        try:
-            with contextlib.ExitStack() as stack:
-                if args.emulate:
-                    # Buses between processes: the emulator gets a process of its own
-                    # (on inline buses it answers in this one, its plant in its own).
-                    between = all(
-                        b.interface == loopback.INTERFACE for b in scenario.hardware.buses
-                    )
-                    emulator = stack.enter_context(
-                        (EmulatorProcess if between else CanRobotEmulator)(scenario)
-                    )
-                session = stack.enter_context(hardware_session(output))
-                # Paced by the interface's own schedule, not by the simulator.
-                result = walk(scenario=scenario, steps=args.steps, hardware=True)
-        except (SaurianError, Interrupted):
-            raise
-        except Exception as e:  # a signal's exception may surface as another error
-            if last_scope_signal() is None:
-                raise
-            raise last_scope_signal() from e
+        result = run.walk(steps=args.steps)
     except Interrupted as e:
-        fault = _fault_of(session)
+        fault = run.fault
         after = f" (after the safe stop: {fault})" if fault and e.reason not in fault else ""
         print(f"saurian hardware: safe stop: {fault or e.reason}{after}", file=sys.stderr)
         return e.exit_code
@@ -181,42 +78,21 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     except SaurianError:
         raise
     except (RuntimeError, CanFault) as e:  # the start failed
-        print(f"saurian hardware: safe stop: {_fault_of(session) or e}", file=sys.stderr)
+        print(f"saurian hardware: safe stop: {run.fault or e}", file=sys.stderr)
         return 1
     except Exception as e:  # a bug: the drives are stopped, the details go to a file
         output.mkdir(parents=True, exist_ok=True)
         details = output / "traceback.txt"
         details.write_text(traceback.format_exc())
         print(
-            f"saurian hardware: safe stop: {_fault_of(session) or 'internal error'} "
+            f"saurian hardware: safe stop: {run.fault or 'internal error'} "
             f"({type(e).__name__}: {e}; traceback in {details})",
             file=sys.stderr,
         )
         return 1
-    fault = session.fault
-    capture = next((t.capture_path for t in session.transports if t.capture_path), None)
-    timing = session.interfaces[0].timing
-    stop = session.transports[0].stop_record
-    result.metrics["hardware"] = {
-        "safe_stop_reason": fault,
-        "capture": str(capture) if capture else None,
-        # Each drive's command period from the capture's timestamps (the
-        # capture's own clock, not the loop's record).
-        "capture_command_period_us": _capture_periods(capture, scenario),
-        "emulated": bool(args.emulate),
-        "bus_load": [dataclasses.asdict(load) for load in loads],
-        "timing": {
-            **timing.summary(),
-            "duplicate_replies": session.interfaces[0].duplicate_replies,
-        },
-        "stop": dataclasses.asdict(stop) if stop else None,
-        # Why the emulated plant stopped stepping, if it failed (the drives
-        # then report a robot frozen, and the watchdog stops the run).
-        "emulator_plant_failure": emulator.plant_failure if emulator else None,
-    }
-    write_outputs(result, output)
-    timing.plot(output / "tick_times.png")
-    np.savez_compressed(output / "tick_times.npz", **timing.arrays())
+    fault = run.fault
+    capture = run.capture_path
+    run.write(result, loads)
     m = result.metrics
     t = m["hardware"]["timing"]
     misses = (
@@ -241,73 +117,20 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         + f". Results in {output}/"
         + (f", bus capture {capture}" if capture else "")
     )
-    if emulator is not None and emulator.plant_failure:
-        log.error("the emulated plant had stopped: %s", emulator.plant_failure)
+    if run.emulator is not None and run.emulator.plant_failure:
+        log.error("the emulated plant had stopped: %s", run.emulator.plant_failure)
     if fault:
         print(f"saurian hardware: safe stop: {fault}", file=sys.stderr)
     return 1 if fault or m["fell"] else 0
 
 
-def _capture_periods(capture: Path | None, scenario) -> dict | None:
-    """Per joint, µs statistics of the intervals between the torque commands
-    the capture saw the host send it (None without a capture file)."""
-    from saurian_drake.systems.hardware.capture import command_intervals
-    from saurian_drake.systems.hardware.timing import us_stats
-
-    if capture is None or not capture.is_file():
-        return None
-    intervals = command_intervals(capture)
-    config = scenario.hardware
-
-    def of(joint):
-        channel = config.buses[bus_of(config, joint)].channel
-        # candump names a bus of a digit channel N "canN".
-        names = (channel, f"can{channel}") if channel.isdigit() else (channel,)
-        drive_id = drive_of(config, joint).drive_id
-        return next((intervals[(n, drive_id)] for n in names if (n, drive_id) in intervals), [])
-
-    return {j: us_stats(of(j)) for j in JOINTS}
-
-
 def _run_emulate(args) -> int:
-    from saurian_drake.systems.emulator.robot import CanRobotEmulator
-    from saurian_drake.systems.scenario import load_scenario
-
-    scenario = load_scenario(args.scenario)
-    config = scenario.hardware
-    check_hardware(config, period_s=scenario.controller.period_s)
-    for i, bus in enumerate(config.buses):
-        if bus.interface == inline.INTERFACE:
-            raise ScenarioError(
-                f"{args.scenario}: field 'hardware.buses[{i}].interface': {inline.INTERFACE} "
-                "joins the host and the emulator inside one process: use `saurian hardware "
-                "--emulate`, or saurian_loopback buses for a host in another process"
-            )
-    if any(bus.interface == "virtual" for bus in config.buses):
-        log.warning(
-            "python-can's virtual interface reaches this process only: "
-            "use `saurian hardware --emulate` for it, or saurian_loopback (or "
-            "socketcan) buses between two processes"
-        )
-    capture = Path(args.output) / config.capture_file if config.capture_file else None
-    emulator = CanRobotEmulator(scenario, capture_path=capture)
-    try:
-        emulator.__enter__()
-    except (can.CanError, OSError, ValueError, ImportError) as e:
-        emulator.__exit__(None, None, None)
-        raise SaurianError(f"the scenario's buses cannot be opened: {e}") from None
-    try:
-        log.info(
-            "emulating the robot%s; Ctrl-C ends",
-            f" for {args.duration:g} s" if args.duration else "",
-        )
-        end = time.monotonic() + args.duration if args.duration else float("inf")
-        while time.monotonic() < end:
-            time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emulator.__exit__(None, None, None)
+    emulator, capture = emulate(
+        load_scenario(args.scenario),
+        name=args.scenario,
+        output=Path(args.output),
+        duration_s=args.duration,
+    )
     print(
         f"emulated {emulator.steps} plant steps ({emulator.time_s:.3f} s), "
         f"{emulator.frames_in} frames in, {emulator.frames_out} out"

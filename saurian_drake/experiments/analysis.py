@@ -15,14 +15,23 @@ barely moves z⁻ (the Θ⁻ direction least), so the fit is poorly determined.
 """
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
+from scipy.integrate import solve_ivp
 
 from saurian_drake.model.dynamics import pinned_model, pinned_state, relabel
 from saurian_drake.model.robot import GRAVITY
+from saurian_drake.systems.station import MakeSaurianStation, set_station_state
+from saurian_drake.systems.terrain import make_profile
 
 # Duration of the compliant touchdown (s): at 10⁶ N/m the new stance foot's
 # force settles within 10-15 ms (tests/test_walk.py compares the rates 20 ms
 # after touchdown with the rigid impact map).
 TOUCHDOWN_WINDOW_S = 0.02
+
+# The friction ratio must stay this far inside the cone: with Coulomb
+# friction a foot that slides sits exactly on the cone (|F_h/F_v| = μ), so
+# "<= μ" would pass a sliding stance foot.
+FRICTION_MARGIN = 0.95
 
 PAPER = {
     "speed_mps": 0.42,
@@ -150,8 +159,6 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
     gait = library.gait(scenario.gait.step_length_m)
     records = step_records(arrays)
     after_first = arrays["step_count"] >= 1
-    from saurian_drake.systems.terrain import make_profile
-
     forces = stance_forces(arrays, make_profile(scenario.terrain))
     touchdown = touchdown_mask(arrays) & after_first
     single = after_first & ~touchdown
@@ -251,11 +258,6 @@ def touchdown_comparison(scenario, q_minus, v_minus, window_s: float = 0.02) -> 
     dynamics for the same time. Returns the joint and torso rates of both
     (new role order) and their largest difference.
     """
-    from pydrake.systems.analysis import Simulator
-    from scipy.integrate import solve_ivp
-
-    from saurian_drake.systems.station import MakeSaurianStation, set_station_state
-
     model = pinned_model(scenario.plant.model)
     station = MakeSaurianStation(scenario)
     simulator = Simulator(station)

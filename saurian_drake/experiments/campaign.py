@@ -29,9 +29,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from saurian_drake.cli.arguments import positive_int
 from saurian_drake.errors import ScenarioError
-from saurian_drake.experiments.outputs import check_output_folder, staged_folder, strict_json
+from saurian_drake.experiments.analysis import FRICTION_MARGIN, step_records
+from saurian_drake.experiments.outputs import strict_json
+from saurian_drake.experiments.plots import envelope_figure
+from saurian_drake.experiments.walk import walk
 from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -116,12 +118,6 @@ class Job:
     steps: int
 
 
-# The friction ratio must stay this far inside the cone: with Coulomb
-# friction a foot that slides sits exactly on the cone (|F_h/F_v| = μ), so
-# "<= μ" would pass a sliding stance foot.
-FRICTION_MARGIN = 0.95
-
-
 PASS_CRITERION = (
     "Pass: every requested step without a fall and, after the first step, the "
     "stance foot loaded (F_v > 0) and sticking (|F_h/F_v| ≤ 0.95 μ = 0.57) in single "
@@ -149,9 +145,6 @@ def passed(metrics: dict, friction: float) -> bool:
 def run_job(job: Job) -> dict:
     """Walks one job; returns its figures (plain data, picklable)."""
     logging.disable(logging.WARNING)  # workers are quiet; results speak
-    from saurian_drake.experiments.analysis import step_records
-    from saurian_drake.experiments.walk import walk
-
     scenario = load_scenario(job.scenario_path)
     for field, value in job.overrides:
         set_field(scenario, field, value)
@@ -187,7 +180,7 @@ class Engine:
         self._client = None
         self._pool = None
         if scheduler is not None:
-            from distributed import Client
+            from distributed import Client  # deferred: Dask's, heavy, only with a scheduler
 
             self._client = Client(scheduler)
         elif not in_process:
@@ -376,68 +369,4 @@ def write_campaign(results: dict, output: Path) -> None:
                     r["max_impulse_ratio"],
                 ]
             )
-    from saurian_drake.experiments.plots import envelope_figure
-
     envelope_figure(results, output / "envelope.png")
-
-
-def _run(args) -> int:
-    check_output_folder(args.output)
-    engine = Engine(workers=args.workers, scheduler=args.scheduler, in_process=args.in_process)
-    try:
-        results = run_campaign(Path(args.spec), engine)
-    finally:
-        engine.close()
-    output = Path(args.output)
-    with staged_folder(output, CAMPAIGN_FILES) as staging:
-        write_campaign(results, staging)
-    for limit in results["limits"]:
-        bound = (
-            "beyond the search"
-            if limit["beyond_search"]
-            else f"fails at {limit['first_failing']:g}"
-        )
-        print(f"{limit['label']}: passes up to {limit['largest_passing']:g} ({bound})")
-    for sweep in results["sweep_summary"]:
-        marks = " ".join(
-            f"{v:g}:{'pass' if ok else 'FAIL'}" for v, ok in zip(sweep["values"], sweep["passed"])
-        )
-        print(f"{sweep['label']}: {sweep['pass_fraction']:.0%} pass ({marks})")
-    rho = results["ultimate_bound_rho"]
-    print(f"ultimate bound ρ = {rho:.4f}" if rho is not None else "ultimate bound ρ: no run passed")
-    print(f"results in {output}/")
-    return 0
-
-
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "campaign",
-        help="sweep or bisect scenario fields for the robustness limits",
-        description=__doc__.split("\n\n", 1)[1],
-    )
-    parser.add_argument(
-        "spec", help="campaign spec YAML, e.g. diagrams/campaigns/limits.yaml (see that folder)"
-    )
-    parser.add_argument(
-        "--output",
-        default="results/campaign",
-        metavar="DIR",
-        help="folder for results.csv, results.json, envelope.png",
-    )
-    parser.add_argument(
-        "--workers",
-        type=positive_int,
-        default=None,
-        help="local worker processes (default: one per core)",
-    )
-    parser.add_argument(
-        "--scheduler",
-        metavar="tcp://HOST:PORT",
-        help="run on this Dask distributed scheduler instead",
-    )
-    parser.add_argument(
-        "--in-process",
-        action="store_true",
-        help="run every walk in this process, one after another",
-    )
-    parser.set_defaults(func=_run)

@@ -1,25 +1,19 @@
-"""`saurian diagram`: pictures of the real diagrams, never drawn by hand.
+"""Pictures of the real diagrams, never drawn by hand (`saurian diagram`).
 
 The walking diagram of a scenario is built as `saurian walk` builds it, and
 Drake's `GetGraphvizString` is rendered to SVG with Graphviz (pydot).
 """
 
-import logging
 import re
 
 import pydot
 
-from saurian_drake.cli.arguments import non_negative_int
-from saurian_drake.errors import SaurianError, ScenarioError
-from saurian_drake.experiments.outputs import check_output_file, write_file_atomically
-from saurian_drake.systems.scenario import load_scenario
-
-log = logging.getLogger(__name__)
+from saurian_drake.errors import SaurianError
+from saurian_drake.experiments.walk import build_walking_diagram
+from saurian_drake.systems.control.compound import STAGES
 
 
 def walking_diagram(scenario, hardware: bool = False):
-    from saurian_drake.experiments.walk import build_walking_diagram
-
     return build_walking_diagram(scenario, hardware=hardware).diagram
 
 
@@ -30,8 +24,6 @@ def _show_stages(dot: str) -> str:
     only the controller's ports; the row added under its name lists the
     blocks of Fig. 12 in the order the tick runs them (`compound.STAGES`).
     """
-    from saurian_drake.systems.control.compound import STAGES
-
     cells = '<TD BORDER="0">&#8594;</TD>'.join(
         f'<TD BORDER="1" BGCOLOR="#eef3fb">{name}<BR/><FONT POINT-SIZE="10">{where}</FONT></TD>'
         for name, where in STAGES
@@ -64,45 +56,3 @@ def system_and_port_names(diagram) -> set[str]:
         for i in range(system.num_output_ports()):
             names.add(system.get_output_port(i).get_name())
     return names
-
-
-def _run(args) -> int:
-    scenario = load_scenario(args.scenario)
-    output = check_output_file(args.output)
-    try:
-        diagram = walking_diagram(scenario, hardware=args.hardware)
-    except ScenarioError as e:  # a field the diagram refused: name the file too
-        raise ScenarioError(f"{args.scenario}: {e}") from None
-    write_file_atomically(output, diagram_svg(diagram, args.depth))
-    log.info("wrote %s", output)
-    return 0
-
-
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "diagram",
-        help="draw the walking diagram of a scenario as SVG",
-        description=(
-            "Build the walking diagram of SCENARIO exactly as `saurian walk` "
-            "does and render Drake's Graphviz description of it to SVG."
-        ),
-    )
-    parser.add_argument("scenario", help="scenario YAML, e.g. diagrams/walk.yaml")
-    parser.add_argument(
-        "--output",
-        required=True,
-        metavar="FILE.svg",
-        help="where to write the picture, e.g. diagrams/walking.svg",
-    )
-    parser.add_argument(
-        "--hardware",
-        action="store_true",
-        help="draw the diagram on the CAN hardware branch of the station",
-    )
-    parser.add_argument(
-        "--depth",
-        type=non_negative_int,
-        default=1,
-        help="how many levels of subsystems to expand, 0 or more (default 1)",
-    )
-    parser.set_defaults(func=_run)

@@ -7,6 +7,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from saurian_drake.experiments.analysis import (  # noqa: E402
+    FRICTION_MARGIN,
     TOUCHDOWN_WINDOW_S,
     stance_forces,
     step_records,
@@ -14,9 +15,9 @@ from saurian_drake.experiments.analysis import (  # noqa: E402
     theta_series,
     touchdown_mask,
 )
-from saurian_drake.experiments.campaign import FRICTION_MARGIN  # noqa: E402
-from saurian_drake.model.resources import scenario_path
+from saurian_drake.model.resources import scenario_path  # noqa: E402
 from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM  # noqa: E402
+from saurian_drake.systems.scenario import load_scenario  # noqa: E402
 from saurian_drake.systems.schedule import SETTLED_TOLERANCE_M  # noqa: E402
 from saurian_drake.systems.terrain import make_profile  # noqa: E402
 
@@ -444,8 +445,6 @@ def phase_figure(runs: dict, labels: dict, path, title):
 
 def report_figures(runs: dict, output) -> list[tuple[str, str]]:
     """The report's figures; returns (file name, caption) pairs."""
-    from saurian_drake.systems.scenario import load_scenario
-
     figures = []
     for key, name, caption in (
         ("slopes.yaml", "fig8a_slopes.png", "Fig. 8a: walking up +3°, flat and down -3°"),

@@ -48,6 +48,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from saurian_drake.experiments.simulate import initial_state
 from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.emulator.robot import EmulatorProcess
 from saurian_drake.systems.hardware import loopback, scheduling
@@ -69,6 +70,7 @@ from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE
 from saurian_drake.systems.hardware.station import MakeCanHardwareStation, hardware_session
 from saurian_drake.systems.hardware.timing import LoopTiming
 from saurian_drake.systems.hardware.transport import CanTransport
+from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 
@@ -111,9 +113,6 @@ def realtime_scenario(*faults, armed=NEITHER, scale: float = 1.0):
     machine's hiccups cannot end a run before the fault it measures: an
     emulator's process held up for a few ms catches up by stepping its plant
     at once, and its joints then seem to jump."""
-    from saurian_drake.experiments.simulate import initial_state
-    from saurian_drake.systems.scenario import load_scenario
-
     scenario = load_scenario(REALTIME)
     watchdog = scenario.hardware.watchdog
     scenario.hardware.realtime_rate /= scale

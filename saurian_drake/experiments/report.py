@@ -1,4 +1,4 @@
-"""`saurian report`: every experiment of Sec. 6 against the paper, one page.
+"""Every experiment of Sec. 6 against the paper, one page (`saurian report`).
 
 Runs the nominal walk and each scenario of `diagrams/` named in
 EXPERIMENTS (in worker processes), then writes `report.md` and
@@ -18,17 +18,18 @@ import functools
 import html
 import json
 import logging
-import time
 from pathlib import Path
 
 import numpy as np
 
-from saurian_drake.cli.arguments import positive_int
-from saurian_drake.errors import ScenarioError
+from saurian_drake.experiments.analysis import station_states, step_records, theta_series
 from saurian_drake.experiments.campaign import PASS_CRITERION, Engine, passed
-from saurian_drake.experiments.outputs import check_output_folder, staged_folder
+from saurian_drake.experiments.plots import report_figures
+from saurian_drake.experiments.stability import scenario_stability
+from saurian_drake.experiments.walk import walk
 from saurian_drake.gaits.library import DEFAULT_LIBRARY, LIBRARIES, PAPER_SPEED_MPS
 from saurian_drake.model.resources import scenario_path
+from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 
@@ -92,11 +93,6 @@ def run_experiment(scenario_path: str, library: str | None = None) -> dict:
     (`NOMINAL_SCENARIOS`; the experiments' files leave both at the defaults).
     """
     logging.disable(logging.WARNING)
-    from saurian_drake.experiments.analysis import station_states, step_records, theta_series
-    from saurian_drake.experiments.stability import scenario_stability
-    from saurian_drake.experiments.walk import walk
-    from saurian_drake.systems.scenario import load_scenario
-
     scenario = load_scenario(scenario_path)
     if library is not None:
         nominal = load_scenario(DIAGRAMS / NOMINAL_SCENARIOS.get(library, "walk.yaml"))
@@ -308,8 +304,6 @@ def write_report(
 ) -> Path:
     """report.md, report.html, the figures and this library's summary JSON
     into output; `others` are other libraries' summaries to set beside it."""
-    from saurian_drake.experiments.plots import report_figures
-
     output.mkdir(parents=True, exist_ok=True)
     label = library_label(library)
     figures = report_figures(runs, output)
@@ -397,25 +391,9 @@ def write_report(
     return output / "report.html"
 
 
-def _run(args) -> int:
-    check_output_folder(args.output)
-    start = time.perf_counter()
-    campaigns = []
-    for folder in args.campaign or []:
-        path = Path(folder) / "results.json"
-        if not path.is_file():
-            raise ScenarioError(
-                f"--campaign {folder}: no results.json there (run saurian campaign)"
-            )
-        campaigns.append(json.loads(path.read_text()))
-    library = args.library
-    if library not in LIBRARIES and not Path(library).is_file():
-        raise ScenarioError(
-            f"--library {library!r}: neither a shipped library ({', '.join(LIBRARIES)}) "
-            "nor a library file"
-        )
-    output = Path(args.output)
-    # The other libraries' results from earlier runs into this folder.
+def earlier_summaries(output: Path, library: str) -> list:
+    """The other libraries' summaries that earlier runs left in `output`
+    (an unreadable one is logged and left out)."""
     others = []
     for path in sorted(output.glob("experiments_*.json")):
         if path.name != summary_file(library):
@@ -423,7 +401,14 @@ def _run(args) -> int:
                 others.append(json.loads(path.read_text()))
             except (OSError, json.JSONDecodeError):
                 log.warning("%s: unreadable, left out of the side-by-side table", path)
-    engine = Engine(workers=args.workers, in_process=args.workers == 1)
+    return others
+
+
+def run_experiments(library: str = DEFAULT_LIBRARY, workers: int | None = None) -> dict:
+    """Walks every experiment on `library`; returns `run_experiment`'s results
+    by scenario file name (worker processes, one per core by default; one
+    worker runs in this process)."""
+    engine = Engine(workers=workers, in_process=workers == 1)
     try:
         paths = [str(scenario_file(e, library)) for e in EXPERIMENTS]
         experiment = functools.partial(
@@ -432,52 +417,9 @@ def _run(args) -> int:
         results = engine.map(experiment, paths, "experiments")
     finally:
         engine.close()
-    runs = {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
-    names = ("report.md", "report.html", summary_file(library))
-    with staged_folder(output, names) as staging:
-        write_report(
-            runs, staging, time.perf_counter() - start, campaigns, library=library, others=others
-        )
-    page = output / "report.html"
-    failed = [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]
-    print(
-        f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass "
-        f"on the {library_label(library)} library"
-        + (f" (failing: {', '.join(failed)})" if failed else "")
-        + f"; report in {page}"
-    )
-    return 0
+    return {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "report",
-        help="run every experiment of Sec. 6 and write one page against the paper",
-        description=__doc__.split("\n\n", 1)[1],
-    )
-    parser.add_argument(
-        "--output",
-        default="results/report",
-        metavar="DIR",
-        help="folder for report.md, report.html and the figures",
-    )
-    parser.add_argument(
-        "--campaign",
-        action="append",
-        metavar="DIR",
-        help="a `saurian campaign` output folder whose limits the report lists (repeatable)",
-    )
-    parser.add_argument(
-        "--library",
-        default=DEFAULT_LIBRARY,
-        metavar="NAME|FILE.json",
-        help=f"the gait library every experiment walks on: {', '.join(LIBRARIES)} "
-        f"(default {DEFAULT_LIBRARY}) or a library file",
-    )
-    parser.add_argument(
-        "--workers",
-        type=positive_int,
-        default=None,
-        help="worker processes (default: one per core; 1 runs in this process)",
-    )
-    parser.set_defaults(func=_run)
+def failed_experiments(runs: dict) -> list[str]:
+    """The names of the experiments whose run did not pass."""
+    return [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]

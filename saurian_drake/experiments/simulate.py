@@ -1,13 +1,12 @@
-"""`saurian simulate`: the station with zero torque or with the joints held.
+"""The station with zero torque or with the joints held (`saurian simulate`).
 
-`simulate(scenario=...)` returns the recorded tape; `register` adds the
-command line, which prints a short summary.
+`simulate(scenario=...)` returns the recorded tape; `summary` is the short
+text the command prints.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import time
 
 import numpy as np
@@ -21,14 +20,11 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from saurian_drake.cli.arguments import positive_float
 from saurian_drake.model.dynamics import pinned_model
 from saurian_drake.model.robot import TORQUE_LIMIT_NM
-from saurian_drake.systems.scenario import Scenario, load_scenario
+from saurian_drake.systems.scenario import Scenario
 from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 from saurian_drake.systems.terrain import make_profile
-
-log = logging.getLogger(__name__)
 
 # Rows of the station's measured_state that are the joints' [q; v].
 _JOINT_STATE_ROWS = [3, 4, 5, 6, 10, 11, 12, 13]
@@ -150,42 +146,3 @@ def summary(tape: Tape) -> str:
         f"non-foot bodies on the ground at the end: {int(tape.nonfoot_contact[-1])}",
     ]
     return "\n".join(lines)
-
-
-def _run(args) -> int:
-    scenario = load_scenario(args.scenario)
-    if args.limp:
-        scenario.joint_hold = None
-    log.info("simulating %s for %.2f s", args.scenario, args.duration or scenario.duration_s)
-    tape = simulate(scenario=scenario, duration_s=args.duration)
-    print(summary(tape))
-    return 0
-
-
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "simulate",
-        help="run a scenario with zero torque or with the joints held",
-        description=(
-            "Simulate the station on the scenario's terrain from its initial "
-            "state, open loop (zero torque) or with the joints held at a "
-            "posture by a saturated PD (the scenario's joint_hold), and print "
-            "a summary: simulated and wall time (the real-time factor), final "
-            "pose, final foot forces, deepest penetration and the non-foot "
-            "bodies on the ground."
-        ),
-    )
-    parser.add_argument("scenario", help="scenario YAML file, e.g. diagrams/drop.yaml")
-    parser.add_argument(
-        "--duration",
-        type=positive_float,
-        default=None,
-        metavar="S",
-        help="simulated time in seconds (default: the scenario's duration_s)",
-    )
-    parser.add_argument(
-        "--limp",
-        action="store_true",
-        help="ignore the scenario's joint_hold and apply zero torque",
-    )
-    parser.set_defaults(func=_run)

@@ -1,4 +1,4 @@
-"""The closed-loop Poincaré map of Sec. 4 (eqs. 36-38) and `saurian stability`.
+"""The closed-loop Poincaré map of Sec. 4 (eqs. 36-38), for `saurian stability`.
 
 The map acts on z⁻ = [η₁, Θ]⁻: η₁ the angular momentum about the stance foot
 (kg·m²/s, A.10) and Θ the angle from the ground to the stance foot-hip line
@@ -43,7 +43,6 @@ library's analysis) has eigenvalues δ² and 0.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 
 import numpy as np
@@ -52,10 +51,9 @@ from pydrake.systems.framework import EventStatus
 from scipy.optimize import brentq
 from tqdm import tqdm
 
-from saurian_drake.cli.gaits import parse_step_lengths
 from saurian_drake.errors import SaurianError
 from saurian_drake.experiments.analysis import PAPER
-from saurian_drake.experiments.walk import DEFAULT_SCENARIO, build_walking_diagram
+from saurian_drake.experiments.walk import build_walking_diagram
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics
 from saurian_drake.model import kernels
@@ -64,7 +62,7 @@ from saurian_drake.model.kernels import FOOT_AXIS, FOOT_P, M
 from saurian_drake.model.pinned import feet, station_values, theta_rate
 from saurian_drake.model.robot import GRAVITY, foot_sphere
 from saurian_drake.systems.actuators import adds_state
-from saurian_drake.systems.scenario import Flat, Scenario, load_scenario
+from saurian_drake.systems.scenario import Flat, Scenario
 from saurian_drake.systems.station import set_station_state
 from saurian_drake.systems.terrain import make_profile
 
@@ -442,7 +440,7 @@ def momentum_about_foot(terms, stance, v) -> float:
     return float(momentum[2] + z * momentum[0] - x * momentum[1])
 
 
-# ---- per gait, and the command ------------------------------------------------
+# ---- per gait ------------------------------------------------------------------
 
 
 def surface_guard(library, step_length_m: float, parameters=None) -> tuple[float, float]:
@@ -556,58 +554,17 @@ def format_table(rows) -> str:
     return "\n".join(lines)
 
 
-def _run(args) -> int:
-    scenario = load_scenario(args.scenario)
-    if args.plant:
-        scenario = dataclasses.replace(
-            scenario, plant=dataclasses.replace(scenario.plant, kind=args.plant)
+def with_plant(scenario: Scenario, kind: str) -> Scenario:
+    """The scenario on another plant: "rigid" (the rigid model) or "contact"."""
+    return dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, kind=kind))
+
+
+def check_step_lengths(scenario: Scenario, step_lengths) -> None:
+    """Raises StabilityError (naming --step-lengths) for a step length outside
+    the range of the scenario's gait library."""
+    lo, hi = load_library(scenario.gait.library).surfaces.step_length_range_m
+    outside = [sl for sl in step_lengths if not lo - 1e-9 <= sl <= hi + 1e-9]
+    if outside:
+        raise StabilityError(
+            f"--step-lengths {outside} m: outside the gait library's range [{lo}, {hi}] m"
         )
-    lengths = parse_step_lengths(args.step_lengths) if args.step_lengths else None
-    if lengths:
-        lo, hi = load_library(scenario.gait.library).surfaces.step_length_range_m
-        outside = [sl for sl in lengths if not lo - 1e-9 <= sl <= hi + 1e-9]
-        if outside:
-            raise StabilityError(
-                f"--step-lengths {outside} m: outside the gait library's range [{lo}, {hi}] m"
-            )
-    # A scenario the map cannot take is refused before any simulation.
-    ClosedLoopMap.check(scenario)
-    rows = library_stability(scenario, step_lengths=lengths, progress=True)
-    if args.json:
-        print(json.dumps(rows, indent=1))
-    else:
-        print(format_table(rows))
-    return 0
-
-
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "stability",
-        help="the closed-loop Poincaré map of Sec. 4, per gait of the library",
-        description="For each gait of the library: the δ² of its hybrid zero "
-        "dynamics' restricted map, and the Jacobian Φ of the closed loop's "
-        "Poincaré map in z⁻ = [η₁, Θ]⁻ (the station and the compound controller, "
-        "one step from the guard to the next), with its eigenvalues, their "
-        "uncertainty (central differences with two step sizes) and the fixed "
-        "point. The scenario sets the plant, the controller and a constant hip "
-        "force; the ground must be level and there may be no impulses. About "
-        "3 s a gait on the rigid model, 5 s on the contact plant.",
-    )
-    parser.add_argument(
-        "scenario",
-        nargs="?",
-        default=str(DEFAULT_SCENARIO),
-        help="scenario YAML (default: diagrams/walk.yaml)",
-    )
-    parser.add_argument(
-        "--plant",
-        choices=("rigid", "contact"),
-        help="the plant: the rigid model or the contact plant (default: the scenario's)",
-    )
-    parser.add_argument(
-        "--step-lengths",
-        metavar="LIST",
-        help="only these gaits: start:stop:step (inclusive) or a comma list, m",
-    )
-    parser.add_argument("--json", action="store_true", help="print a JSON array, one object a gait")
-    parser.set_defaults(func=_run)

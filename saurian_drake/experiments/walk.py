@@ -1,4 +1,4 @@
-"""The walking diagram and `saurian walk`, the main job.
+"""The walking diagram and the walk, the main job (`saurian walk`).
 
 `build_walking_diagram(scenario)` wires the station to the CompoundController
 (impact detector, trajectory generator and GPI controller, Fig. 12 of the
@@ -22,15 +22,11 @@ from pydrake.systems.analysis import (
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
 
-from saurian_drake.cli.arguments import non_negative_float, positive_int
-from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.errors import ScenarioError
 from saurian_drake.experiments.analysis import step_records, walk_metrics
-from saurian_drake.experiments.outputs import (
-    check_output_file,
-    check_output_folder,
-    staged_folder,
-    strict_json,
-)
+from saurian_drake.experiments.browser import screenshots
+from saurian_drake.experiments.outputs import strict_json
+from saurian_drake.experiments.plots import walk_plots
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics, post_impact_state
 from saurian_drake.model.dynamics import pinned_model
@@ -39,7 +35,8 @@ from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.systems.disturbances import DisturbanceSource
-from saurian_drake.systems.scenario import Scenario, load_scenario
+from saurian_drake.systems.hardware.station import stop_robot
+from saurian_drake.systems.scenario import Scenario
 from saurian_drake.systems.schedule import StepLengthSchedule, settling
 from saurian_drake.systems.station import MakeSaurianStation, contact_sensing, set_station_state
 from saurian_drake.systems.terrain import make_profile
@@ -410,8 +407,6 @@ def walk(
         status, solver_failure = None, str(e).split(".")[0]
     wall = time.perf_counter() - start
     if hardware:  # the robot stops with the loop, before the results are computed
-        from saurian_drake.systems.hardware.station import stop_robot
-
         ended = status.message() if status is not None else ""
         fell = ended.startswith(WalkMonitor.FALL_PREFIX)
         stop_robot(walking.station, ended[len(WalkMonitor.FALL_PREFIX) :] if fell else None)
@@ -507,8 +502,6 @@ OUTPUT_FILES = (
 def write_outputs(result: WalkResult, output_dir: Path, scenario: Scenario | None = None) -> None:
     """metrics.json (strict JSON: NaN is null), log.npz and the plots (PNG)
     into output_dir; the plots draw the scenario's limits (or the nominal)."""
-    from saurian_drake.experiments.plots import walk_plots
-
     output_dir.mkdir(parents=True, exist_ok=True)
     (output_dir / "metrics.json").write_text(strict_json(result.metrics, indent=2) + "\n")
     np.savez_compressed(output_dir / "log.npz", **result.logs)
@@ -561,54 +554,9 @@ def summary_line(m: dict, output: Path) -> str:
     )
 
 
-def _run(args) -> int:
-    # Everything the user named is checked before the walk starts.
-    scenario = load_scenario(args.scenario)
-    output = check_output_folder(args.output)
-    record = check_output_file(args.record, "--record") if args.record else None
-    if args.screenshots and not (args.meshcat or record):
-        raise SaurianError("--screenshots needs --meshcat or --record (nothing to photograph)")
-    steps = args.steps or scenario.steps
-    log.debug("walking %s (%s steps) -> %s", args.scenario, steps, output)
-    meshcat = None
-    if args.meshcat or record:
-        from saurian_drake.systems.visualization import make_meshcat
-
-        meshcat = make_meshcat(announce=args.meshcat)
-        if args.meshcat:
-            print(f"Meshcat: {meshcat.web_url()}", flush=True)
-        else:
-            log.info("recording the walk into %s (open it when the walk is done)", record)
-    try:
-        result = walk(
-            scenario=scenario,
-            steps=args.steps,
-            meshcat=meshcat,
-            live_controls=args.meshcat,
-            realtime_rate=args.realtime,
-            record_html=record,
-        )
-    except ScenarioError as e:  # a field the walk refused: name the file too
-        raise ScenarioError(f"{args.scenario}: {e}") from None
-    from saurian_drake.experiments.stability import scenario_stability
-
-    analysed = args.stability and not result.metrics["fell"]
-    result.metrics["closed_loop_stability"] = scenario_stability(scenario) if analysed else None
-    with staged_folder(output, OUTPUT_FILES) as staging:
-        write_outputs(result, staging, scenario)
-        if args.screenshots:
-            _screenshots(meshcat, record, staging)
-    m = result.metrics
-    if m["fell"]:
-        log.error("fell after %d steps: %s", m["steps"], m["fall_reason"])
-    print(summary_line(m, output))
-    return 1 if m["fell"] else 0
-
-
-def _screenshots(meshcat, record: Path | None, output: Path) -> None:
-    """Pictures of the live view (its final frame) and of the recording."""
-    from saurian_drake.experiments.browser import screenshots
-
+def write_screenshots(meshcat, record: Path | None, output: Path) -> None:
+    """Pictures of the live view (its final frame, if `meshcat`) and of the
+    recording (if `record`) into `output`; a picture that fails is logged."""
     shots = {}
     if meshcat is not None:
         shots[meshcat.web_url()] = {output / "live_view.png": 1500}
@@ -621,70 +569,3 @@ def _screenshots(meshcat, record: Path | None, output: Path) -> None:
         for error in screenshots(url, paths):
             log.warning("%s: %s", url, error)
         log.info("screenshots: %s", ", ".join(p.name for p in paths))
-
-
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "walk",
-        help="walk a scenario with the compound controller (the main job)",
-        description=(
-            "Simulate the robot walking under the GPI controller and the "
-            "adaptive trajectory generator, starting on the gait's periodic "
-            "orbit, until it has taken the requested steps or falls. Writes "
-            "metrics.json, log.npz and plots into the output folder; exits "
-            "with 1 after a fall."
-        ),
-    )
-    parser.add_argument(
-        "scenario",
-        nargs="?",
-        default=str(DEFAULT_SCENARIO),
-        help="scenario YAML (default: diagrams/walk.yaml, flat ground)",
-    )
-    parser.add_argument(
-        "--steps",
-        type=positive_int,
-        default=None,
-        metavar="N",
-        help="support-leg exchanges to take, at least 1 (default: the scenario's, 20)",
-    )
-    parser.add_argument(
-        "--output",
-        default="results/walk",
-        metavar="DIR",
-        help="folder for the results (default: results/walk); a rerun replaces the "
-        "files of the earlier run once all the new ones are written",
-    )
-    parser.add_argument(
-        "--meshcat",
-        action="store_true",
-        help="show the walk in Meshcat (prints the localhost URL), with a "
-        "step-length slider, a push button and a stop button",
-    )
-    parser.add_argument(
-        "--realtime",
-        type=non_negative_float,
-        default=0.0,
-        metavar="RATE",
-        help="pace the simulation at RATE x real time; 0 (the default) runs as fast as possible",
-    )
-    parser.add_argument(
-        "--screenshots",
-        action="store_true",
-        help="save PNG screenshots of the live view and the recording into the output "
-        "folder (with --meshcat or --record; needs Chromium and playwright)",
-    )
-    parser.add_argument(
-        "--record",
-        metavar="FILE.html",
-        help="write a standalone page that replays the walk offline (without --meshcat "
-        "no live view is offered: Meshcat runs only to record)",
-    )
-    parser.add_argument(
-        "--no-stability",
-        dest="stability",
-        action="store_false",
-        help="leave out the closed-loop Poincaré map of the gait (Sec. 4) from "
-        "metrics.json; it takes about 3 s on the rigid model, 5 s on the contact plant",
-    )
-    parser.set_defaults(func=_run)
