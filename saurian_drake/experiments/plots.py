@@ -1,12 +1,18 @@
-"""Figures of a walk, like the paper's Figs. 6 and 7 and the Θ-Θ̇ portrait."""
+"""Figures of a walk, like the paper's Figs. 6 and 7 and the Θ-Θ̇ portrait.
 
-import matplotlib
+Drawn on Figures of their own on the Agg canvas, without pyplot: importing
+this module leaves the user's matplotlib backend alone, and nothing has to
+be closed.
+"""
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
 
-from saurian_drake.experiments.analysis import (  # noqa: E402
+from saurian_drake.experiments.analysis import (
     FRICTION_MARGIN,
     TOUCHDOWN_WINDOW_S,
     stance_forces,
@@ -15,15 +21,22 @@ from saurian_drake.experiments.analysis import (  # noqa: E402
     theta_series,
     touchdown_mask,
 )
-from saurian_drake.model.resources import scenario_path  # noqa: E402
-from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM  # noqa: E402
-from saurian_drake.systems.scenario import load_scenario  # noqa: E402
-from saurian_drake.systems.schedule import SETTLED_TOLERANCE_M  # noqa: E402
-from saurian_drake.systems.terrain import make_profile  # noqa: E402
+from saurian_drake.model.resources import scenario_path
+from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
+from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.schedule import SETTLED_TOLERANCE_M
+from saurian_drake.systems.terrain import make_profile
 
 JOINT_LABELS = ("left hip $h_l$", "right hip $h_r$", "left knee $k_l$", "right knee $k_r$")
 # The time derivative as a label that renders (DejaVu has no combining dot).
 THETA_RATE_LABEL = "dΘ/dt (deg/s)"
+
+
+def _subplots(nrows=1, ncols=1, *, figsize=None, layout=None, **kwargs):
+    """`pyplot.subplots` without pyplot: (figure, axes) on the Agg canvas."""
+    fig = Figure(figsize=figsize, layout=layout)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
 def _exchange_times(arrays) -> np.ndarray:
@@ -39,10 +52,10 @@ def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
     """Fig. 6: joint angles against their references, the tracking error of
     each joint on its own scale, and the torques against their limit.
 
-    Saves the figure to path and returns it (closed: pyplot no longer holds it).
+    Saves the figure to path and returns it (pyplot never holds it).
     """
     t = arrays["t"]
-    fig, axes = plt.subplots(
+    fig, axes = _subplots(
         6,
         1,
         figsize=(9, 13),
@@ -99,7 +112,6 @@ def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
     # Beside the axes, so that it never hides the limit lines.
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return fig
 
 
@@ -119,7 +131,7 @@ def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
     single = ~touchdown & ~first
     ratio = np.abs(f[:, 0]) / np.maximum(f[:, 1], 1e-9)
     threshold = FRICTION_MARGIN * friction
-    fig, axes = plt.subplots(
+    fig, axes = _subplots(
         3,
         1,
         figsize=(9, 9.5),
@@ -217,7 +229,6 @@ def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
     )
     fig.get_layout_engine().set(rect=(0, 0.03, 1, 0.97))
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return fig
 
 
@@ -226,12 +237,12 @@ def phase_portrait_figure(arrays, path, parameters=None, title=None):
     with the flow's direction and the impacts (Θ⁻ to Θ⁺) marked."""
     theta, theta_rate = (np.degrees(x) for x in theta_series(arrays, parameters))
     t = arrays["t"]
-    fig, ax = plt.subplots(figsize=(7.5, 5.5), layout="constrained")
+    fig, ax = _subplots(figsize=(7.5, 5.5), layout="constrained")
     # One line per step, so the jump at an impact is not drawn as flow.
     starts = np.concatenate([[0], np.flatnonzero(np.diff(arrays["stance"]) != 0) + 1, [len(t)]])
-    norm = plt.Normalize(t[0], t[-1])
+    norm = Normalize(t[0], t[-1])
     for a, b in zip(starts[:-1], starts[1:]):
-        ax.plot(theta[a:b], theta_rate[a:b], color=plt.cm.viridis(norm(t[a])), lw=1.2)
+        ax.plot(theta[a:b], theta_rate[a:b], color=colormaps["viridis"](norm(t[a])), lw=1.2)
         # The flow's direction, at a quarter, half and three quarters of the step.
         for m in (a + (b - a) * np.array([1, 2, 3]) // 4) if b - a > 8 else ():
             ax.annotate(
@@ -240,7 +251,7 @@ def phase_portrait_figure(arrays, path, parameters=None, title=None):
                 xytext=(theta[m - 1], theta_rate[m - 1]),
                 arrowprops={
                     "arrowstyle": "-|>",
-                    "color": plt.cm.viridis(norm(t[a])),
+                    "color": colormaps["viridis"](norm(t[a])),
                     "lw": 1.2,
                     "mutation_scale": 20,
                 },
@@ -262,7 +273,7 @@ def phase_portrait_figure(arrays, path, parameters=None, title=None):
             ms=6,
             label="pre-impact state" if k == 0 else None,
         )
-    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap="viridis"), ax=ax, label="time (s)")
+    fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, label="time (s)")
     ax.set_xlabel("Θ, virtual-leg angle (deg)")
     ax.set_ylabel(THETA_RATE_LABEL)
     ax.set_title(title or "Zero-dynamics phase portrait (arrows: direction of motion)")
@@ -270,7 +281,6 @@ def phase_portrait_figure(arrays, path, parameters=None, title=None):
         ax.legend(loc="best", fontsize=8)
     ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return fig
 
 
@@ -301,7 +311,7 @@ def step_lengths_figure(arrays, path, tolerance_m=SETTLED_TOLERANCE_M):
     starts = np.searchsorted(arrays["step_count"], steps - 1, side="left")
     starts = np.minimum(starts, len(x) - 1)
     targets = arrays["step_length_target"][starts]
-    fig, axes = plt.subplots(
+    fig, axes = _subplots(
         3,
         1,
         figsize=(9, 9),
@@ -343,7 +353,6 @@ def step_lengths_figure(arrays, path, tolerance_m=SETTLED_TOLERANCE_M):
     ax.set_xlabel("step count (completed support-leg exchanges)")
     ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return fig
 
 
@@ -367,7 +376,7 @@ def envelope_figure(results, path):
     different units."""
     limits, sweeps = results["limits"], results.get("sweep_summary", [])
     rows = [("limit", lim) for lim in limits] + [("sweep", sw) for sw in sweeps]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 0.75 * len(rows) + 1.0), squeeze=False)
+    fig, axes = _subplots(len(rows), 1, figsize=(8, 0.75 * len(rows) + 1.0), squeeze=False)
     for ax, (kind, row) in zip(axes[:, 0], rows):
         if kind == "limit":
             for value, ok in row["tried"]:
@@ -388,12 +397,11 @@ def envelope_figure(results, path):
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def stick_figure(run, path, title, terrain_height=None):
     """Fig. 8: the robot every 0.25 s over the walk (torso, legs, ground)."""
-    fig, ax = plt.subplots(figsize=(11, 3.2))
+    fig, ax = _subplots(figsize=(11, 3.2))
     times, states = run["t"], run["states"]
     for k in range(0, len(times), 25):
         p = stick_points(states[k, :7])
@@ -409,12 +417,11 @@ def stick_figure(run, path, title, terrain_height=None):
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def step_speed_figure(runs: dict, labels: dict, path):
     """Fig. 9: the average hip speed of each step against time."""
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig, ax = _subplots(figsize=(8, 4.2))
     for key, label in labels.items():
         r = runs[key]["records"]
         if len(r):
@@ -425,12 +432,11 @@ def step_speed_figure(runs: dict, labels: dict, path):
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def phase_figure(runs: dict, labels: dict, path, title):
     """Figs. 10-11: Θ against Θ̇ for one or more runs."""
-    fig, ax = plt.subplots(figsize=(6.5, 5))
+    fig, ax = _subplots(figsize=(6.5, 5))
     for key, label in labels.items():
         run = runs[key]
         ax.plot(np.degrees(run["theta"]), np.degrees(run["theta_dot"]), lw=0.7, label=label)
@@ -440,7 +446,6 @@ def phase_figure(runs: dict, labels: dict, path, title):
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def report_figures(runs: dict, output) -> list[tuple[str, str]]:
