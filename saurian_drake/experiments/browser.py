@@ -35,7 +35,7 @@ def chromium_path() -> str:
 def browser_page(url: str, width: int = 800, height: int = 600):
     """A page on `url`; yields (page, errors), errors collecting JS errors."""
     try:
-        from playwright.sync_api import sync_playwright
+        from playwright.sync_api import sync_playwright  # deferred: optional (the test extra)
     except ImportError:
         raise SaurianError("browser checks need playwright (pip install playwright)") from None
     with tempfile.TemporaryDirectory() as profile, sync_playwright() as p:

@@ -7,7 +7,6 @@ lengths' list or range.
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +14,6 @@ import numpy as np
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.design import DesignSettings, design_library
 from saurian_drake.gaits.library import PAPER_SPEED_MPS, GaitLibrary, load_library, save_library
-
-log = logging.getLogger(__name__)
 
 # Sec. 6.1 of the paper: |λ(Φ)| of its gait under the GPI controller.
 PAPER_EIGENVALUES_ABS = (0.2754, 0.7753)
