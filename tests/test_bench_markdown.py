@@ -3,8 +3,9 @@ made-up figures (no timing here: what is timed is bench's, not a test's)."""
 
 import re
 
-from saurian_drake import bench
+from saurian_drake.cli import bench as bench_command
 from saurian_drake.cli import build_parser
+from saurian_drake.experiments import bench
 
 FIGURES = {
     "scenario": "diagrams/walk.yaml",
@@ -59,7 +60,7 @@ def test_commit_outside_a_checkout_is_unknown(tmp_path):
 def test_markdown_and_hardware_exclude_each_other(capsys):
     parser = build_parser()
     args = parser.parse_args(["bench", "--markdown", "x.md", "--repeats", "2"])
-    assert args.markdown == "x.md" and args.func is bench._run_writing_markdown
+    assert args.markdown == "x.md" and args.func is bench_command._run_writing_markdown
     try:
         parser.parse_args(["bench", "--markdown", "x.md", "--hardware"])
     except SystemExit as e:
