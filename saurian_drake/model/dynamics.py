@@ -28,6 +28,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from saurian_drake.model.robot import (
     ACTUATED_JOINTS,
     CoordinateMap,
+    LinkScale,
     ModelParameters,
     add_saurian,
 )
@@ -270,8 +271,6 @@ class PinnedDynamics:
 
 @functools.lru_cache(maxsize=8)
 def _model(key: tuple) -> PinnedDynamics:
-    from saurian_drake.model.robot import LinkScale
-
     torso, thigh, shin = (LinkScale(*k) for k in key)
     return PinnedDynamics(ModelParameters(torso=torso, thigh=thigh, shin=shin))
 

@@ -65,8 +65,10 @@ from saurian_drake.systems.actuators import Actuators, add_drives, settle_drives
 from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.fields import listed, non_negative, positive
 from saurian_drake.systems.hardware.config import CanHardware
+from saurian_drake.systems.hardware.station import MakeCanHardwareStation
 from saurian_drake.systems.rigid import Rigid, make_rigid_station
 from saurian_drake.systems.terrain import add_terrain, make_profile
+from saurian_drake.systems.visualization import add_visualization
 
 if typing.TYPE_CHECKING:
     from saurian_drake.systems.scenario import Scenario
@@ -240,9 +242,6 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
     """
     world = scenario.station
     if isinstance(world, CanHardware):
-        # Imported here: python-can, the hardware branch's own dependency.
-        from saurian_drake.systems.hardware.station import MakeCanHardwareStation
-
         return MakeCanHardwareStation(scenario, meshcat=meshcat)
     if isinstance(world, Rigid):
         builder, walker = make_rigid_station(scenario)
@@ -300,8 +299,6 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
     builder.ExportInput(hip.get_input_port(), "hip_force")
 
     if meshcat is not None:
-        from saurian_drake.systems.visualization import add_visualization
-
         add_visualization(builder, plant, scene_graph, meshcat, state.get_output_port())
 
     station = SaurianStation(builder, world, plant=plant)
