@@ -10,8 +10,7 @@
 # answer in their own hardware, while the plant steps in its own process
 # behind shared memory. Over buses between processes (`saurian_loopback`,
 # UDP on 127.0.0.1) each reply would wait for the emulator's CPU to wake,
-# which on this virtual machine is sometimes milliseconds late (see the
-# README).
+# which on a virtual machine can be milliseconds late (docs/hardware.md).
 steps: 20
 terrain: !Flat {}
 gait:

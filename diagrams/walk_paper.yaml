@@ -10,7 +10,7 @@
 # 0.386, 0.409, 0.415, 0.416, 0.416 m/s; 8 is where the gain levels off, the
 # blend then 35 % of a step (walk.yaml's 0.2 s is 44 %), max |u| 4.70 N·m,
 # no saturation (6.35, the same 44 %, touches the 5 N·m clamp).
-# The library's ends are fragile either way (README, "At the paper's speed").
+# The library's ends are fragile either way (docs/gaits.md).
 steps: 20
 terrain: !Flat {}
 gait:

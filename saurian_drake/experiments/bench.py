@@ -28,7 +28,7 @@ The ratios are the figures to compare across machines.
 With `--hardware` it measures the hardware loop by the wall clock instead
 (saurian_drake/experiments/realtime_bench.py): the CAN station held at 1 kHz
 against the emulator's process, and the time from each fault of the
-README's table to the last "exit motor mode" (goal <= 20 ms); run it on a
+table in docs/hardware.md to the last "exit motor mode" (goal <= 20 ms); run it on a
 quiet machine.
 """
 

@@ -15,7 +15,7 @@ measured without the walking controller's cost:
   wakes a 1 kHz thread, whatever the loop does: asleep on a CPU that halts
   when idle, asleep on one kept polling (`scheduling.poll_idle`, as the loop
   runs), and spinning, to tell the cost of waking a halted CPU;
-- every fault of the README's table: the time from the moment it acted (the
+- every fault of the table in docs/hardware.md: the time from the moment it acted (the
   emulator's or the host's wall clock) to the last "exit motor mode" a drive
   received; the goal is at most 20 ms.
 
@@ -496,7 +496,7 @@ def hardware_bench(repeats: int = 1, progress=None) -> dict:
 
 
 def table_lines(figures: dict) -> list[str]:
-    """The README's tables of the figures."""
+    """The tables of the figures (as docs/hardware.md shows them)."""
 
     def span(values, unit=""):
         values = [v for v in values if v is not None]

@@ -1,7 +1,7 @@
 """The hardware branch of the Saurian station, and the scope of a run on it.
 
-`MakeCanHardwareStation(scenario)` is what `MakeSaurianStation(scenario,
-hardware=True)` returns: a Diagram around the CanHardwareInterface with the
+`MakeCanHardwareStation(scenario)` is what `MakeSaurianStation(scenario)`
+returns for `station: !CanHardware {...}`: a Diagram around the CanHardwareInterface with the
 ports of the simulated station that controllers use.
 
 .. pydrake_system::
