@@ -77,7 +77,7 @@ def kernels_dir() -> Path:
 
 def kernel_key(urdf: str | None = None) -> str:
     """Hash of everything the generated code depends on."""
-    import pydrake
+    import pydrake  # the package, for its version only
 
     digest = hashlib.sha256()
     digest.update((urdf if urdf is not None else urdf_text()).encode())
@@ -88,6 +88,8 @@ def kernel_key(urdf: str | None = None) -> str:
 
 def _symbolic_plant(urdf: str):
     """The plant, symbolic, with q, v and link scales as variables."""
+    # Here: the symbolic plant is built only when the kernels are generated
+    # (a cache miss), not on every import.
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import (
@@ -180,6 +182,7 @@ def _symbolic_plant(urdf: str):
 
 def _python_function(name, arguments, variables, expressions) -> str:
     """Source of one njit function writing `expressions` into `out`."""
+    # Here: sympy (heavy) only when the kernels are generated, a cache miss.
     import sympy
     from pydrake.symbolic import Expression, to_sympy
     from sympy.printing.pycode import PythonCodePrinter

@@ -138,6 +138,7 @@ class LoopTiming:
 
     def plot(self, path) -> None:
         """Tick durations and start lateness against the slot, as a PNG."""
+        # Here: matplotlib only for this picture, after a run, never in the loop.
         import matplotlib
 
         matplotlib.use("Agg")
