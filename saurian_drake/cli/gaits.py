@@ -11,27 +11,21 @@ from pathlib import Path
 from saurian_drake.cli.arguments import positive_float, positive_int
 from saurian_drake.errors import SaurianError
 from saurian_drake.experiments.gait_design import (
-    SHIPPED_SETTINGS,
+    default_step_lengths,
     design_and_save,
     format_table,
     parse_step_lengths,
+    shipped_settings,
 )
 from saurian_drake.experiments.gait_plots import PLOT_FILES, plot_library
 from saurian_drake.experiments.outputs import check_output_file, check_output_folder, staged_folder
 from saurian_drake.gaits.design import DesignSettings
-from saurian_drake.gaits.library import (
-    DEFAULT_LIBRARY,
-    LIBRARIES,
-    LIBRARY_PATH,
-    PAPER_SPEED_MPS,
-    library_path,
-    read_library,
-)
-from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
+from saurian_drake.gaits.library import library_path, read_library
+from saurian_drake.model.resources import shipped_robots
+from saurian_drake.model.robot import DEFAULT_ROBOT, load_robot
 
 log = logging.getLogger(__name__)
 
-DEFAULT_STEP_LENGTHS = "0.13:0.20:0.01"
 DEFAULT_OUTPUT = Path("results/gait_library.json")
 
 
@@ -43,10 +37,17 @@ def register(subparsers) -> None:
         "the behavioural constraint, checks each with the ODE zero dynamics, fits "
         "the q_d_aux(Θ, sl) surfaces and writes the library file: to --output "
         f"({DEFAULT_OUTPUT} by default; `saurian gaits --library FILE` shows it). "
-        "The shipped libraries that the walks use (`efficient`, "
-        "saurian_drake/data/gait_library.json, and `paper`, every gait at 0.42 m/s, "
-        "saurian_drake/data/gait_library_paper.json) are replaced only with "
-        "--update-shipped [NAME].",
+        "The robot's shipped libraries, which its walks use (in its folder, named "
+        "in its robot file: Saurian's `efficient` and `paper`, RABBIT's `rabbit`), are "
+        "replaced only with --update-shipped [NAME]; the robot file also gives the "
+        "bounds of the design (eqs. 46-54) and the range of step lengths.",
+    )
+    design.add_argument(
+        "--robot",
+        default=DEFAULT_ROBOT,
+        metavar="NAME|FOLDER",
+        help=f"the robot: a shipped one ({', '.join(shipped_robots())}; default "
+        f"{DEFAULT_ROBOT}) or a robot folder",
     )
     target = design.add_mutually_exclusive_group()
     target.add_argument(
@@ -59,20 +60,19 @@ def register(subparsers) -> None:
     target.add_argument(
         "--update-shipped",
         nargs="?",
-        const=DEFAULT_LIBRARY,
-        choices=sorted(LIBRARIES),
+        const="",
         metavar="NAME",
-        help="overwrite a shipped library instead, which the walks use: "
-        f"{DEFAULT_LIBRARY} (the default, {LIBRARY_PATH.name}) or paper (designed "
-        f"with --speed-target {PAPER_SPEED_MPS} --surface-degree 7)",
+        help="overwrite one of the robot's shipped libraries instead, which its walks use "
+        "(default: the one they walk on), designed with the speed target and surface "
+        "degree its robot file gives",
     )
     design.add_argument(
         "--degree", type=positive_int, help="Bézier degree M (default: DesignSettings.degree, 4)"
     )
     design.add_argument(
         "--step-lengths",
-        default=DEFAULT_STEP_LENGTHS,
-        help="start:stop:step (inclusive) or a comma list, m",
+        help="start:stop:step (inclusive) or a comma list, m (default: the robot file's "
+        f"range, {default_step_lengths()} for {DEFAULT_ROBOT})",
     )
     design.add_argument(
         "--speed-target",
@@ -91,14 +91,12 @@ def register(subparsers) -> None:
     design.add_argument(
         "--friction",
         type=positive_float,
-        default=FRICTION_COEFFICIENT,
-        help="friction coefficient μ",
+        help="friction coefficient μ (default: the robot file's)",
     )
     design.add_argument(
         "--torque-limit",
         type=positive_float,
-        default=TORQUE_LIMIT_NM,
-        help="actuator limit, N·m",
+        help="actuator limit, N·m (default: the robot file's)",
     )
     design.set_defaults(func=design_gaits_command)
 
@@ -114,19 +112,32 @@ def register(subparsers) -> None:
     )
     show.add_argument("--plot", type=Path, metavar="DIR", help="draw the figures into DIR")
     show.add_argument(
+        "--robot",
+        default=DEFAULT_ROBOT,
+        metavar="NAME|FOLDER",
+        help=f"the robot whose libraries --library names (default {DEFAULT_ROBOT})",
+    )
+    show.add_argument(
         "--library",
-        default=DEFAULT_LIBRARY,
         metavar="NAME|FILE.json",
-        help=f"a shipped library ({', '.join(LIBRARIES)}; default {DEFAULT_LIBRARY}) "
-        "or a library file",
+        help="one of the robot's libraries (default: the one its walks use) or a library file",
     )
     show.set_defaults(func=gaits_command)
 
 
 def design_gaits_command(args: argparse.Namespace) -> int:
+    robot = load_robot(args.robot)
     chosen = {"speed_target": args.speed_target, "surface_degree": args.surface_degree}
+    shipped_path = None
     if args.update_shipped is not None:
-        shipped = SHIPPED_SETTINGS[args.update_shipped]
+        args.update_shipped = args.update_shipped or robot.file.walk.library
+        if args.update_shipped not in robot.library_names:
+            raise SaurianError(
+                f"--update-shipped {args.update_shipped!r}: {robot.name} has the libraries "
+                f"{', '.join(robot.library_names)}"
+            )
+        shipped_path = robot.library_path(args.update_shipped)
+        shipped = shipped_settings(robot)[args.update_shipped]
         for name, value in chosen.items():
             if value is not None and value != shipped[name]:
                 option = "--" + name.replace("_", "-")
@@ -141,9 +152,9 @@ def design_gaits_command(args: argparse.Namespace) -> int:
         torque_limit_Nm=args.torque_limit,
         speed_target_mps=chosen["speed_target"],
         surface_degree=chosen["surface_degree"] or DesignSettings.surface_degree,
+        robot=args.robot,
     )
-    step_lengths = parse_step_lengths(args.step_lengths)
-    shipped_path = None if args.update_shipped is None else LIBRARIES[args.update_shipped]
+    step_lengths = parse_step_lengths(args.step_lengths or default_step_lengths(robot))
     output = check_output_file(shipped_path or args.output)
     start = time.perf_counter()
     library, path = design_and_save(step_lengths, settings, output)
@@ -157,11 +168,12 @@ def design_gaits_command(args: argparse.Namespace) -> int:
 
 
 def gaits_command(args: argparse.Namespace) -> int:
-    path = library_path(args.library)
-    if args.library not in LIBRARIES and not path.is_file():
+    robot = load_robot(args.robot)
+    path = library_path(args.library, robot)
+    if not path.is_file():
         raise SaurianError(
-            f"--library {args.library!r}: neither a shipped library "
-            f"({', '.join(LIBRARIES)}) nor a file"
+            f"--library {args.library!r}: neither one of {robot.name}'s libraries "
+            f"({', '.join(robot.library_names)}) nor a file"
         )
     library = read_library(path)
     if args.plot is not None:

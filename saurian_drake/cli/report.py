@@ -9,7 +9,9 @@ from saurian_drake.errors import ScenarioError
 from saurian_drake.experiments import report
 from saurian_drake.experiments.outputs import check_output_folder, staged_folder
 from saurian_drake.experiments.report import (
+    DEFAULT_LIBRARY,
     EXPERIMENTS,
+    LIBRARIES,
     earlier_summaries,
     failed_experiments,
     library_label,
@@ -17,7 +19,6 @@ from saurian_drake.experiments.report import (
     summary_file,
     write_report,
 )
-from saurian_drake.gaits.library import DEFAULT_LIBRARY, LIBRARIES
 
 
 def _run(args) -> int:

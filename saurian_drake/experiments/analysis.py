@@ -95,9 +95,9 @@ def station_states(arrays) -> np.ndarray:
     )
 
 
-def theta_series(arrays, parameters=None):
+def theta_series(arrays, parameters=None, robot=None):
     """Θ and Θ̇ at every sample, with the stance leg of that sample."""
-    model = pinned_model(parameters)
+    model = pinned_model(parameters, robot)
     theta = np.empty(len(arrays["t"]))
     theta_dot = np.empty_like(theta)
     states = station_states(arrays)
@@ -106,7 +106,7 @@ def theta_series(arrays, parameters=None):
     return theta, theta_dot
 
 
-def stance_forces(arrays, terrain=None) -> np.ndarray:
+def stance_forces(arrays, terrain=None, robot=None) -> np.ndarray:
     """[F_h, F_v] on the stance foot at every sample (N).
 
     With a terrain profile, tangential and normal to the ground under the
@@ -118,7 +118,7 @@ def stance_forces(arrays, terrain=None) -> np.ndarray:
     level = terrain is None or np.all(terrain.segments[:, 1] == terrain.segments[:, 3])
     if level:
         return forces
-    model = pinned_model()
+    model = pinned_model(robot=robot)
     states = station_states(arrays)
     slope = np.array(
         [terrain.slope(model.feet(y[:7], y[7:])[0][k, 0]) for y, k in zip(states, stance)]
@@ -159,7 +159,7 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
     gait = library.gait(scenario.gait.step_length_m)
     records = step_records(arrays)
     after_first = arrays["step_count"] >= 1
-    forces = stance_forces(arrays, make_profile(scenario.terrain))
+    forces = stance_forces(arrays, make_profile(scenario.terrain), scenario.robot)
     touchdown = touchdown_mask(arrays) & after_first
     single = after_first & ~touchdown
     normal = forces[single, 1]
@@ -169,7 +169,7 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
     impulses = touchdown_impulses(arrays, forces)
     power = np.sum(arrays["torques"] * arrays["joint_rates"], axis=1)
     hip_x = arrays["hip_xz"][:, 0]
-    mass = pinned_model(scenario.plant.model).total_mass
+    mass = pinned_model(scenario.plant.model, scenario.robot).total_mass
     if after_first.any():
         window = np.flatnonzero(after_first)
         dt = np.diff(t[window[0] : window[-1] + 1])
@@ -258,7 +258,7 @@ def touchdown_comparison(scenario, q_minus, v_minus, window_s: float = 0.02) -> 
     dynamics for the same time. Returns the joint and torso rates of both
     (new role order) and their largest difference.
     """
-    model = pinned_model(scenario.plant.model)
+    model = pinned_model(scenario.plant.model, scenario.robot)
     station = MakeSaurianStation(scenario)
     simulator = Simulator(station)
     context = simulator.get_mutable_context()
@@ -290,10 +290,10 @@ def touchdown_comparison(scenario, q_minus, v_minus, window_s: float = 0.02) -> 
     }
 
 
-def stick_points(q_station, parameters=None) -> np.ndarray:
+def stick_points(q_station, parameters=None, robot=None) -> np.ndarray:
     """[x, z] of torso top, hip, knees and feet: rows top, hip, knee_l, foot_l,
     knee_r, foot_r (m), for stick diagrams."""
-    model = pinned_model(parameters)
+    model = pinned_model(parameters, robot)
     plant, context = model.plant, model.context
     plant.SetPositions(context, model.map.plant_q(q_station))
     world = plant.world_frame()
@@ -302,13 +302,8 @@ def stick_points(q_station, parameters=None) -> np.ndarray:
         p = plant.CalcPointsPositions(context, plant.GetFrameByName(frame), np.array(offset), world)
         return p[[0, 2], 0]
 
+    hip, knee_l, foot_l, knee_r, foot_r = model.robot.stick_links()
+    top = (0.0, 0.0, model.robot.torso_top_m())
     return np.array(
-        [
-            point("torso", (0, 0, 0.291)),
-            point("torso"),
-            point("left_shin"),
-            point("left_foot"),
-            point("right_shin"),
-            point("right_foot"),
-        ]
+        [point(hip, top), point(hip), point(knee_l), point(foot_l), point(knee_r), point(foot_r)]
     )

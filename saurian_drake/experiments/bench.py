@@ -75,17 +75,19 @@ from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 # How far the walk and the bare station advance in turn (s of simulated time).
 _SLICE_S = 0.05
 
-# Run in a fresh interpreter to time a first compilation.
+# Run in a fresh interpreter to time a first compilation (argv[1]: the robot).
 _COMPILE_SCRIPT = """
-import time
+import sys, time
 start = time.perf_counter()
 import numpy as np
 from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.gaits.library import load_library
-dut = CompoundController(load_library())
+from saurian_drake.model import kernels
+library = load_library(robot=sys.argv[1])
+dut = CompoundController(library, model_kernels=kernels.load_kernels(sys.argv[1]))
 context = dut.CreateDefaultContext()
 dut.GetInputPort("measured_state").FixValue(context, np.zeros(14))
-dut.GetInputPort("step_length").FixValue(context, [0.15])
+dut.GetInputPort("step_length").FixValue(context, [library.gaits[0].step_length_m])
 tick = dut.GetSubsystemByName("detector_generator_gpi")
 tick.EvalUniquePeriodicDiscreteUpdate(tick.GetMyContextFromRoot(context))
 print(time.perf_counter() - start)
@@ -168,7 +170,7 @@ def _median_us(function, arguments, rows) -> float:
 
 def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
     """Each compiled part of the tick alone, on the recorded states (µs)."""
-    module = kernels.load_kernels()
+    module = kernels.load_kernels(scenario.robot)
     p = kernels.parameter_vector(scenario.controller.internal_model)
     states = station_states(logs)
     rows = _replayed_rows(logs, samples)
@@ -220,14 +222,14 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
     return {name: _median_us(f, a, rows) for name, (f, a) in parts.items()}
 
 
-def _compile_seconds() -> dict:
+def _compile_seconds(robot: str) -> dict:
     """First construction and tick in a fresh process, cold then cached (s)."""
     with tempfile.TemporaryDirectory() as folder:
         env = dict(os.environ, SAURIAN_CACHE_DIR=folder)
         figures = {}
         for name in ("cold", "cached"):
             run = subprocess.run(
-                [sys.executable, "-c", _COMPILE_SCRIPT],
+                [sys.executable, "-c", _COMPILE_SCRIPT, robot],
                 env=env,
                 capture_output=True,
                 text=True,
@@ -241,7 +243,7 @@ def bench(
     scenario_path=DEFAULT_SCENARIO, steps: int = 10, samples: int = 2000, repeats: int = 3
 ) -> dict:
     scenario = load_scenario(scenario_path)
-    library = load_library(scenario.gait.library)
+    library = load_library(scenario.gait.library, scenario.robot)
     result = walk(scenario=scenario, steps=steps, library=library)  # metrics, logs, warm-up
     m = result.metrics
     runs = [_interleaved_seconds(scenario, library, steps) for _ in range(repeats)]
@@ -264,7 +266,7 @@ def bench(
         "tick_us_exchange_max": float(ticks[exchanges].max()),
         "tick_per_plant_step": float(np.median(ticks)) / plant_step_us,
         "tick_us_parts": _tick_parts_us(scenario, library, result.logs, samples),
-        "compile_s": _compile_seconds(),
+        "compile_s": _compile_seconds(scenario.robot),
     }
 
 

@@ -13,7 +13,8 @@ import numpy as np
 
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.design import DesignSettings, design_library
-from saurian_drake.gaits.library import PAPER_SPEED_MPS, GaitLibrary, load_library, save_library
+from saurian_drake.gaits.library import GaitLibrary, load_library, save_library
+from saurian_drake.model.robot import load_robot
 
 # Sec. 6.1 of the paper: |λ(Φ)| of its gait under the GPI controller.
 PAPER_EIGENVALUES_ABS = (0.2754, 0.7753)
@@ -23,12 +24,24 @@ class StepLengthError(SaurianError):
     """--step-lengths is not a list or a start:stop:step range."""
 
 
-# What each shipped library is designed with, beyond the defaults: the speed
-# target (m/s; None: free) and the surfaces' degree.
-SHIPPED_SETTINGS = {
-    "efficient": {"speed_target": None, "surface_degree": 4},
-    "paper": {"speed_target": PAPER_SPEED_MPS, "surface_degree": 7},
-}
+def shipped_settings(robot=None) -> dict:
+    """What each of the robot's libraries is designed with, beyond the
+    defaults (its robot file's `libraries`): by name, the speed target (m/s;
+    None: free) and the surfaces' degree."""
+    return {
+        library.name: {
+            "speed_target": library.speed_target_mps,
+            "surface_degree": library.surface_degree,
+        }
+        for library in load_robot(robot).file.libraries
+    }
+
+
+def default_step_lengths(robot=None) -> str:
+    """The robot's range of step lengths, as `--step-lengths` writes it."""
+    design = load_robot(robot).file.gait_design
+    lo, hi = design.step_lengths_m
+    return f"{lo:g}:{hi:g}:{design.step_length_spacing_m:g}"
 
 
 def parse_step_lengths(text: str) -> list[float]:

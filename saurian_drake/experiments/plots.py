@@ -22,7 +22,7 @@ from saurian_drake.experiments.analysis import (
     touchdown_mask,
 )
 from saurian_drake.model.resources import scenario_path
-from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
+from saurian_drake.model.robot import load_robot
 from saurian_drake.systems.scenario import load_scenario
 from saurian_drake.systems.schedule import SETTLED_TOLERANCE_M
 from saurian_drake.systems.terrain import make_profile
@@ -48,12 +48,14 @@ def _exchanges(ax, arrays, label=None):
         ax.axvline(t, color="0.8", lw=0.7, zorder=0, label=label if k == 0 else None)
 
 
-def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
+def tracking_figure(arrays, path, torque_limit_Nm=None, robot=None):
     """Fig. 6: joint angles against their references, the tracking error of
     each joint on its own scale, and the torques against their limit.
 
     Saves the figure to path and returns it (pyplot never holds it).
     """
+    if torque_limit_Nm is None:
+        torque_limit_Nm = load_robot(robot).torque_limit_Nm
     t = arrays["t"]
     fig, axes = _subplots(
         6,
@@ -115,7 +117,7 @@ def tracking_figure(arrays, path, torque_limit_Nm=TORQUE_LIMIT_NM):
     return fig
 
 
-def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
+def forces_figure(arrays, path, friction=None, terrain=None, robot=None):
     """Fig. 7: reaction forces on the stance foot and their ratio.
 
     The touchdowns (the TOUCHDOWN_WINDOW_S after each exchange, shaded) carry
@@ -125,7 +127,8 @@ def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
     are normal and tangential to the ground, as the metrics take them.
     """
     t = arrays["t"]
-    f = stance_forces(arrays, terrain)
+    friction = load_robot(robot).friction_coefficient if friction is None else friction
+    f = stance_forces(arrays, terrain, robot)
     touchdown = touchdown_mask(arrays)
     first = arrays["step_count"] < 1
     single = ~touchdown & ~first
@@ -232,10 +235,10 @@ def forces_figure(arrays, path, friction=FRICTION_COEFFICIENT, terrain=None):
     return fig
 
 
-def phase_portrait_figure(arrays, path, parameters=None, title=None):
+def phase_portrait_figure(arrays, path, parameters=None, title=None, robot=None):
     """Θ against dΘ/dt over the walk: the limit cycle of the zero dynamics,
     with the flow's direction and the impacts (Θ⁻ to Θ⁺) marked."""
-    theta, theta_rate = (np.degrees(x) for x in theta_series(arrays, parameters))
+    theta, theta_rate = (np.degrees(x) for x in theta_series(arrays, parameters, robot))
     t = arrays["t"]
     fig, ax = _subplots(figsize=(7.5, 5.5), layout="constrained")
     # One line per step, so the jump at an impact is not drawn as flow.
@@ -361,12 +364,13 @@ def walk_plots(result, output_dir, scenario=None) -> None:
     arrays = result.logs
     if len(arrays["t"]) < 2:
         return
-    torque_limit = scenario.controller.torque_limit_Nm if scenario else TORQUE_LIMIT_NM
-    friction = scenario.plant.contact.friction if scenario else FRICTION_COEFFICIENT
+    torque_limit = scenario.controller.torque_limit_Nm if scenario else None
+    friction = scenario.plant.contact.friction if scenario else None
+    robot = scenario.robot if scenario else None
     tracking_figure(arrays, output_dir / "tracking_and_torques.png", torque_limit)
     terrain = make_profile(scenario.terrain) if scenario else None
-    forces_figure(arrays, output_dir / "reaction_forces.png", friction, terrain)
-    phase_portrait_figure(arrays, output_dir / "phase_portrait.png")
+    forces_figure(arrays, output_dir / "reaction_forces.png", friction, terrain, robot)
+    phase_portrait_figure(arrays, output_dir / "phase_portrait.png", robot=robot)
     step_lengths_figure(arrays, output_dir / "step_lengths.png")
 
 
@@ -399,12 +403,12 @@ def envelope_figure(results, path):
     fig.savefig(path, dpi=110)
 
 
-def stick_figure(run, path, title, terrain_height=None):
+def stick_figure(run, path, title, terrain_height=None, robot=None):
     """Fig. 8: the robot every 0.25 s over the walk (torso, legs, ground)."""
     fig, ax = _subplots(figsize=(11, 3.2))
     times, states = run["t"], run["states"]
     for k in range(0, len(times), 25):
-        p = stick_points(states[k, :7])
+        p = stick_points(states[k, :7], robot=robot)
         ax.plot(p[:2, 0], p[:2, 1], color="tab:blue", lw=1.2)
         ax.plot(p[[1, 2, 3], 0], p[[1, 2, 3], 1], color="tab:red", lw=0.9)
         ax.plot(p[[1, 4, 5], 0], p[[1, 4, 5], 1], color="tab:green", lw=0.9)

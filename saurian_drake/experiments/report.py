@@ -27,9 +27,18 @@ from saurian_drake.experiments.campaign import PASS_CRITERION, Engine, passed
 from saurian_drake.experiments.plots import report_figures
 from saurian_drake.experiments.stability import scenario_stability
 from saurian_drake.experiments.walk import walk
-from saurian_drake.gaits.library import DEFAULT_LIBRARY, LIBRARIES, PAPER_SPEED_MPS
 from saurian_drake.model.resources import scenario_path
+from saurian_drake.model.robot import load_robot
 from saurian_drake.systems.scenario import load_scenario
+
+# The report walks the default robot's experiments (diagrams/*.yaml): its
+# libraries, and the paper's speed its `paper` library is designed for (m/s).
+_ROBOT = load_robot()
+LIBRARIES = _ROBOT.library_names
+DEFAULT_LIBRARY = _ROBOT.file.walk.library
+PAPER_SPEED_MPS = next(
+    (lib.speed_target_mps for lib in _ROBOT.file.libraries if lib.name == "paper"), None
+)
 
 log = logging.getLogger(__name__)
 

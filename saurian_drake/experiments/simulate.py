@@ -21,7 +21,6 @@ from pydrake.systems.primitives import (
 )
 
 from saurian_drake.model.dynamics import pinned_model
-from saurian_drake.model.robot import TORQUE_LIMIT_NM
 from saurian_drake.systems.scenario import Scenario
 from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 from saurian_drake.systems.terrain import make_profile
@@ -51,7 +50,7 @@ def initial_state(scenario: Scenario):
     init = scenario.initial
     q = np.concatenate([[init.hip_x_m, 0.0, init.torso_pitch_rad], init.joints_rad])
     # Place the hip so that the lowest foot is clearance_m above the ground.
-    model = pinned_model(scenario.plant.model)
+    model = pinned_model(scenario.plant.model, scenario.robot)
     q_s = np.concatenate([init.joints_rad, [init.torso_pitch_rad]])
     hip = model.hip_position(q_s)  # relative to the left foot
     left = -hip
@@ -84,9 +83,10 @@ def simulate(*, scenario: Scenario, duration_s: float | None = None) -> Tape:
         desired = builder.AddNamedSystem(
             "posture", ConstantVectorSource(np.concatenate([posture, np.zeros(4)]))
         )
+        torque_limit = scenario.controller.torque_limit_Nm
         limit = builder.AddNamedSystem(
             "torque_limit",
-            Saturation(np.full(4, -TORQUE_LIMIT_NM), np.full(4, TORQUE_LIMIT_NM)),
+            Saturation(np.full(4, -torque_limit), np.full(4, torque_limit)),
         )
         builder.Connect(station.GetOutputPort("measured_state"), select.get_input_port())
         builder.Connect(select.get_output_port(), pid.get_input_port_estimated_state())

@@ -60,7 +60,7 @@ from saurian_drake.model import kernels
 from saurian_drake.model.dynamics import pinned_model
 from saurian_drake.model.kernels import FOOT_AXIS, FOOT_P, M
 from saurian_drake.model.pinned import feet, station_values, theta_rate
-from saurian_drake.model.robot import GRAVITY, foot_sphere
+from saurian_drake.model.robot import GRAVITY, load_robot
 from saurian_drake.systems.actuators import adds_state
 from saurian_drake.systems.scenario import Flat, Rigid, Scenario, Simulated
 from saurian_drake.systems.station import set_station_state
@@ -221,17 +221,17 @@ class ClosedLoopMap:
 
     def __init__(self, scenario: Scenario, library=None):
         self.check(scenario)
-        self._library = library or load_library(scenario.gait.library)
+        self._library = library or load_library(scenario.gait.library, scenario.robot)
         self._scenario = scenario
         self._rigid = isinstance(scenario.station, Rigid)
         parameters = scenario.plant.model
-        self._model = pinned_model(parameters)
-        self._kernels = kernels.load_kernels()
+        self._model = pinned_model(parameters, scenario.robot)
+        self._kernels = kernels.load_kernels(scenario.robot)
         self._p = kernels.parameter_vector(parameters)
         if self._rigid:
             self._radius = self._center = self._depth = 0.0
         else:
-            self._radius, self._center = foot_sphere(parameters)
+            self._radius, self._center = load_robot(scenario.robot).foot_sphere(parameters)
             stiffness = scenario.plant.contact.stiffness_N_per_m
             self._depth = self._model.total_mass * GRAVITY / stiffness
         self._ground = make_profile(scenario.terrain).height(0.0)
@@ -443,12 +443,14 @@ def momentum_about_foot(terms, stance, v) -> float:
 # ---- per gait ------------------------------------------------------------------
 
 
-def surface_guard(library, step_length_m: float, parameters=None) -> tuple[float, float]:
+def surface_guard(
+    library, step_length_m: float, parameters=None, robot=None
+) -> tuple[float, float]:
     """(Θ at the guard, δ²) of the hybrid zero dynamics of the generator's
     surfaces at sl: the manifold the controller tracks once the blend is over
     (the library's δ² is of the exact Bézier gait, which the surfaces fit)."""
     hzd = HybridZeroDynamics(
-        SurfaceConstraints(library.surfaces, step_length_m), pinned_model(parameters)
+        SurfaceConstraints(library.surfaces, step_length_m), pinned_model(parameters, robot)
     )
     z = np.array([1.0, hzd.guard_theta()])
     return float(z[1]), float((hzd.impact(z)[0] / z[0]) ** 2)
@@ -474,11 +476,11 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
     `fixed_point` z⁻*, the finite-difference steps and the paper's figures.
     Raises StabilityError where the loop has no periodic orbit or falls.
     """
-    library = library or load_library(scenario.gait.library)
+    library = library or load_library(scenario.gait.library, scenario.robot)
     sl = scenario.gait.step_length_m
     gait = library.gait(sl)
     # From the library gait's η₁⁻ at the surfaces' guard.
-    theta_guard, surface_delta2 = surface_guard(library, sl, scenario.plant.model)
+    theta_guard, surface_delta2 = surface_guard(library, sl, scenario.plant.model, scenario.robot)
     start = np.array([gait.fixed_point[0], theta_guard])
     analysis = analyse(ClosedLoopMap(scenario, library), start)
     plant = "rigid" if isinstance(scenario.station, Rigid) else "contact"
@@ -529,7 +531,7 @@ def scenario_stability(scenario: Scenario, library=None) -> dict | None:
 
 def library_stability(scenario: Scenario, library=None, step_lengths=None, progress=False):
     """`gait_stability` for each gait of the library (or the step lengths given)."""
-    library = library or load_library(scenario.gait.library)
+    library = library or load_library(scenario.gait.library, scenario.robot)
     lengths = step_lengths or [g.step_length_m for g in library.gaits]
     return [
         gait_stability(for_gait(scenario, sl), library)
@@ -564,7 +566,7 @@ def with_plant(scenario: Scenario, kind: str) -> Scenario:
 def check_step_lengths(scenario: Scenario, step_lengths) -> None:
     """Raises StabilityError (naming --step-lengths) for a step length outside
     the range of the scenario's gait library."""
-    lo, hi = load_library(scenario.gait.library).surfaces.step_length_range_m
+    lo, hi = load_library(scenario.gait.library, scenario.robot).surfaces.step_length_range_m
     outside = [sl for sl in step_lengths if not lo - 1e-9 <= sl <= hi + 1e-9]
     if outside:
         raise StabilityError(

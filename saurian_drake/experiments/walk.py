@@ -27,6 +27,7 @@ from saurian_drake.experiments.browser import screenshots
 from saurian_drake.experiments.outputs import strict_json
 from saurian_drake.experiments.plots import walk_plots
 from saurian_drake.gaits.library import load_library
+from saurian_drake.model import kernels
 from saurian_drake.model.falls import fall_code, fall_message
 from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.control import compound
@@ -162,7 +163,7 @@ def build_walking_diagram(
     measured) and nothing pushes the hip. The monitor ends the run after
     `steps` exchanges (default: the scenario's) or a fall.
     """
-    library = library or load_library(scenario.gait.library)
+    library = library or load_library(scenario.gait.library, scenario.robot)
     lo, hi = library.surfaces.step_length_range_m
     schedule = scenario.gait.step_length_schedule
     targets = [(n, getattr(scenario.gait, n)) for n in ("step_length_m", "initial_step_length_m")]
@@ -193,6 +194,7 @@ def build_walking_diagram(
             terrain_segments=profile.segments,
             initial_state=np.concatenate([q0, v0]),
             initial_step_length_m=scenario.gait.initial_step_length_m,
+            model_kernels=kernels.load_kernels(scenario.robot),
         )
     except ValueError as e:
         raise ScenarioError(f"field 'controller.roots': {e}") from None
@@ -362,7 +364,7 @@ def walk(
     at the end; `scenario.simulated()` walks a CAN scenario's robot in
     simulation.
     """
-    library = library or load_library(scenario.gait.library)
+    library = library or load_library(scenario.gait.library, scenario.robot)
     steps = steps if steps is not None else scenario.steps
     walking = build_walking_diagram(
         scenario,

@@ -81,12 +81,10 @@ from saurian_drake.gaits.zero_dynamics import (
     post_impact_state,
 )
 from saurian_drake.model.dynamics import PinnedDynamics, pinned_model
-from saurian_drake.model.robot import FRICTION_COEFFICIENT, TORQUE_LIMIT_NM
+from saurian_drake.model.robot import DEFAULT_ROBOT, load_robot
 
 log = logging.getLogger(__name__)
 
-# The step lengths of the paper's library (m).
-PAPER_RANGE_M = (0.13, 0.20)
 # How far the ODE re-analysis may put a gait's speed from its target (m/s).
 SPEED_TOLERANCE_MPS = 1e-3
 
@@ -95,8 +93,10 @@ SPEED_TOLERANCE_MPS = 1e-3
 class DesignSettings:
     """The requirements and numerics of one gait design (SI units, as named).
 
-    The defaults are the settings of the shipped library (`settings` of
-    `load_library()`).
+    A requirement left None is the robot's (its robot file's torque limit,
+    friction and `gait_design`; `resolved()` fills them in); the numerics'
+    defaults are those of the shipped libraries (`settings` of
+    `load_library()`). The comments argue Saurian's values.
     """
 
     # Bézier degree M. 4: each gait is then exactly a degree-4 polynomial in
@@ -107,18 +107,18 @@ class DesignSettings:
     # and lowered the max torque from 2.2 to 1.3 N·m, within limits anyway.)
     degree: int = 4
     # Friction coefficient μ of eq. (51).
-    friction_coefficient: float = FRICTION_COEFFICIENT
+    friction_coefficient: float | None = None
     # Actuator limit τ_N of eq. (52) (N·m).
-    torque_limit_Nm: float = TORQUE_LIMIT_NM
+    torque_limit_Nm: float | None = None
     # Smallest normal force on the stance foot, eq. (50) (N).
-    min_normal_force_N: float = 5.0
+    min_normal_force_N: float | None = None
     # Peak of the swing-foot clearance profile 4 c s (1 - s) (m).
-    clearance_m: float = 0.02
+    clearance_m: float | None = None
     # Highest the swing foot may rise above the stance foot (m).
-    max_swing_foot_height_m: float = 0.08
+    max_swing_foot_height_m: float | None = None
     # Joint bounds of the gait, inside the URDF limits (rad).
-    hip_bounds_rad: tuple[float, float] = (-1.5, 1.5)
-    knee_bounds_rad: tuple[float, float] = (0.05, 2.3)
+    hip_bounds_rad: tuple[float, float] | None = None
+    knee_bounds_rad: tuple[float, float] | None = None
     # Smallest admissible Poincaré margin 1 - δ².
     stability_margin: float = 0.05
     # Smallest |Θ̇| anywhere on the step (rad/s). 0.8 keeps enough momentum
@@ -126,9 +126,9 @@ class DesignSettings:
     # push of 0.4 N (Sec. 6.3): at 0.1 the gaits (0.25-0.33 m/s) stall under
     # it and fall backward; at 0.8 they walk at 0.31-0.37 m/s. It costs
     # surface fit (0.027 rad against 0.0011 at 0.6) and 10-15 % more effort.
-    min_theta_rate: float = 0.8
+    min_theta_rate: float | None = None
     # Vertical foot speeds at lift-off and touchdown (m/s).
-    min_foot_speed_mps: float = 0.1
+    min_foot_speed_mps: float | None = None
     # Fastest the swing foot may come down at touchdown (m/s). 0.3 binds over
     # 0.13-0.20 m (with 0.5 it does not: the feet land at 0.34-0.39 m/s) and,
     # compared with 0.5 under the same rate bound, makes the gaits gentler on
@@ -137,7 +137,7 @@ class DesignSettings:
     # through 0.13-0.20 m, min normal force 19-29 N instead of 15-20 N, peak
     # torque -6 %, CoT -16-24 %; it costs speed (-11-14 %, T 0.52-0.60 s)
     # and effort J (+8-15 %, the steps take longer).
-    max_touchdown_speed_mps: float = 0.3
+    max_touchdown_speed_mps: float | None = None
     # Bound on every actuated joint rate |q̇_j| = |h_j'(Θ) Θ̇| along the whole
     # step, pre- and post-impact included (rad/s). Without it the optimum
     # swept the swing knee straight at 27-36 rad/s just before touchdown. The
@@ -157,7 +157,7 @@ class DesignSettings:
     # bound), which breaks the family in sl (surface fit error 0.09 rad with
     # the 0.5 ceiling, 0.13 rad with 0.3); 5.5-6.5 rad/s all fit within
     # 0.0022 rad.
-    max_joint_rate_radps: float = 6.0
+    max_joint_rate_radps: float | None = None
     # Chebyshev points in s.
     grid_points: int = 33
     # SLSQP iterations.
@@ -175,6 +175,39 @@ class DesignSettings:
     # 7 (8x8, interpolating the eight gaits in sl) walks at 0.417-0.422 m/s,
     # between the gaits too. The `paper` library uses 7.
     surface_degree: int = 4
+    # The robot (`load_robot`: a shipped robot's name or a robot folder).
+    robot: str = DEFAULT_ROBOT
+
+    def resolved(self) -> DesignSettings:
+        """These settings with every requirement left None taken from the robot."""
+        r = load_robot(self.robot)
+        robot_values = dataclasses.asdict(r.file.gait_design)
+        robot_values["friction_coefficient"] = r.friction_coefficient
+        robot_values["torque_limit_Nm"] = r.torque_limit_Nm
+        chosen = {}
+        for name in _ROBOT_REQUIREMENTS:
+            value = getattr(self, name)
+            if value is None:
+                value = robot_values[name]
+                value = tuple(value) if isinstance(value, list) else value
+            chosen[name] = value
+        return dataclasses.replace(self, **chosen)
+
+
+# The requirements of a DesignSettings that are the robot's by default.
+_ROBOT_REQUIREMENTS = (
+    "friction_coefficient",
+    "torque_limit_Nm",
+    "min_normal_force_N",
+    "clearance_m",
+    "max_swing_foot_height_m",
+    "hip_bounds_rad",
+    "knee_bounds_rad",
+    "min_theta_rate",
+    "min_foot_speed_mps",
+    "max_touchdown_speed_mps",
+    "max_joint_rate_radps",
+)
 
 
 # Units in which the elastic phase weighs each constraint's violation.
@@ -236,8 +269,8 @@ class GaitProblem:
         model: PinnedDynamics | None = None,
     ):
         self.step_length_m = float(step_length_m)
-        self.settings = settings
-        self.model = model or pinned_model()
+        self.settings = settings = settings.resolved()
+        self.model = model or pinned_model(robot=settings.robot)
         self.geometry = StanceLegGeometry(self.model)
         self.grid = _Grid(settings.grid_points)
         self._cache: tuple[bytes, Evaluation] | None = None
@@ -590,7 +623,7 @@ def design_gait(
     the robot (the nominal one by default). Raises InfeasibleGaitError naming
     the constraints no candidate met.
     """
-    settings = settings or DesignSettings()
+    settings = (settings or DesignSettings()).resolved()
     if settings.degree < 3:
         raise InfeasibleGaitError(f"Bézier degree {settings.degree} < 3 leaves no free shape")
     problem = GaitProblem(step_length_m, settings, model)
@@ -733,16 +766,19 @@ def analyse_gait(problem: GaitProblem, x) -> Gait:
 def starting_point(problem: GaitProblem) -> np.ndarray:
     """Where a request's first gait starts.
 
-    The symmetric guess of `GaitProblem.initial_guess` converges for the
-    paper's range 0.13-0.20 m, so regenerating the library never depends on
-    the shipped file. Outside that range it does not, and the nearest gait of
-    the shipped library (if of the same degree) is the start instead.
+    The symmetric guess of `GaitProblem.initial_guess` converges over the
+    robot's range of step lengths (its robot file's `gait_design`; Saurian's
+    is the paper's), so regenerating the library never depends on the
+    shipped file. Outside that range it may not, and the nearest gait of the
+    robot's default library (if of the same degree) is the start instead.
     """
     sl = problem.step_length_m
-    if PAPER_RANGE_M[0] - 1e-9 <= sl <= PAPER_RANGE_M[1] + 1e-9:
+    robot = problem.settings.robot
+    lo, hi = load_robot(robot).file.gait_design.step_lengths_m
+    if lo - 1e-9 <= sl <= hi + 1e-9:
         return problem.initial_guess()
     try:
-        gait = read_library().gait(sl)
+        gait = read_library(robot=robot).gait(sl)
     except GaitLibraryError:
         return problem.initial_guess()
     vc = gait.constraints
@@ -818,7 +854,7 @@ def design_library(
     Every gait is designed and checked before anything is returned, so an
     infeasible request raises InfeasibleGaitError and nothing is written.
     """
-    settings = settings or DesignSettings()
+    settings = (settings or DesignSettings()).resolved()
     step_lengths_m = sorted(float(v) for v in step_lengths_m)
     gaits = []
     x = None

@@ -1,10 +1,11 @@
 """The gait library: one Bézier gait per step length and the surfaces of Sec. 5.2.
 
-Two libraries ship, chosen by name (a scenario's `gait.library`):
-`efficient`, `saurian_drake/data/gait_library.json`, the least torque effort
-per metre at whatever speed that gives (0.31-0.37 m/s), and `paper`,
-`saurian_drake/data/gait_library_paper.json`, the same design with every gait
-walking at the paper's 0.42 m/s (Sec. 6.1). Each file holds, per gait, the
+A robot's libraries ship in its folder, named in its robot file and chosen
+by name (a scenario's `gait.library`): Saurian's `efficient`
+(`urdf/saurian/efficient.json`), the least torque effort per metre at
+whatever speed that gives, and `paper` (`urdf/saurian/paper.json`), the same
+design with every gait walking at the paper's speed (Sec. 6.1); RABBIT's
+`rabbit`. Each file holds, per gait, the
 coefficients, the fixed point of the Poincaré map and its Jacobian, and the
 figures a user checks (period, speed, torques, joint rates, forces, cost of
 transport);
@@ -25,16 +26,10 @@ from numpy.polynomial import polynomial
 
 from saurian_drake.errors import SaurianError
 from saurian_drake.gaits.bezier import VirtualConstraints
+from saurian_drake.model.robot import Robot, load_robot
 
 # 2: gaits designed with a joint-rate bound, and max_joint_rate_radps stored.
 FORMAT_VERSION = 2
-LIBRARY_PATH = Path(__file__).resolve().parent.parent / "data" / "gait_library.json"
-PAPER_LIBRARY_PATH = LIBRARY_PATH.with_name("gait_library_paper.json")
-# The shipped libraries by name; `efficient` is the default.
-LIBRARIES = {"efficient": LIBRARY_PATH, "paper": PAPER_LIBRARY_PATH}
-DEFAULT_LIBRARY = "efficient"
-# The paper's walking speed (Sec. 6.1), the `paper` library's target (m/s).
-PAPER_SPEED_MPS = 0.42
 JOINT_ORDER = ("h_stance", "h_swing", "k_stance", "k_swing")
 # The surfaces' default degree in Θ and in sl: 5x5 coefficients per joint.
 SURFACE_DEGREE = 4
@@ -324,7 +319,7 @@ class GaitLibrary:
         )
 
 
-def save_library(library: GaitLibrary, path: Path | str = LIBRARY_PATH) -> Path:
+def save_library(library: GaitLibrary, path: Path | str) -> Path:
     """Writes the library as JSON (atomically: a temporary file, then rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -334,16 +329,23 @@ def save_library(library: GaitLibrary, path: Path | str = LIBRARY_PATH) -> Path:
     return path
 
 
-def library_path(library: Path | str) -> Path:
-    """The file of a library: a shipped one's name (`LIBRARIES`) or a path."""
-    if isinstance(library, str) and library in LIBRARIES:
-        return LIBRARIES[library]
+def library_path(library: Path | str | None = None, robot: Robot | str | None = None) -> Path:
+    """The file of a library: one of the robot's by name (its robot file's
+    `libraries`; None: its walks' default) or a path. `robot` is a name, a
+    folder or a Robot (the default robot unless given)."""
+    r = load_robot(robot)
+    if library is None:
+        library = r.file.walk.library
+    if isinstance(library, str):
+        shipped = r.library_path(library)
+        if shipped is not None:
+            return shipped
     return Path(library)
 
 
-def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
-    """Reads a library file, or a shipped library by name (not cached)."""
-    path = library_path(path)
+def read_library(path: Path | str | None = None, robot: Robot | str | None = None) -> GaitLibrary:
+    """Reads a library file, or one of the robot's libraries by name (not cached)."""
+    path = library_path(path, robot)
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -356,10 +358,11 @@ def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
         raise GaitLibraryError(f"{path} is malformed: {e!r}") from None
 
 
-@functools.lru_cache(maxsize=4)
-def load_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
-    """Returns the (cached) GaitLibrary: `path` is a file or the name of a
-    shipped library (`efficient`, the default, or `paper`).
+def load_library(path: Path | str | None = None, robot: Robot | str | None = None) -> GaitLibrary:
+    """Returns the (cached) GaitLibrary: `path` is a file or the name of one
+    of the robot's libraries (None: the one its walks use; Saurian's are
+    `efficient`, the default, and `paper`), `robot` a name, folder or Robot
+    (the default robot unless given).
 
     `gaits` holds one Gait per step length (`gait(step_length_m)` picks the
     nearest), each with its Bézier virtual constraints (rad), fixed point
@@ -368,4 +371,13 @@ def load_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
     q_d(Θ, sl) fits (rad, for Θ in rad and sl in m). Raises GaitLibraryError
     if the file is missing or of another format.
     """
+    return _load_library(library_path(path, robot))
+
+
+@functools.lru_cache(maxsize=8)
+def _load_library(path: Path) -> GaitLibrary:
     return read_library(path)
+
+
+# `experiments.gait_design` forgets the libraries it has replaced.
+load_library.cache_clear = _load_library.cache_clear

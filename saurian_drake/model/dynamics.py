@@ -1,7 +1,7 @@
 """Swing-phase and impact dynamics of eqs. (1), (7)-(8), derived from the plant.
 
 Nothing here is retyped: a continuous MultibodyPlant is loaded from the same
-URDF as the simulation (`model.add_saurian`), and the pinned model is obtained
+URDF as the simulation (`Robot.add_to`), and the pinned model is obtained
 by projecting its floating-base dynamics onto the stance-foot constraint.
 
 Coordinates (eq. 2, conventions note): q_s = [h_stance, h_swing, k_stance,
@@ -25,17 +25,8 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from saurian_drake.model.robot import (
-    ACTUATED_JOINTS,
-    CoordinateMap,
-    LinkScale,
-    ModelParameters,
-    add_saurian,
-)
+from saurian_drake.model.robot import CoordinateMap, ModelParameters, Robot, load_robot
 
-# Role order of q_s in terms of the station's joints, with the left leg in
-# support: [h_l, h_r, k_l, k_r, q_T].
-_ROLE_JOINTS_LEFT_STANCE = ACTUATED_JOINTS + ("torso_pitch",)
 # Swapping the roles of the legs (the relabelling Δ_q of eq. 8).
 RELABEL = np.array([1, 0, 3, 2, 4])
 
@@ -77,29 +68,36 @@ class SwingDynamics:
 
 
 class PinnedDynamics:
-    """The pinned five-link model of one parameter variant of the robot."""
+    """The pinned five-link model of one parameter variant of a robot (the
+    default robot unless `robot` names one, `model.robot.load_robot`). Its
+    dynamics are the links' as the URDF defines them: the drives' reflected
+    inertia is not in them (`Robot.reflected_inertia_kg_m2`)."""
 
-    def __init__(self, parameters: ModelParameters | None = None):
+    def __init__(self, parameters: ModelParameters | None = None, robot: Robot | str | None = None):
         self.parameters = parameters or ModelParameters()
+        self.robot = load_robot(robot)
         plant = MultibodyPlant(time_step=0.0)
-        add_saurian(plant, self.parameters)
+        self.robot.add_to(plant, self.parameters)
         plant.Finalize()
         self.plant = plant
         self.context = plant.CreateDefaultContext()
-        self.map = CoordinateMap(plant)
+        self.map = CoordinateMap(plant, self.robot)
         self.total_mass = plant.CalcTotalMass(self.context)
         nv = plant.num_velocities()
-        self._frames = [plant.GetFrameByName(n) for n in ("left_foot", "right_foot")]
+        self._frames = [plant.GetFrameByName(n) for n in self.robot.foot_bodies]
         self._world = plant.world_frame()
+        # Role order of q_s in the robot's joints, with the left leg in
+        # support: [h_l, h_r, k_l, k_r, q_T].
+        roles = self.robot.actuated_joints + (self.robot.boom_joints[2],)
         # S: v_s (left stance role order) -> plant v; H: hip (x, z) rates -> v.
         self._S = np.zeros((nv, 5))
-        for i, name in enumerate(_ROLE_JOINTS_LEFT_STANCE):
+        for i, name in enumerate(roles):
             self._S[plant.GetJointByName(name).velocity_start(), i] = 1.0
         self._H = np.zeros((nv, 2))
-        for i, name in enumerate(("hip_x", "hip_z")):
+        for i, name in enumerate(self.robot.boom_joints[:2]):
             self._H[plant.GetJointByName(name).velocity_start(), i] = 1.0
         self._Sq = np.zeros((plant.num_positions(), 5))
-        for i, name in enumerate(_ROLE_JOINTS_LEFT_STANCE):
+        for i, name in enumerate(roles):
             self._Sq[plant.GetJointByName(name).position_start(), i] = 1.0
         # Role-order u -> plant generalized forces (left stance).
         self._B_plant = plant.MakeActuationMatrix() @ self.map.actuation_matrix
@@ -269,54 +267,57 @@ class PinnedDynamics:
         return float(self.plant.CalcPotentialEnergy(self.context))
 
 
-@functools.lru_cache(maxsize=8)
-def _model(key: tuple) -> PinnedDynamics:
-    torso, thigh, shin = (LinkScale(*k) for k in key)
-    return PinnedDynamics(ModelParameters(torso=torso, thigh=thigh, shin=shin))
+@functools.lru_cache(maxsize=16)
+def _model(robot: Robot, key: tuple) -> PinnedDynamics:
+    return PinnedDynamics(ModelParameters.from_key(key), robot)
 
 
-def pinned_model(parameters: ModelParameters | None = None) -> PinnedDynamics:
-    """The (cached) pinned model of a parameter variant."""
-    return _model((parameters or ModelParameters()).key())
+def pinned_model(
+    parameters: ModelParameters | None = None, robot: Robot | str | None = None
+) -> PinnedDynamics:
+    """The (cached) pinned model of a parameter variant of a robot."""
+    return _model(load_robot(robot), (parameters or ModelParameters()).key())
 
 
-def swing_dynamics(q_s, v_s, parameters=None) -> SwingDynamics:
+def swing_dynamics(q_s, v_s, parameters=None, robot=None) -> SwingDynamics:
     """Returns the SwingDynamics (D, C_v, G, B of eq. 1) at q_s (5, rad), v_s (5, rad/s).
 
     q_s = [h_stance, h_swing, k_stance, k_swing, q_T]; `parameters` is a
-    ModelParameters variant (the nominal robot by default), as for every
-    function here.
+    ModelParameters variant (the nominal robot by default) and `robot` a
+    robot (`load_robot`: a name, a folder or a Robot; the default robot by
+    default), as for every function here. The dynamics are the links' as
+    the URDF defines them, without the drives' reflected inertia.
     """
-    return pinned_model(parameters).swing_dynamics(q_s, v_s)
+    return pinned_model(parameters, robot).swing_dynamics(q_s, v_s)
 
 
-def impact_map(q_s, v_s, parameters=None):
+def impact_map(q_s, v_s, parameters=None, robot=None):
     """Δ of eq. (8) at the pre-impact q_s (5, rad), v_s (5, rad/s).
 
     Returns (q_s_plus (5, rad), v_s_plus (5, rad/s), impulse (2, N·s)): the
     state after the plastic impact and the relabelling of the legs, and the
     impulse [horizontal, vertical] on the new stance foot.
     """
-    return pinned_model(parameters).impact_map(q_s, v_s)
+    return pinned_model(parameters, robot).impact_map(q_s, v_s)
 
 
-def theta(q_s, parameters=None) -> float:
+def theta(q_s, parameters=None, robot=None) -> float:
     """Returns Θ(q_s) (rad): the angle from the ground to the stance foot-hip line.
 
     It decreases through a forward step; π/2 is the hip straight above the foot.
     """
-    return pinned_model(parameters).theta(q_s)
+    return pinned_model(parameters, robot).theta(q_s)
 
 
-def swing_foot_position(q_s, parameters=None) -> np.ndarray:
+def swing_foot_position(q_s, parameters=None, robot=None) -> np.ndarray:
     """Returns the swing foot relative to the stance foot, [x, z] (m), at q_s (5, rad)."""
-    return pinned_model(parameters).swing_foot_position(q_s)
+    return pinned_model(parameters, robot).swing_foot_position(q_s)
 
 
-def stance_foot_force(q_s, v_s, u, parameters=None) -> np.ndarray:
+def stance_foot_force(q_s, v_s, u, parameters=None, robot=None) -> np.ndarray:
     """Returns the ground reaction on the pinned stance foot, [F_h, F_v] (N).
 
     At q_s (5, rad), v_s (5, rad/s) under the torques u (4, N·m, role order
     [u_h_stance, u_h_swing, u_k_stance, u_k_swing]); F_v > 0 pushes the foot up.
     """
-    return pinned_model(parameters).stance_foot_force(q_s, v_s, u)
+    return pinned_model(parameters, robot).stance_foot_force(q_s, v_s, u)

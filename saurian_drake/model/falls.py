@@ -4,29 +4,15 @@ Compiled (`fall_code`), because the monitor runs them inside the walk's
 loop: there numpy's and Python's few steps cost 25 µs a check.
 """
 
-import dataclasses
 import math
 
-from saurian_drake.errors import FieldError
 from saurian_drake.model.jit import jit
 from saurian_drake.model.pinned import terrain_height
+from saurian_drake.model.robot import FallLimits
+
+__all__ = ["FallLimits", "fall_code", "fall_message"]
 
 WALKING, DIVERGED, HIP_LOW, TORSO_PITCH = range(4)
-
-
-@dataclasses.dataclass
-class FallLimits:
-    """When a walk counts as a fall (it then ends): a scenario's `fall`."""
-
-    # Lowest hip height above the ground below it (m).
-    min_hip_height_m: float = 0.2
-    # Largest |torso pitch| (rad).
-    max_torso_pitch_rad: float = 1.0
-
-    def __post_init__(self):
-        for name in ("min_hip_height_m", "max_torso_pitch_rad"):
-            if getattr(self, name) <= 0:
-                raise FieldError(name, f"must be positive, got {getattr(self, name)!r}")
 
 
 @jit

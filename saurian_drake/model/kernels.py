@@ -1,13 +1,14 @@
 """Compiled per-tick kernels of the robot's model, generated from the plant.
 
-The plant of `saurian_drake.model.dynamics` is converted to a symbolic plant
+A robot's plant (the URDF `model.robot.Robot` loads) is converted to a symbolic plant
 (`MultibodyPlant.ToSymbolic()`) whose joint angles and link scales are
 variables; Drake computes the mass matrix, gravity, bias term, the feet's
 positions, orientations and Jacobians as expressions, which sympy reduces
 (common subexpressions) and prints as Python that numba compiles. Nothing is
 retyped: a URDF change changes the expressions. The generated module is kept
-in a cache folder under a name made of a hash of what it was generated from
-(the URDF, this file, Drake's version), so a stale module is never loaded.
+in a cache folder under a name made of the robot's name and a hash of what it
+was generated from (the URDF, the robot file's names, this file, Drake's
+version), so a stale module is never loaded and each robot has its own.
 
 Layout of `mass_terms(q, p, out)` (station order for every index; `q` the
 station positions (7), `p` the link scales of `parameter_vector`, `out` of
@@ -30,7 +31,6 @@ prismatic), so they are generated with the hip at the origin.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import hashlib
 import importlib.util
@@ -44,11 +44,11 @@ from pathlib import Path
 import numpy as np
 
 from saurian_drake.model.jit import cache_dir
-from saurian_drake.model.robot import FOOT_BODIES, STATION_JOINTS, ModelParameters, urdf_text
+from saurian_drake.model.robot import PARTS, ModelParameters, Robot, load_robot
 
 log = logging.getLogger(__name__)
 
-NUM_V = len(STATION_JOINTS)
+NUM_V = 7  # the station's coordinates: the boom's three, the four joints
 # Offsets into mass_terms' output.
 M = slice(0, 49)
 TAU_G = slice(49, 56)
@@ -62,9 +62,6 @@ CV = slice(0, 7)
 FOOT_JDOT_V = slice(7, 11)
 BIAS_SIZE = 11
 
-_PARTS = tuple(f.name for f in dataclasses.fields(ModelParameters))
-
-
 def parameter_vector(parameters: ModelParameters | None = None) -> np.ndarray:
     """The kernels' `p`: [mass, inertia] scale of each part, in field order."""
     return np.array((parameters or ModelParameters()).key(), dtype=float).ravel()
@@ -75,18 +72,22 @@ def kernels_dir() -> Path:
     return cache_dir() / "kernels"
 
 
-def kernel_key(urdf: str | None = None) -> str:
-    """Hash of everything the generated code depends on."""
+def kernel_key(robot: Robot | str | None = None, urdf: str | None = None) -> str:
+    """Hash of everything the generated code depends on: the robot's URDF
+    (or `urdf`, a text that replaces it), its roles' names, this file and
+    Drake's version."""
     import pydrake  # the package, for its version only
 
+    robot = load_robot(robot)
     digest = hashlib.sha256()
-    digest.update((urdf if urdf is not None else urdf_text()).encode())
+    digest.update((urdf if urdf is not None else robot.urdf_text()).encode())
+    digest.update(repr((robot.station_joints, robot.foot_bodies, robot.part_links)).encode())
     digest.update(Path(__file__).read_bytes())
     digest.update(str(getattr(pydrake, "__version__", "")).encode())
     return digest.hexdigest()[:16]
 
 
-def _symbolic_plant(urdf: str):
+def _symbolic_plant(robot: Robot, urdf: str):
     """The plant, symbolic, with q, v and link scales as variables."""
     # Here: the symbolic plant is built only when the kernels are generated
     # (a cache miss), not on every import.
@@ -108,11 +109,11 @@ def _symbolic_plant(urdf: str):
 
     q_vars = [Variable(f"q{i}") for i in range(NUM_V)]
     v_vars = [Variable(f"v{i}") for i in range(NUM_V)]
-    p_vars = [Variable(f"p{i}") for i in range(2 * len(_PARTS))]
+    p_vars = [Variable(f"p{i}") for i in range(2 * len(PARTS))]
     q = np.array([Expression(0.0)] * plant.num_positions(), dtype=object)
     v = np.array([Expression(0.0)] * plant.num_velocities(), dtype=object)
     v_index = []
-    for i, name in enumerate(STATION_JOINTS):
+    for i, name in enumerate(robot.station_joints):
         joint = plant.GetJointByName(name)
         if joint.num_positions() != 1 or joint.num_velocities() != 1:
             raise ValueError(f"joint {name!r} must have one coordinate")
@@ -124,13 +125,12 @@ def _symbolic_plant(urdf: str):
     symbolic.SetVelocities(context, v)
 
     # Each part's mass and rotational inertia (about the centre of mass)
-    # scaled by its variables, as `model.urdf_text` scales the URDF.
-    parameters = ModelParameters()
+    # scaled by its variables, as `Robot.urdf_text` scales the URDF.
     for index in plant.GetBodyIndices(instance):
         body = plant.get_body(index)
-        if parameters.scale_of(body.name()) is None:
+        if robot.part_of(body.name()) is None:
             continue
-        part = next(k for k, name in enumerate(_PARTS) if body.name().endswith(name))
+        part = PARTS.index(robot.part_of(body.name()))
         s_mass, s_inertia = p_vars[2 * part], p_vars[2 * part + 1]
         spatial = body.CalcSpatialInertiaInBodyFrame(nominal)
         com = spatial.get_com()
@@ -147,7 +147,7 @@ def _symbolic_plant(urdf: str):
         )
 
     world = symbolic.world_frame()
-    feet = [symbolic.GetFrameByName(name) for name in FOOT_BODIES]
+    feet = [symbolic.GetFrameByName(name) for name in robot.foot_bodies]
     kV = JacobianWrtVariable.kV
     station = np.array(v_index)
 
@@ -209,12 +209,13 @@ def _python_function(name, arguments, variables, expressions) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate_source(urdf: str | None = None) -> str:
-    """The Python source of the kernels for a URDF (default: the robot's)."""
-    urdf = urdf if urdf is not None else urdf_text()
-    (q, v, p), terms, bias = _symbolic_plant(urdf)
+def generate_source(robot: Robot | str | None = None, urdf: str | None = None) -> str:
+    """The Python source of a robot's kernels (`urdf`, if given, replaces its URDF)."""
+    robot = load_robot(robot)
+    urdf = urdf if urdf is not None else robot.urdf_text()
+    (q, v, p), terms, bias = _symbolic_plant(robot, urdf)
     # Unused unpackings (the hip's q, for one) are harmless; numba drops them.
-    key = kernel_key(urdf)
+    key = kernel_key(robot, urdf)
     header = (
         f'"""Generated by saurian_drake.model.kernels (key {key}); do not edit."""\n\n'
         f"import math\n\nimport numba\n\nKEY = {key!r}\n\n\n"
@@ -233,22 +234,27 @@ def _warm(module) -> None:
     module.bias_terms(np.zeros(NUM_V), np.zeros(NUM_V), parameter_vector(), np.empty(BIAS_SIZE))
 
 
-@functools.lru_cache(maxsize=None)
-def load_kernels(urdf: str | None = None):
-    """The compiled kernels' module for a URDF (default: the robot's).
+def load_kernels(robot: Robot | str | None = None, urdf: str | None = None):
+    """The compiled kernels' module of a robot (the default robot unless
+    named; `urdf`, if given, replaces its URDF, e.g. a variant's geometry).
 
     Generates the source the first time (a few seconds) and lets numba cache
     the machine code beside it; later processes load both from the cache.
     """
-    urdf = urdf if urdf is not None else urdf_text()
-    key = kernel_key(urdf)
+    return _load_kernels(load_robot(robot), urdf)
+
+
+@functools.lru_cache(maxsize=None)
+def _load_kernels(robot: Robot, urdf: str | None):
+    urdf = urdf if urdf is not None else robot.urdf_text()
+    key = kernel_key(robot, urdf)
     folder = kernels_dir()
-    path = folder / f"saurian_kernels_{key}.py"
+    path = folder / f"kernels_{key}.py"
     start = time.perf_counter()
     generated = not path.exists()
     if generated:
-        log.info("generating the model's kernels into %s", path)
-        source = generate_source(urdf)
+        log.info("generating %s's kernels into %s", robot.name, path)
+        source = generate_source(robot, urdf)
         folder.mkdir(parents=True, exist_ok=True)
         # Atomic: another process may be generating the same file.
         with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as f:
@@ -256,7 +262,7 @@ def load_kernels(urdf: str | None = None):
         os.chmod(f.name, 0o644)
         os.replace(f.name, path)
     generate_s = time.perf_counter() - start
-    name = f"saurian_kernels_{key}"
+    name = f"saurian_drake_kernels_{key}"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module

@@ -1,4 +1,4 @@
-"""The files shipped with the package: the robots' URDFs and the scenarios.
+"""The files shipped with the package: the robots' folders and the scenarios.
 
 The repository keeps them at its top level (`urdf/`, `diagrams/`); the wheel
 carries them as the packages `saurian_drake.urdf` and `saurian_drake.diagrams`
@@ -14,9 +14,15 @@ def _shipped(package: str, name: str) -> Path:
     return Path(str(resources.files(package).joinpath(name)))
 
 
-def urdf_path(name: str) -> Path:
-    """The shipped URDF file `name` (e.g. "saurian.urdf")."""
+def robot_folder(name: str) -> Path:
+    """The shipped robot `name`'s folder (e.g. "saurian": `urdf/saurian/`)."""
     return _shipped("saurian_drake.urdf", name)
+
+
+def shipped_robots() -> tuple[str, ...]:
+    """The names of the shipped robots: the folders of `urdf/` with a robot file."""
+    root = Path(str(resources.files("saurian_drake.urdf")))
+    return tuple(sorted(p.parent.name for p in root.glob("*/robot.yaml")))
 
 
 def scenario_path(name: str) -> Path:

@@ -63,14 +63,7 @@ from saurian_drake.model.drives import (
     MitCommand,
     mit_torque,
 )
-from saurian_drake.model.robot import (
-    ACTUATED_JOINTS,
-    BOOM_JOINTS,
-    STATION_JOINTS,
-    LinkScale,
-    ModelParameters,
-    add_saurian,
-)
+from saurian_drake.model.robot import ModelParameters, Robot, load_robot
 from saurian_drake.systems.fields import non_negative, positive
 
 
@@ -201,22 +194,22 @@ def is_ideal(a: Actuators) -> bool:
 
 
 @functools.lru_cache(maxsize=16)
-def _inertias(model_key: tuple) -> tuple[float, float]:
+def _inertias(robot: Robot, model_key: tuple) -> tuple[float, float]:
     """(smallest diagonal of the actuated joints' mass matrix, robot mass)."""
-    torso, thigh, shin = (LinkScale(*k) for k in model_key)
     plant = MultibodyPlant(0.0)
-    add_saurian(plant, ModelParameters(torso=torso, thigh=thigh, shin=shin))
+    robot.add_to(plant, ModelParameters.from_key(model_key))
     plant.Finalize()
     mass = plant.CalcMassMatrix(plant.CreateDefaultContext())
-    joints = [plant.GetJointByName(n).velocity_start() for n in ACTUATED_JOINTS]
-    hip_x = plant.GetJointByName(BOOM_JOINTS[0]).velocity_start()
+    joints = [plant.GetJointByName(n).velocity_start() for n in robot.actuated_joints]
+    hip_x = plant.GetJointByName(robot.boom_joints[0]).velocity_start()
     return float(min(mass[j, j] for j in joints)), float(mass[hip_x, hip_x])
 
 
-def check_actuators(a: Actuators, model, time_step_s: float) -> None:
+def check_actuators(a: Actuators, model, time_step_s: float, robot=None) -> None:
     """Raises ScenarioError("field 'plant.actuators.…': why") for a bad combination.
 
-    `model` is the simulated robot's ModelParameters, `time_step_s` the
+    `model` is the simulated robot's ModelParameters (of `robot`, the
+    default robot unless named), `time_step_s` the
     plant's step (s). Checks what one field cannot say alone: the backlash
     needs a stiffness, a compliant drive a rotor, and the explicit forces
     (spring, damper, Coulomb slopes) must be stable at the plant's time step.
@@ -235,7 +228,7 @@ def check_actuators(a: Actuators, model, time_step_s: float) -> None:
             f"field '{_FIELD}.stiffness_Nm_per_rad': a compliant drive needs "
             "rotor_inertia_kg_m2 > 0 (the motor side of the spring)"
         )
-    link, robot_mass = _inertias(model.key())
+    link, robot_mass = _inertias(load_robot(robot), model.key())
     # What the explicit forces act on: the rotor with a transmission, else
     # the lightest joint (with the rotor's reflected inertia).
     inertia = reflected if has_transmission(a) else link + reflected
@@ -274,7 +267,7 @@ def check_actuators(a: Actuators, model, time_step_s: float) -> None:
         )
 
 
-def check_drive_loop(kd: float, a: Actuators, model, time_step_s: float) -> None:
+def check_drive_loop(kd: float, a: Actuators, model, time_step_s: float, robot=None) -> None:
     """Raises ScenarioError("field 'controller.drive_damping_Nms_per_rad': why")
     when the drives' loop (its kd, joint side, N·m·s/rad) cannot be held by
     the drive's sampled loop (one plant step of `time_step_s`) on what it
@@ -284,7 +277,7 @@ def check_drive_loop(kd: float, a: Actuators, model, time_step_s: float) -> None
         return
     field = "field 'controller.drive_damping_Nms_per_rad'"
     reflected = a.gear_ratio**2 * a.rotor_inertia_kg_m2
-    link, _ = _inertias(model.key())
+    link, _ = _inertias(load_robot(robot), model.key())
     inertia = reflected if has_transmission(a) else link + reflected
     h = time_step_s
     if kd * h / inertia > _MAX_DAMPING_H:
@@ -465,6 +458,7 @@ class Drives:
     """
 
     config: Actuators
+    robot: Robot
     period_s: float
     rotor_joints: dict
     drive_damping: float = 0.0
@@ -475,7 +469,8 @@ class Drives:
 
     def _encoder_joints(self, plant):
         """The plant joints the station measures, in station order."""
-        return [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in STATION_JOINTS]
+        joints = self.robot.station_joints
+        return [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in joints]
 
     def forces(self, builder, plant, hip_generalized):
         """The generalized forces to apply: `hip_generalized` plus friction
@@ -484,12 +479,13 @@ class Drives:
         if not (_has_forces(a) or self.drive_damping > 0):
             return hip_generalized
         coulomb, pairs = [], [[], [], [], []]
-        rubbing = [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in ACTUATED_JOINTS]
+        joints = self.robot.actuated_joints
+        rubbing = [self.rotor_joints.get(n) or plant.GetJointByName(n) for n in joints]
         if a.coulomb_Nm > 0:
             index = [j.velocity_start() for j in rubbing]
             coulomb.append((index, a.coulomb_Nm, a.coulomb_velocity_rad_per_s))
         if a.boom.coulomb_N > 0:
-            index = [plant.GetJointByName(n).velocity_start() for n in BOOM_JOINTS[:2]]
+            index = [plant.GetJointByName(n).velocity_start() for n in self.robot.boom_joints[:2]]
             coulomb.append((index, a.boom.coulomb_N, a.boom.coulomb_velocity_m_per_s))
         for name, rotor in self.rotor_joints.items():
             link = plant.GetJointByName(name)
@@ -551,11 +547,11 @@ class Drives:
             # The MIT command's v_des: the joint rates the controller
             # measured at its latest tick, held over the period.
             hold = builder.AddNamedSystem(
-                "measured_at_tick", ZeroOrderHold(self.period_s, 2 * len(STATION_JOINTS))
+                "measured_at_tick", ZeroOrderHold(self.period_s, 14)
             )
             builder.Connect(port, hold.get_input_port())
             rates = builder.AddNamedSystem(
-                "velocity_command", MatrixGain(np.eye(2 * len(STATION_JOINTS))[10:14])
+                "velocity_command", MatrixGain(np.eye(14)[10:14])
             )
             builder.Connect(hold.get_output_port(), rates.get_input_port())
             self._velocity_command = rates.get_output_port()
@@ -566,7 +562,7 @@ class Drives:
         s = self.config.sensing
         port = true_state
         if self.rotor_joints:
-            n = len(STATION_JOINTS)
+            n = len(self.robot.station_joints)
             order = np.zeros((2 * n, plant.num_multibody_states()))
             for i, joint in enumerate(self._encoder_joints(plant)):
                 order[i, joint.position_start()] = 1.0
@@ -611,7 +607,7 @@ def settle_drives(station, station_context) -> None:
     measurement delay's memory (if any) full of the present measurement."""
     plant = station.plant
     plant_context = station.GetMutableSubsystemContext(plant, station_context)
-    for name in ACTUATED_JOINTS:
+    for name in station.robot.actuated_joints:
         if plant.HasJointNamed(f"{name}_rotor"):
             rotor, link = plant.GetJointByName(f"{name}_rotor"), plant.GetJointByName(name)
             rotor.set_angle(plant_context, link.get_angle(plant_context))
@@ -640,12 +636,13 @@ def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
     if is_ideal(a) and drive_damping(scenario) == 0:
         return None
     time_step_s = scenario.plant_config.time_step
-    check_actuators(a, config.model, time_step_s)
-    check_drive_loop(drive_damping(scenario), a, config.model, time_step_s)
+    robot = load_robot(scenario.robot)
+    check_actuators(a, config.model, time_step_s, robot)
+    check_drive_loop(drive_damping(scenario), a, config.model, time_step_s, robot)
     rotor_joints = {}
-    for name in ACTUATED_JOINTS:
+    for name, motor in zip(robot.actuated_joints, robot.actuator_names):
         link = plant.GetJointByName(name)
-        actuator = plant.GetJointActuatorByName(f"{name}_motor")
+        actuator = plant.GetJointActuatorByName(motor)
         damped = link
         if has_transmission(a):
             limit = actuator.effort_limit()
@@ -656,7 +653,7 @@ def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
                     f"{name}_rotor", link.frame_on_parent(), rotor.body_frame(), [0.0, 1.0, 0.0]
                 )
             )
-            actuator = plant.AddJointActuator(f"{name}_motor", damped, limit)
+            actuator = plant.AddJointActuator(motor, damped, limit)
             rotor_joints[name] = damped
         actuator.set_default_rotor_inertia(a.rotor_inertia_kg_m2)
         actuator.set_default_gear_ratio(a.gear_ratio)
@@ -668,11 +665,13 @@ def add_drives(plant: MultibodyPlant, instance, scenario) -> Drives | None:
             instance,
             SpatialInertia(boom.mass_kg, np.zeros(3), UnitInertia(0.0, 0.0, 0.0)),
         )
-        plant.WeldFrames(plant.GetBodyByName("boom").body_frame(), body.body_frame())
-    for name in BOOM_JOINTS[:2]:
+        boom_link = plant.GetBodyByName(robot.file.links.boom)
+        plant.WeldFrames(boom_link.body_frame(), body.body_frame())
+    for name in robot.boom_joints[:2]:
         plant.GetJointByName(name).set_default_damping(boom.viscous_Ns_per_m)
     return Drives(
         config=a,
+        robot=robot,
         period_s=scenario.controller.period_s,
         rotor_joints=rotor_joints,
         drive_damping=drive_damping(scenario),

@@ -18,7 +18,7 @@ def initial_walking_state(scenario: Scenario, library):
     The left leg is in support, its foot at x = 0 on the ground.
     """
     gait = library.gait(scenario.gait.initial_step_length_m)
-    model = pinned_model(scenario.controller.internal_model)
+    model = pinned_model(scenario.controller.internal_model, scenario.robot)
     hzd = HybridZeroDynamics(gait.constraints, model)
     q_s, v_s, _ = post_impact_state(hzd, gait.fixed_point)
     ground = make_profile(scenario.terrain).height(0.0)

@@ -76,10 +76,12 @@ class RigidWalker(LeafSystem):
     stance foot x, stance foot z], and the impact record (`last_impact`).
     """
 
-    def __init__(self, parameters: ModelParameters | None = None, terrain_height=None):
+    def __init__(
+        self, parameters: ModelParameters | None = None, terrain_height=None, robot=None
+    ):
         super().__init__()
         self._height = terrain_height or (lambda x: 0.0)
-        self._kernels = kernels.load_kernels()
+        self._kernels = kernels.load_kernels(robot)
         self._p = kernels.parameter_vector(parameters)
         self._u = self.DeclareVectorInputPort("actuation", 4)
         self._f = self.DeclareVectorInputPort("hip_force", 2)
@@ -203,7 +205,9 @@ def make_rigid_station(scenario):
     builder = DiagramBuilder()
     walker = builder.AddNamedSystem(
         "rigid_walker",
-        RigidWalker(scenario.plant.model, make_profile(scenario.terrain).height),
+        RigidWalker(
+            scenario.plant.model, make_profile(scenario.terrain).height, robot=scenario.robot
+        ),
     )
     for name in ("actuation", "hip_force"):
         builder.ExportInput(walker.GetInputPort(name), name)

@@ -50,14 +50,15 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from saurian_drake.errors import FieldError, ScenarioError
 from saurian_drake.model.falls import FallLimits
-from saurian_drake.model.robot import LinkScale
+from saurian_drake.model.robot import DEFAULT_ROBOT, LinkScale, RobotError, load_robot
 from saurian_drake.systems.actuators import check_actuators, check_drive_loop, is_ideal
-from saurian_drake.systems.control.config import ControllerConfig, GaitConfig
+from saurian_drake.systems.control.config import ControllerConfig, GaitConfig, library_problem
 from saurian_drake.systems.disturbances import Disturbances, Impulse
 from saurian_drake.systems.fields import (
     NON_NEGATIVE,
     POSITIVE,
     Rule,
+    checked,
     listed,
     non_negative,
     positive,
@@ -139,14 +140,30 @@ def _simulator_config() -> SimulatorConfig:
     return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1.0e-6, max_step_size=1.0e-3)
 
 
+def robot_problem(name: str) -> str | None:
+    """Why `name` is not a robot `load_robot` can load, or None."""
+    try:
+        load_robot(name)
+    except RobotError as e:
+        return str(e)
+    return None
+
+
 @dataclasses.dataclass
 class Scenario:
     """One experiment: what `load_scenario` returns.
 
     Every field has a default (the nominal robot walking 20 steps on level
     ground), so a file names only what differs; units are SI, named in each
-    field's name or comment.
+    field's name or comment. The defaults that are the robot's (its torque
+    limit, friction, gait library and step length, fall limits) come from
+    its robot file: `load_scenario` takes them from the file's `robot`,
+    `Scenario.for_robot` builds them.
     """
+
+    # The robot: a shipped one's name (`saurian`, `rabbit`) or a robot
+    # folder (relative to the working directory), `saurian_drake.load_robot`.
+    robot: str = checked(DEFAULT_ROBOT, robot_problem)
 
     # How Drake steps the simulated plant (Drake's names: time_step in s,
     # discrete_contact_approximation tamsi, sap, similar or lagged, ...).
@@ -174,13 +191,16 @@ class Scenario:
     def __post_init__(self):
         """The rules between configs: the drives need the contact plant, and
         their explicit forces and own loop must be stable at its step."""
+        why = library_problem(self.gait.library, self.robot)
+        if why is not None:
+            raise FieldError("gait.library", why)
         a, model = self.plant.actuators, self.plant.model
         time_step_s = self.plant_config.time_step
         kd = self.controller.drive_damping_Nms_per_rad
         rigid = isinstance(self.station, Rigid)
         if rigid and not is_ideal(a):
             raise FieldError("plant.actuators", "only the contact plant models the drives")
-        check_actuators(a, model, time_step_s)
+        check_actuators(a, model, time_step_s, self.robot)
         if kd == 0:
             return
         drives = self.station.drives if isinstance(self.station, CanHardware) else [Drive()]
@@ -198,7 +218,23 @@ class Scenario:
                 "controller.drive_damping_Nms_per_rad",
                 "only the contact plant models the drives' own loop",
             )
-        check_drive_loop(kd, a, model, time_step_s)
+        check_drive_loop(kd, a, model, time_step_s, self.robot)
+
+    @classmethod
+    def for_robot(cls, robot: str = DEFAULT_ROBOT) -> "Scenario":
+        """The defaults of a scenario of `robot` (a name or folder): the
+        robot's torque limit, friction, gait library, step length and fall
+        limits where the robot file gives them."""
+        r = load_robot(robot)
+        walk = r.file.walk
+        scenario = cls(robot=str(robot))
+        scenario.controller.torque_limit_Nm = r.torque_limit_Nm
+        scenario.plant.contact.friction = r.friction_coefficient
+        scenario.gait.library = walk.library
+        scenario.gait.step_length_m = walk.step_length_m
+        scenario.gait.initial_step_length_m = walk.step_length_m
+        scenario.fall = dataclasses.replace(r.file.fall)
+        return scenario
 
     @property
     def hardware(self) -> CanHardware:
@@ -432,6 +468,7 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             raise ScenarioError(f"{filename}: cannot be read ({e.strerror})") from None
     if data is not None:
         sources.append(("<override>", data))
+    raws = []
     for name, text in sources:
         try:
             raw = yaml.load(text, Loader=_TagLoader)
@@ -445,7 +482,12 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             check_schema(schema, raw, "")
         except ScenarioError as e:
             raise ScenarioError(f"{name}: {e}") from None
-    result = schema()
+        raws.append(raw)
+    robots = [raw.get("robot") for raw in raws if isinstance(raw, dict) and "robot" in raw]
+    if robots and hasattr(schema, "for_robot"):
+        result = schema.for_robot(robots[-1])
+    else:
+        result = schema()
     for name, text in sources:
         try:
             result = yaml_load_typed(schema=schema, data=text, defaults=result)

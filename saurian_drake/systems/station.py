@@ -52,15 +52,7 @@ from pydrake.multibody.plant import (
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
-from saurian_drake.model.robot import (
-    FOOT_BODIES,
-    FRICTION_COEFFICIENT,
-    STATION_JOINTS,
-    CoordinateMap,
-    ModelParameters,
-    add_saurian,
-    foot_sphere,
-)
+from saurian_drake.model.robot import CoordinateMap, ModelParameters, default_value, load_robot
 from saurian_drake.systems.actuators import Actuators, add_drives, settle_drives
 from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.fields import listed, non_negative, positive
@@ -83,7 +75,7 @@ class ContactParameters:
     # Hunt-Crossley dissipation (s/m).
     dissipation_s_per_m: float = non_negative(20.0)
     # Coulomb friction coefficient (static and dynamic).
-    friction: float = positive(FRICTION_COEFFICIENT)
+    friction: float = positive(factory=lambda: default_value("friction_coefficient"))
 
 
 @dataclasses.dataclass
@@ -153,9 +145,9 @@ class FootContact(LeafSystem):
         - nonfoot_contact (1: count of other robot bodies on the ground)
     """
 
-    def __init__(self, plant: MultibodyPlant, instance):
+    def __init__(self, plant: MultibodyPlant, instance, foot_bodies):
         super().__init__()
-        self._foot_bodies = [int(plant.GetBodyByName(n).index()) for n in FOOT_BODIES]
+        self._foot_bodies = [int(plant.GetBodyByName(n).index()) for n in foot_bodies]
         self._robot_bodies = {int(i) for i in plant.GetBodyIndices(instance)} - set(
             self._foot_bodies
         )
@@ -206,14 +198,15 @@ class SaurianStation(Diagram):
     """A simulated station: the Diagram, and the world it was built for.
 
     `world` is the scenario's declared station (Simulated or Rigid), which
-    `set_station_state` follows; `plant` is the MultibodyPlant (Simulated),
-    `walker` the RigidWalker (Rigid).
+    `set_station_state` follows; `robot` the robot (`model.robot.Robot`);
+    `plant` is the MultibodyPlant (Simulated), `walker` the RigidWalker (Rigid).
     """
 
-    def __init__(self, builder: DiagramBuilder, world, *, plant=None, walker=None):
+    def __init__(self, builder: DiagramBuilder, world, robot, *, plant=None, walker=None):
         super().__init__()
         builder.BuildInto(self)
         self.world = world
+        self.robot = robot
         self.plant = plant
         self.walker = walker
 
@@ -245,20 +238,21 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
         return MakeCanHardwareStation(scenario, meshcat=meshcat)
     if isinstance(world, Rigid):
         builder, walker = make_rigid_station(scenario)
-        station = SaurianStation(builder, world, walker=walker)
+        station = SaurianStation(builder, world, load_robot(scenario.robot), walker=walker)
         station.set_name("saurian_rigid_station")
         return station
     builder = DiagramBuilder()
     config = scenario.plant
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
-    instance = add_saurian(plant, config.model)
+    robot = load_robot(scenario.robot)
+    instance = robot.add_to(plant, config.model)
     drives = add_drives(plant, instance, scenario)
     properties = contact_properties(config.contact)
     _assign_robot_contact(plant, scene_graph, instance, properties)
     add_terrain(plant, make_profile(scenario.terrain), properties)
     plant.Finalize()
-    coordinates = CoordinateMap(plant)
+    coordinates = CoordinateMap(plant, robot)
     actuation = builder.AddNamedSystem("actuation_order", MatrixGain(coordinates.actuation_matrix))
     builder.Connect(actuation.get_output_port(), plant.get_actuation_input_port())
     actuation_input = actuation.get_input_port()
@@ -271,14 +265,14 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
     builder.ExportInput(actuation_input, "actuation")
     builder.ExportOutput(measured, "measured_state")
 
-    contact = builder.AddNamedSystem("foot_contact", FootContact(plant, instance))
+    contact = builder.AddNamedSystem("foot_contact", FootContact(plant, instance, robot.foot_bodies))
     builder.Connect(plant.get_contact_results_output_port(), contact.get_input_port())
     builder.ExportOutput(contact.GetOutputPort("contact_forces"), "contact_forces")
     builder.ExportOutput(contact.GetOutputPort("nonfoot_contact"), "nonfoot_contact")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     # The instance's velocities, in station order.
     instance_v = list(plant.GetVelocitiesFromArray(instance, np.arange(plant.num_velocities())))
-    order = np.zeros((len(STATION_JOINTS), len(instance_v)))
+    order = np.zeros((len(robot.station_joints), len(instance_v)))
     for i, index in enumerate(coordinates.v_index):
         order[i, instance_v.index(index)] = 1.0
     generalized = builder.AddNamedSystem("contact_force_order", MatrixGain(order))
@@ -299,9 +293,11 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
     builder.ExportInput(hip.get_input_port(), "hip_force")
 
     if meshcat is not None:
-        add_visualization(builder, plant, scene_graph, meshcat, state.get_output_port())
+        add_visualization(
+            builder, plant, scene_graph, meshcat, state.get_output_port(), robot=robot
+        )
 
-    station = SaurianStation(builder, world, plant=plant)
+    station = SaurianStation(builder, world, robot, plant=plant)
     station.set_name("saurian_station")
     return station
 
@@ -317,7 +313,7 @@ def contact_sensing(scenario: "Scenario") -> ContactSensing | None:
         return None
     if isinstance(scenario.station, Rigid):
         return ContactSensing()
-    radius, center = foot_sphere(scenario.plant.model)
+    radius, center = load_robot(scenario.robot).foot_sphere(scenario.plant.model)
     return ContactSensing(radius_m=radius, center_m=center, lagged=True)
 
 
@@ -343,7 +339,7 @@ def set_station_state(
         )
         return
     plant = station.plant
-    coordinates = CoordinateMap(plant)
+    coordinates = CoordinateMap(plant, station.robot)
     plant_context = station.GetMutableSubsystemContext(plant, station_context)
     plant.SetPositions(plant_context, coordinates.plant_q(q_station))
     plant.SetVelocities(plant_context, coordinates.plant_v(v_station))

@@ -22,6 +22,7 @@ from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from saurian_drake.model.dynamics import pinned_model
+from saurian_drake.model.robot import GRAVITY
 
 log = logging.getLogger(__name__)
 
@@ -61,10 +62,10 @@ class FollowAndTrail(LeafSystem):
     The paths show the last `trail_s` seconds.
     """
 
-    def __init__(self, meshcat: Meshcat, trail_s: float = 1.5):
+    def __init__(self, meshcat: Meshcat, trail_s: float = 1.5, robot=None):
         super().__init__()
         self._meshcat = meshcat
-        self._model = pinned_model()
+        self._model = pinned_model(robot=robot)
         self._n = int(round(trail_s / _FRAME_PERIOD_S))
         self._input = self.DeclareVectorInputPort("measured_state", 14)
         # Ring buffer of foot positions: [next index, count, n x (l_x, l_z, r_x, r_z)].
@@ -98,8 +99,13 @@ class FollowAndTrail(LeafSystem):
             self._meshcat.SetLine(f"/drake/foot_paths/{name}", path, 2.0, color)
 
 
-def add_visualization(builder, plant, scene_graph, meshcat: Meshcat, measured_state):
-    """Adds the robot view, contact arrows and the camera follower."""
+def add_visualization(builder, plant, scene_graph, meshcat: Meshcat, measured_state, robot=None):
+    """Adds the robot view, contact arrows and the camera follower (of
+    `robot`, the default robot unless named). The view and the arrows scale
+    with the robot: its leg length L (hip to foot, legs straight) and weight."""
+    model = pinned_model(robot=robot)
+    leg = float(model.hip_position(np.zeros(5))[1])
+    weight = model.total_mass * GRAVITY
     MeshcatVisualizer.AddToBuilder(
         builder,
         scene_graph,
@@ -111,13 +117,16 @@ def add_visualization(builder, plant, scene_graph, meshcat: Meshcat, measured_st
         plant,
         meshcat,
         ContactVisualizerParams(
-            publish_period=_FRAME_PERIOD_S, newtons_per_meter=200.0, force_threshold=0.5
+            # The weight drawn 0.7 L long; forces under 1 % of it not at all.
+            publish_period=_FRAME_PERIOD_S,
+            newtons_per_meter=weight / (0.7 * leg),
+            force_threshold=0.01 * weight,
         ),
     )
-    follower = builder.AddNamedSystem("follow_and_trail", FollowAndTrail(meshcat))
+    follower = builder.AddNamedSystem("follow_and_trail", FollowAndTrail(meshcat, robot=robot))
     builder.Connect(measured_state, follower.get_input_port())
     # A side view from -y (Drake's 2D default): the robot walks to the right.
-    meshcat.Set2dRenderMode(xmin=-0.5, xmax=0.5, ymin=-0.1, ymax=0.75)
+    meshcat.Set2dRenderMode(xmin=-1.35 * leg, xmax=1.35 * leg, ymin=-0.27 * leg, ymax=2.0 * leg)
 
 
 class MeshcatControls(LeafSystem):

@@ -10,11 +10,11 @@ import typing
 from pathlib import Path
 
 from saurian_drake.errors import FieldError
-from saurian_drake.gaits.library import LIBRARIES, GaitLibraryError, read_library
-from saurian_drake.model.robot import TORQUE_LIMIT_NM, ModelParameters
+from saurian_drake.gaits.library import GaitLibraryError, read_library
+from saurian_drake.model.robot import ModelParameters, default_value, load_robot
 from saurian_drake.systems.control.impact import ImpactDetectorConfig
 from saurian_drake.systems.control.trajectory import TrajectoryConfig
-from saurian_drake.systems.fields import NEGATIVE, checked, listed, non_negative, positive
+from saurian_drake.systems.fields import NEGATIVE, listed, non_negative, positive
 from saurian_drake.systems.schedule import StepLengthChange
 
 
@@ -28,8 +28,9 @@ class ControllerConfig:
     )
     # Sampling period of the controller, generator and detector (s).
     period_s: float = positive(1.0e-3)
-    # Torque saturation of every joint (N·m), eq. (52).
-    torque_limit_Nm: float = positive(TORQUE_LIMIT_NM)
+    # Torque saturation of every joint (N·m), eq. (52); the robot file's
+    # torque_limit_Nm unless set.
+    torque_limit_Nm: float = positive(factory=lambda: default_value("torque_limit_Nm"))
     # The controller's own model (feedback linearization, z⁻); it stays
     # nominal when the simulated robot's masses change.
     internal_model: ModelParameters = dataclasses.field(default_factory=ModelParameters)
@@ -68,13 +69,18 @@ class ControllerConfig:
             )
 
 
-def library_problem(name: str) -> str | None:
-    """Why `name` is neither a shipped gait library's name nor a readable
-    library file, or None."""
-    if name in LIBRARIES:
+def library_problem(name: str, robot=None) -> str | None:
+    """Why `name` is neither one of the robot's gait libraries (`robot`: a
+    name or folder, the default robot unless given) nor a readable library
+    file, or None."""
+    r = load_robot(robot)
+    if name in r.library_names:
         return None
     if not Path(name).is_file():
-        return f"{name!r} is neither a shipped library ({', '.join(LIBRARIES)}) nor a library file"
+        return (
+            f"{name!r} is neither one of {r.name}'s libraries ({', '.join(r.library_names)}) "
+            "nor a library file"
+        )
     try:
         read_library(name)
     except GaitLibraryError as e:
@@ -86,14 +92,16 @@ def library_problem(name: str) -> str | None:
 class GaitConfig:
     """The adaptive trajectory generator (Sec. 5.3)."""
 
-    # Target step length sl_d (m), within the gait library's range.
-    step_length_m: float = positive(0.15)
+    # Target step length sl_d (m), within the gait library's range (the
+    # robot file's `walk.step_length_m` unless set).
+    step_length_m: float = positive(factory=lambda: default_value("walk.step_length_m"))
     # The gait whose fixed point starts the walk (m).
-    initial_step_length_m: float = positive(0.15)
-    # The gait library: a shipped one, `efficient` (the least effort, 0.31-
-    # 0.37 m/s) or `paper` (every gait at the paper's 0.42 m/s), or a library
-    # file (relative to the working directory) that `saurian design-gaits` wrote.
-    library: str = checked("efficient", library_problem)
+    initial_step_length_m: float = positive(factory=lambda: default_value("walk.step_length_m"))
+    # The gait library: one of the robot's (its robot file's `libraries`;
+    # Saurian's `efficient`, the least effort, 0.31-0.37 m/s, and `paper`,
+    # every gait at the paper's 0.42 m/s), or a library file (relative to
+    # the working directory) that `saurian design-gaits` wrote.
+    library: str = dataclasses.field(default_factory=lambda: default_value("walk.library"))
     # Changes of the target during the walk, e.g. [{after_step: 8,
     # step_length_m: 0.19}]: after that many completed steps sl_d becomes it.
     step_length_schedule: typing.List[StepLengthChange] = listed(list, increasing="after_step")
