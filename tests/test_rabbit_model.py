@@ -228,6 +228,10 @@ def _impact_state(rng):
 
 
 IMPACT_STATES = [_impact_state(RNG) for _ in range(20)]
+# Free-robot states [x_hip, z_hip, q_s], [ẋ_hip, ż_hip, v_s].
+FREE_STATES = [
+    (np.r_[RNG.uniform(-1, 1, 2), q], np.r_[RNG.uniform(-2, 2, 2), v]) for q, v in STATES[:10]
+]
 
 
 def _assert_close(actual, expected, rtol):
@@ -340,12 +344,10 @@ def _plant_order(plant):
     return np.array([plant.GetJointByName(n).velocity_start() for n in names])
 
 
-@pytest.mark.parametrize("q_s, v_s", STATES[:10])
-def test_plant_dynamics_equal_the_published_free_model(plant, q_s, v_s):
+@pytest.mark.parametrize("q_e, v_e", FREE_STATES)
+def test_plant_dynamics_equal_the_published_free_model(plant, q_e, v_e):
     context = plant.CreateDefaultContext()
     index = _plant_order(plant)
-    q_e = np.concatenate([RNG.uniform(-1, 1, 2), q_s])
-    v_e = np.concatenate([RNG.uniform(-2, 2, 2), v_s])
     q, v = np.zeros(7), np.zeros(7)
     q[index], v[index] = q_e, v_e
     plant.SetPositions(context, q)
