@@ -27,7 +27,7 @@ from saurian_drake.model.dynamics import (
     swing_foot_position,
     theta,
 )
-from saurian_drake.model.robot import ModelParameters
+from saurian_drake.model.robot import ModelParameters, Robot, RobotError, load_robot
 from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.control.compound import CompoundController
 from saurian_drake.systems.control.impact import ImpactDetectorConfig
@@ -72,6 +72,10 @@ __all__ = [
     # The closed-loop Poincaré map (Sec. 4).
     "ClosedLoopMap",
     "gait_stability",
+    # Robots: a folder with a URDF and a robot file (`urdf/<name>/`).
+    "Robot",
+    "RobotError",
+    "load_robot",
     # The pinned swing-phase and impact dynamics (eqs. 1, 7-8).
     "ModelParameters",
     "SwingDynamics",

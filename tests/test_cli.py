@@ -4,6 +4,7 @@ whole, strict and in the folder the user names; the help texts are true."""
 
 import importlib
 import json
+import shutil
 import logging
 import re
 import subprocess
@@ -18,7 +19,8 @@ from saurian_drake.cli import gaits as gait_commands
 from saurian_drake.cli import main
 from saurian_drake.experiments.analysis import step_records
 from saurian_drake.experiments.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
-from saurian_drake.gaits.library import LIBRARY_PATH, PAPER_LIBRARY_PATH, read_library
+from saurian_drake.gaits.library import library_path, read_library
+from saurian_drake.model.robot import load_robot
 from saurian_drake.systems.scenario import load_scenario
 from tests.test_scenario import DIAGRAMS
 
@@ -175,7 +177,7 @@ def test_a_scenario_chooses_its_gait_library_by_name_or_file(tmp_path):
     assert load_scenario().gait.library == "efficient"
     assert load_scenario(DIAGRAMS / "walk_paper.yaml").gait.library == "paper"
     copy = tmp_path / "mine.json"
-    copy.write_bytes(PAPER_LIBRARY_PATH.read_bytes())
+    copy.write_bytes(library_path("paper").read_bytes())
     dut = load_scenario(data=f"gait: {{library: '{copy}'}}")
     # The walk's own gait (its first step's orbit and its target) is the file's.
     gait = walk_module.load_library(dut.gait.library).gait(dut.gait.step_length_m)
@@ -198,7 +200,7 @@ def test_gaits_shows_either_library_by_name_or_file(capsys):
         [0.13, 0.14, 0.15, 0.16, 0.17, 0.18, 0.19, 0.20]
     )
     assert all(g["speed_mps"] == pytest.approx(0.42, abs=1e-3) for g in by_name)
-    assert main(["gaits", "--library", str(PAPER_LIBRARY_PATH), "--json"]) == 0
+    assert main(["gaits", "--library", str(library_path("paper")), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == by_name
     assert main(["gaits", "--json"]) == 0
     efficient = json.loads(capsys.readouterr().out)
@@ -405,7 +407,7 @@ def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
 ):
     import saurian_drake.experiments.gait_design as design
 
-    library = read_library(LIBRARY_PATH)
+    library = read_library("efficient")
     requested = []
 
     def design_library(step_lengths, settings, **kwargs):
@@ -414,27 +416,27 @@ def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
 
     # The design itself is tested in test_gaits.py; here it returns the library.
     monkeypatch.setattr(design, "design_library", design_library)
-    shipped = tmp_path / "package" / "gait_library.json"  # stands in for the shipped files
-    shipped.parent.mkdir()
+    # A copy of Saurian's folder stands in for the shipped robot.
+    robot = tmp_path / "robot"
+    shutil.copytree(load_robot().folder, robot)
+    shipped, paper = robot / "efficient.json", robot / "paper.json"
     shipped.write_text("placeholder\n")
-    paper = shipped.with_name("gait_library_paper.json")
-    monkeypatch.setitem(gait_commands.LIBRARIES, "efficient", shipped)
-    monkeypatch.setitem(gait_commands.LIBRARIES, "paper", paper)
-    real_shipped = LIBRARY_PATH.read_bytes(), PAPER_LIBRARY_PATH.read_bytes()
+    paper.unlink()
+    real_shipped = library_path("efficient").read_bytes(), library_path("paper").read_bytes()
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
 
-    assert main(["design-gaits"]) == 0
+    assert main(["design-gaits", "--robot", str(robot)]) == 0
     assert read_library(work / gait_commands.DEFAULT_OUTPUT).gaits
     assert shipped.read_text() == "placeholder\n"
-    assert main(["design-gaits", "--update-shipped"]) == 0
+    assert main(["design-gaits", "--robot", str(robot), "--update-shipped"]) == 0
     assert len(read_library(shipped).gaits) == len(library.gaits)
     assert main(["design-gaits", "--update-shipped", "--output", "x.json"]) == 2
     one_error_line(capsys, "--output", "--update-shipped")
     assert requested[-1].speed_target_mps is None and requested[-1].surface_degree == 4
     # The paper library: designed at 0.42 m/s, with the surfaces that keep it.
-    assert main(["design-gaits", "--update-shipped", "paper"]) == 0
+    assert main(["design-gaits", "--robot", str(robot), "--update-shipped", "paper"]) == 0
     assert requested[-1].speed_target_mps == 0.42 and requested[-1].surface_degree == 7
     assert read_library(paper).gaits
     assert main(["design-gaits", "--speed-target", "0.4", "--output", "fast.json"]) == 0
@@ -443,7 +445,9 @@ def test_design_gaits_writes_to_output_and_the_shipped_library_only_on_request(
     assert main(["design-gaits", "--update-shipped", "paper", "--speed-target", "0.3"]) == 2
     one_error_line(capsys, "--update-shipped paper", "--speed-target 0.42", "0.3")
     assert len(requested) == count
-    assert (LIBRARY_PATH.read_bytes(), PAPER_LIBRARY_PATH.read_bytes()) == real_shipped
+    assert (library_path("efficient").read_bytes(), library_path("paper").read_bytes()) == (
+        real_shipped
+    )
 
 
 # ---- help texts --------------------------------------------------------------
@@ -472,7 +476,7 @@ def test_help_keeps_lists_on_their_own_lines(capsys):
 def test_design_gaits_help_says_where_it_writes(capsys):
     text = " ".join(help_text(capsys, "design-gaits").split())
     assert str(gait_commands.DEFAULT_OUTPUT) in text and "--update-shipped" in text
-    assert "gait_library.json" in text
+    assert "robot file" in text
 
 
 def test_simulate_summary_prints_what_its_help_promises(capsys):

@@ -8,7 +8,7 @@ from saurian_drake.gaits.library import load_library
 from saurian_drake.model import kernels
 from saurian_drake.model.dynamics import pinned_model
 from saurian_drake.model.jit import as_record
-from saurian_drake.model.robot import urdf_text
+from saurian_drake.model.robot import load_robot
 from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
@@ -287,11 +287,11 @@ def test_controllers_of_two_robots_in_one_process_each_run_their_own_model():
     from saurian_drake.systems.scenario import ControllerConfig
 
     library = load_library()
-    longer = urdf_text().replace('xyz="0 0 -0.185"', 'xyz="0 0 -0.21"')
+    longer = load_robot().urdf_text().replace('xyz="0 0 -0.185"', 'xyz="0 0 -0.21"')
     heavy = ModelParameters(torso=LinkScale(mass=1.5))
     robots = {
         "nominal": (kernels.load_kernels(), ModelParameters()),
-        "longer shins": (kernels.load_kernels(longer), ModelParameters()),
+        "longer shins": (kernels.load_kernels(urdf=longer), ModelParameters()),
         "heavier torso": (kernels.load_kernels(), heavy),
     }
     y = _landing_state(True, v_s=np.array([0.3, -0.5, 0.2, -1.0, 0.8]))

@@ -54,11 +54,11 @@ def test_torso_length_from_its_geometry(dut):
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    from saurian_drake.model.robot import add_saurian
+    from saurian_drake.model.robot import load_robot
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    add_saurian(plant)
+    load_robot().add_to(plant)
     plant.Finalize()
     (geometry,) = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("torso"))
     box = scene_graph.model_inspector().GetShape(geometry)
@@ -225,10 +225,10 @@ def test_eta1_is_the_angular_momentum_about_the_stance_foot(dut):
 def test_theta_and_swing_foot_agree_with_a_separate_plant(dut):
     from pydrake.multibody.plant import MultibodyPlant
 
-    from saurian_drake.model.robot import add_saurian
+    from saurian_drake.model.robot import load_robot
 
     other = MultibodyPlant(0.001)
-    add_saurian(other)
+    load_robot().add_to(other)
     other.Finalize()
     ctx = other.CreateDefaultContext()
     cmap = CoordinateMap(other)

@@ -23,8 +23,7 @@ from saurian_drake.gaits.design import (
 )
 from saurian_drake.gaits.library import (
     FORMAT_VERSION,
-    LIBRARY_PATH,
-    PAPER_SPEED_MPS,
+    library_path,
     GaitLibraryError,
     load_library,
     read_library,
@@ -423,8 +422,8 @@ def test_the_paper_library_walks_at_the_paper_speed_between_its_gaits_too():
     paper library's surfaces halfway between two gaits, ODE-integrated to
     their own periodic orbit, walk at 0.42 m/s too (the 5x5 fit of the same
     gaits walked at 0.43 m/s there, and at 0.38-0.47 m/s across the range)."""
-    assert PAPER_SETTINGS.speed_target_mps == PAPER_SPEED_MPS
-    assert all(g.speed_mps == pytest.approx(PAPER_SPEED_MPS, abs=1e-3) for g in PAPER.gaits)
+    assert PAPER_SETTINGS.speed_target_mps == 0.42
+    assert all(g.speed_mps == pytest.approx(0.42, abs=1e-3) for g in PAPER.gaits)
     sl = 0.145
     dut = HybridZeroDynamics(SurfaceConstraints(PAPER.surfaces, sl))
     z_minus = dut.fixed_point(eta1_guess=PAPER.gait(0.14).fixed_point[0])
@@ -433,13 +432,13 @@ def test_the_paper_library_walks_at_the_paper_speed_between_its_gaits_too():
     q_start, q_end = (dut.configuration(theta)[0][:, 0] for theta in step.z[1][[0, -1]])
     advance = dut.model.hip_position(q_end)[0] - dut.model.hip_position(q_start)[0]
     assert advance == pytest.approx(sl, abs=2e-3)
-    assert advance / step.duration_s == pytest.approx(PAPER_SPEED_MPS, rel=0.01)
+    assert advance / step.duration_s == pytest.approx(0.42, rel=0.01)
 
 
 # ---- the file and the commands -------------------------------------------------
 def test_library_file_is_small_versioned_and_checked(tmp_path):
-    assert LIBRARY_PATH.stat().st_size < 200_000
-    data = json.loads(LIBRARY_PATH.read_text())
+    assert library_path("efficient").stat().st_size < 200_000
+    data = json.loads(library_path("efficient").read_text())
     assert data["format_version"] == FORMAT_VERSION
     data["format_version"] = FORMAT_VERSION + 1
     bad = tmp_path / "bad.json"
@@ -523,7 +522,7 @@ def test_regeneration_reproduces_the_shipped_library(tmp_path):
     (Its wall time is the benchmark: the command prints it.)"""
     output = tmp_path / "library.json"
     run_command(["design-gaits", "--output", str(output)])
-    fresh, shipped = read_library(output), read_library(LIBRARY_PATH)
+    fresh, shipped = read_library(output), read_library("efficient")
     assert [g.step_length_m for g in fresh.gaits] == [g.step_length_m for g in shipped.gaits]
     for a, b in zip(fresh.gaits, shipped.gaits):
         assert min(a.margins.values()) >= -1e-7, a.margins

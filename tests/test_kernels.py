@@ -14,13 +14,7 @@ from pydrake.systems.analysis import Simulator
 from saurian_drake.experiments.walk import DEFAULT_SCENARIO, build_walking_diagram
 from saurian_drake.model import kernels, pinned
 from saurian_drake.model.dynamics import PinnedDynamics, pinned_state
-from saurian_drake.model.robot import (
-    FOOT_BODIES,
-    CoordinateMap,
-    LinkScale,
-    ModelParameters,
-    urdf_text,
-)
+from saurian_drake.model.robot import CoordinateMap, LinkScale, ModelParameters, load_robot
 from saurian_drake.systems.scenario import load_scenario
 from saurian_drake.systems.station import set_station_state
 
@@ -53,7 +47,7 @@ def _plant_terms(urdf, y):
     hip = y[:2]
     terms = [plant.CalcMassMatrix(context)[np.ix_(v, v)].ravel()]
     terms.append(plant.CalcGravityGeneralizedForces(context)[v])
-    feet = [plant.GetFrameByName(n) for n in FOOT_BODIES]
+    feet = [plant.GetFrameByName(n) for n in load_robot().foot_bodies]
     for f in feet:
         p = plant.CalcPointsPositions(context, f, np.zeros(3), world)[[0, 2], 0]
         terms.append(p - hip)
@@ -85,7 +79,7 @@ def test_kernels_are_the_plants_quantities(variant):
     parameters = VARIANTS[variant]
     module = kernels.load_kernels()
     for y in _random_states(variant, n=10):
-        expected_terms, expected_bias = _plant_terms(urdf_text(parameters), y)
+        expected_terms, expected_bias = _plant_terms(load_robot().urdf_text(parameters), y)
         terms, bias = _kernel_terms(module, y, parameters)
         np.testing.assert_allclose(terms, expected_terms, rtol=0, atol=1e-9)
         np.testing.assert_allclose(bias, expected_bias, rtol=0, atol=1e-9)
@@ -181,11 +175,11 @@ def test_theta_acceleration_is_the_rate_of_theta_rate(stance):
 
 def test_a_changed_urdf_gets_its_own_kernels():
     """Generated code is keyed by the URDF: a change can never load stale code."""
-    nominal = urdf_text()
+    nominal = load_robot().urdf_text()
     longer = nominal.replace('xyz="0 0 -0.185"', 'xyz="0 0 -0.21"')  # longer shins
     assert longer != nominal
-    assert kernels.kernel_key(longer) != kernels.kernel_key(nominal)
-    module = kernels.load_kernels(longer)
+    assert kernels.kernel_key(urdf=longer) != kernels.kernel_key(urdf=nominal)
+    module = kernels.load_kernels(urdf=longer)
     for y in _random_states(99, n=5):
         terms, bias = _kernel_terms(module, y)
         expected_terms, expected_bias = _plant_terms(longer, y)

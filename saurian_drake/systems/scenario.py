@@ -227,7 +227,8 @@ class Scenario:
         limits where the robot file gives them."""
         r = load_robot(robot)
         walk = r.file.walk
-        scenario = cls(robot=str(robot))
+        scenario = cls()  # the default robot's, valid, then made the robot's
+        scenario.robot = str(robot)
         scenario.controller.torque_limit_Nm = r.torque_limit_Nm
         scenario.plant.contact.friction = r.friction_coefficient
         scenario.gait.library = walk.library
