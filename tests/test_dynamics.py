@@ -6,6 +6,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.integrate import solve_ivp
 
 from saurian_drake.model.dynamics import PinnedDynamics, pinned_model, relabel
+from saurian_drake.model.resources import shipped_robots
 from saurian_drake.model.robot import CoordinateMap, LinkScale, ModelParameters
 
 RNG = np.random.default_rng(7)
@@ -20,8 +21,13 @@ STATES = [
 
 
 @pytest.fixture(scope="module")
-def dut():
-    return pinned_model()
+def dut(request):
+    """The default robot's pinned model, or (with EVERY_ROBOT) each shipped robot's."""
+    return pinned_model(robot=getattr(request, "param", None))
+
+
+# The physics checks hold for every robot: each runs on every shipped robot's folder.
+EVERY_ROBOT = pytest.mark.parametrize("dut", shipped_robots(), indirect=True)
 
 
 def test_table1_figures_read_back_from_the_plant(dut):
@@ -73,6 +79,7 @@ def test_mass_scaling_changes_the_model():
     assert not np.allclose(variant.swing_dynamics(q, v).D, pinned_model().swing_dynamics(q, v).D)
 
 
+@EVERY_ROBOT
 @pytest.mark.parametrize("q, v", STATES)
 def test_mass_matrix_symmetric_positive_definite(dut, q, v):
     d = dut.swing_dynamics(q, v)
@@ -81,6 +88,7 @@ def test_mass_matrix_symmetric_positive_definite(dut, q, v):
     np.testing.assert_allclose(d.B, np.vstack([np.eye(4), np.zeros((1, 4))]), atol=1e-12)
 
 
+@EVERY_ROBOT
 @pytest.mark.parametrize("q, v", STATES)
 def test_gravity_is_the_gradient_of_the_potential(dut, q, v):
     h = 1e-6
@@ -93,6 +101,7 @@ def test_gravity_is_the_gradient_of_the_potential(dut, q, v):
     np.testing.assert_allclose(dut.swing_dynamics(q, v).G, grad, atol=1e-7)
 
 
+@EVERY_ROBOT
 @pytest.mark.parametrize("q, v", STATES)
 def test_coriolis_consistent_with_mass_matrix_derivative(dut, q, v):
     # Lagrange: C(q, v) v = Ḋ v - ½ ∂(vᵀ D v)/∂q.
@@ -104,6 +113,7 @@ def test_coriolis_consistent_with_mass_matrix_derivative(dut, q, v):
     np.testing.assert_allclose(dut.swing_dynamics(q, v).C_v, expected, atol=1e-6)
 
 
+@EVERY_ROBOT
 def test_energy_conserved_in_unforced_swing(dut):
     q0, v0 = STATES[0]
 
@@ -127,6 +137,7 @@ def test_energy_conserved_in_unforced_swing(dut):
     assert np.linalg.norm(sol.y[:5, -1] - q0) > 0.5
 
 
+@EVERY_ROBOT
 @pytest.mark.parametrize("q, v", STATES)
 def test_stance_force_obeys_newton_for_the_centre_of_mass(dut, q, v):
     # F_ground + m g = m a_com, with a_com from the plant's own kinematics.
@@ -175,11 +186,12 @@ def _set_pinned_state(dut, q, v, foot: str) -> np.ndarray:
     )[:, 0]
 
 
+@EVERY_ROBOT
 def test_impact_conserves_momentum_about_the_new_contact(dut):
     q, v = _downward_swing_state(dut)
     plant, context = dut.plant, dut.context
     qf, _ = dut.full_state(q, v)
-    p_contact = _set_pinned_state(dut, q, v, "right_foot")
+    p_contact = _set_pinned_state(dut, q, v, dut.robot.foot_bodies[1])
     h_minus = plant.CalcSpatialMomentumInWorldAboutPoint(context, p_contact)
     L_minus, P_minus = h_minus.rotational(), h_minus.translational()
     ke_minus = plant.CalcKineticEnergy(context)
@@ -202,7 +214,7 @@ def test_impact_conserves_momentum_about_the_new_contact(dut):
     J = plant.CalcJacobianTranslationalVelocity(
         context,
         JacobianWrtVariable.kV,
-        plant.GetFrameByName("right_foot"),
+        plant.GetFrameByName(dut.robot.foot_bodies[1]),
         np.zeros(3),
         plant.world_frame(),
         plant.world_frame(),
@@ -211,13 +223,14 @@ def test_impact_conserves_momentum_about_the_new_contact(dut):
     assert plant.CalcKineticEnergy(context) < ke_minus
 
 
+@EVERY_ROBOT
 def test_eta1_is_the_angular_momentum_about_the_stance_foot(dut):
     """η₁ of z = [η₁, Θ] (eq. 36) is the robot's angular momentum about the
     stance foot, as the plant computes it from every body's momentum."""
     rng = np.random.default_rng(3)
     for _ in range(5):
         q, v = rng.normal(size=5) * 0.3, rng.normal(size=5)
-        foot = _set_pinned_state(dut, q, v, "left_foot")
+        foot = _set_pinned_state(dut, q, v, dut.robot.foot_bodies[0])
         L = dut.plant.CalcSpatialMomentumInWorldAboutPoint(dut.context, foot).rotational()
         assert dut.angular_momentum(q, v) == pytest.approx(L[1], abs=1e-12)
 

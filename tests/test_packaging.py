@@ -1,10 +1,10 @@
-"""The wheel carries every package, the robots' URDFs and the scenarios."""
+"""The wheel carries every package, the robots' folders and the scenarios."""
 
 from pathlib import Path
 
 import tomllib
 
-from saurian_drake.model.resources import scenario_path, urdf_path
+from saurian_drake.model.resources import robot_folder, scenario_path, shipped_robots
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -20,26 +20,31 @@ def test_the_package_list_is_the_tree():
         ".".join(p.parent.relative_to(ROOT).parts)
         for p in (ROOT / "saurian_drake").rglob("__init__.py")
     }
-    data = {"saurian_drake.data"}
-    assert set(config["packages"]) == code | data | set(mapped)
+    assert set(config["packages"]) == code | set(mapped)
     for package, folder in mapped.items():
         assert (ROOT / folder / "__init__.py").is_file(), package
 
 
-def test_every_scenario_and_urdf_is_package_data():
+def test_every_scenario_and_robot_file_is_package_data():
+    """Every file of a robot's folder and every scenario, in subfolders too
+    (a subfolder with an __init__.py is a package of its own)."""
     config = _setuptools()
     patterns = config["package-data"]
     for package, folder in config["package-dir"].items():
-        shipped = {
-            p.name
-            for pattern in patterns[package]
-            for p in (ROOT / folder).glob(pattern)
+        root = ROOT / folder
+        shipped = {p for pattern in patterns[package] for p in root.glob(pattern)}
+        wanted = {
+            p
+            for p in root.rglob("*")
+            if p.suffix in (".yaml", ".urdf", ".json", ".dbc")
+            and not (p.parent != root and (p.parent / "__init__.py").is_file())
         }
-        wanted = {p.name for p in (ROOT / folder).iterdir() if p.suffix in (".yaml", ".urdf")}
         assert wanted <= shipped, (package, wanted - shipped)
 
 
 def test_resources_are_the_repository_files():
-    assert urdf_path("saurian.urdf").read_bytes() == (ROOT / "urdf/saurian.urdf").read_bytes()
+    assert shipped_robots() == ("rabbit", "saurian")
+    for name in shipped_robots():
+        assert robot_folder(name).resolve() == (ROOT / "urdf" / name).resolve()
     assert scenario_path("walk.yaml").read_text() == (ROOT / "diagrams/walk.yaml").read_text()
     assert scenario_path("campaigns/limits.yaml").is_file()

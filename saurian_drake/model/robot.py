@@ -195,10 +195,9 @@ class RobotFile:
     fall: FallLimits = dataclasses.field(default_factory=FallLimits)
     libraries: typing.List[GaitLibraryFile] = dataclasses.field(default_factory=list)
     walk: WalkDefaults = dataclasses.field(default_factory=WalkDefaults)
-    # The robot over CAN (a `station: !CanHardware {...}` mapping: buses,
-    # drives, boom node), relative to the folder; empty: it has none.
-    can_map: str = ""
-    # Why the robot has no CAN map, for `saurian hardware`.
+    # Why the robot cannot run over CAN (`station: !CanHardware`), in one
+    # line for `saurian hardware`; empty: it can, with the drives and boom
+    # node its CAN scenario's station describes.
     no_can_map_reason: str = ""
 
 
@@ -249,9 +248,28 @@ def _missing(config, path: str) -> list[str]:
         value = getattr(config, f.name)
         if dataclasses.is_dataclass(value):
             out += _missing(value, f"{path}{f.name}.")
-        elif value == "" and f.name not in ("can_map", "no_can_map_reason"):
+        elif value == "" and f.name != "no_can_map_reason":
             out.append(path + f.name)
     return out
+
+
+def _problem(f: RobotFile) -> str | None:
+    """What is wrong between a robot file's fields, as "field 'x': why", or None."""
+    for name in ("torque_limit_Nm", "friction_coefficient"):
+        if not getattr(f, name) > 0:
+            return f"field '{name}': must be positive, got {getattr(f, name)!r}"
+    design = f.gait_design
+    lengths = design.step_lengths_m
+    if len(lengths) != 2 or not 0 < lengths[0] <= lengths[1]:
+        return f"field 'gait_design.step_lengths_m': needs [first, last] > 0, got {lengths!r}"
+    for name in ("hip_bounds_rad", "knee_bounds_rad"):
+        bounds = getattr(design, name)
+        if len(bounds) != 2 or not bounds[0] < bounds[1]:
+            return f"field 'gait_design.{name}': needs [lo, hi] with lo < hi, got {bounds!r}"
+    names = [library.name for library in f.libraries]
+    if f.walk.library not in names:
+        return f"field 'walk.library': {f.walk.library!r} is not one of `libraries` ({names})"
+    return None
 
 
 class Robot:
@@ -273,6 +291,9 @@ class Robot:
         missing = _missing(self.file, "")
         if missing:
             raise RobotError(f"{path}: field '{missing[0]}': needs a value")
+        why = _problem(self.file)
+        if why is not None:
+            raise RobotError(f"{path}: {why}")
         self.path = path
         self.name = self.file.name
         self.urdf_path = self.folder / self.file.urdf

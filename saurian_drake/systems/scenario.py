@@ -194,6 +194,11 @@ class Scenario:
         why = library_problem(self.gait.library, self.robot)
         if why is not None:
             raise FieldError("gait.library", why)
+        robot = load_robot(self.robot)
+        if isinstance(self.station, CanHardware) and robot.file.no_can_map_reason:
+            raise FieldError(
+                "station", f"{robot.name} has no CAN map: {robot.file.no_can_map_reason}"
+            )
         a, model = self.plant.actuators, self.plant.model
         time_step_s = self.plant_config.time_step
         kd = self.controller.drive_damping_Nms_per_rad

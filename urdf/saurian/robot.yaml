@@ -62,5 +62,6 @@ libraries:
 walk:
   library: efficient
   step_length_m: 0.15
-# The robot over CAN: its buses, drives and boom node.
-can_map: ""
+# Saurian runs over CAN (`saurian hardware`): its drives and boom node are
+# the `station: !CanHardware {...}` of its CAN scenarios
+# (diagrams/hil_virtual_can.yaml).
