@@ -10,14 +10,14 @@ from saurian_drake.experiments.campaign import passed
 from saurian_drake.experiments.walk import walk
 from saurian_drake.model.drives import FIELD_BITS, POSITION_BITS
 from saurian_drake.model.robot import load_robot
-
-ACTUATED_JOINTS = load_robot().actuated_joints
-STATION_JOINTS = load_robot().station_joints
 from saurian_drake.systems.hardware.config import DriveRanges
 from saurian_drake.systems.hardware.protocol import float_to_uint, uint_to_float
 from saurian_drake.systems.scenario import Scenario, load_scenario
 from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 from tests.test_scenario import DIAGRAMS, assert_one_line_naming
+
+ACTUATED_JOINTS = load_robot().actuated_joints
+STATION_JOINTS = load_robot().station_joints
 
 # The station's systems today, with ideal drives.
 IDEAL_SYSTEMS = [

@@ -4,9 +4,9 @@ whole, strict and in the folder the user names; the help texts are true."""
 
 import importlib
 import json
-import shutil
 import logging
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -155,8 +155,8 @@ def test_a_bad_scenario_file_is_one_line_before_any_walk(
 @pytest.mark.parametrize(
     "library, why",
     [
-        ("fast", "neither a shipped library (efficient, paper) nor a library file"),
-        ("nowhere/gaits.json", "neither a shipped library"),
+        ("fast", "neither one of saurian's libraries (efficient, paper) nor a library file"),
+        ("nowhere/gaits.json", "neither one of saurian's libraries"),
         ("{scenario}", "not valid JSON"),
     ],
     ids=["unknown name", "missing file", "not a library"],

@@ -23,8 +23,8 @@ from saurian_drake.gaits.design import (
 )
 from saurian_drake.gaits.library import (
     FORMAT_VERSION,
-    library_path,
     GaitLibraryError,
+    library_path,
     load_library,
     read_library,
 )

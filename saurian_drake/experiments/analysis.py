@@ -19,7 +19,7 @@ from pydrake.systems.analysis import Simulator
 from scipy.integrate import solve_ivp
 
 from saurian_drake.model.dynamics import pinned_model, pinned_state, relabel
-from saurian_drake.model.robot import GRAVITY
+from saurian_drake.model.robot import GRAVITY, load_robot
 from saurian_drake.systems.station import MakeSaurianStation, set_station_state
 from saurian_drake.systems.terrain import make_profile
 
@@ -245,7 +245,7 @@ def walk_metrics(arrays, *, library, scenario, fall_reason, wall_time_s, steps) 
             "period_s": gait.period_s,
             "poincare_eigenvalues_abs": list(gait.poincare_eigenvalues_abs),
         },
-        "paper": PAPER,
+        "paper": PAPER if load_robot(scenario.robot).file.is_the_papers else None,
     }
 
 

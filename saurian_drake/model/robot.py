@@ -15,7 +15,6 @@ URDF text, so that they become the plant's *default* parameters and every
 context sees them.
 """
 
-
 import dataclasses
 import functools
 import hashlib
@@ -195,6 +194,8 @@ class RobotFile:
     fall: FallLimits = dataclasses.field(default_factory=FallLimits)
     libraries: typing.List[GaitLibraryFile] = dataclasses.field(default_factory=list)
     walk: WalkDefaults = dataclasses.field(default_factory=WalkDefaults)
+    # The robot is the paper's: its walks report the paper's figures beside theirs.
+    is_the_papers: bool = False
     # Why the robot cannot run over CAN (`station: !CanHardware`), in one
     # line for `saurian hardware`; empty: it can, with the drives and boom
     # node its CAN scenario's station describes.
@@ -283,7 +284,9 @@ class Robot:
         self.folder = Path(folder).resolve()
         path = self.folder / ROBOT_FILE
         if not path.is_file():
-            raise RobotError(f"{self.folder}: no {ROBOT_FILE} (a robot folder holds its URDF and it)")
+            raise RobotError(
+                f"{self.folder}: no {ROBOT_FILE} (a robot folder holds its URDF and it)"
+            )
         try:
             self.file = yaml_load_typed(schema=RobotFile, filename=str(path))
         except (RuntimeError, ValueError) as e:
@@ -333,7 +336,9 @@ class Robot:
             raise RobotError(f"{self.urdf_path}: {e}") from None
         for role, name in dataclasses.asdict(self.file.joints).items():
             if not plant.HasJointNamed(name):
-                raise RobotError(f"{self.path}: field 'joints.{role}': no joint {name!r} in the URDF")
+                raise RobotError(
+                    f"{self.path}: field 'joints.{role}': no joint {name!r} in the URDF"
+                )
         for role, name in dataclasses.asdict(self.file.links).items():
             if not plant.HasBodyNamed(name):
                 raise RobotError(f"{self.path}: field 'links.{role}': no link {name!r} in the URDF")
@@ -394,7 +399,9 @@ class Robot:
                 )
             found.add((float(sphere.get("radius")), offset[2]))
         if len(found) != 1:
-            raise RobotError(f"{self.urdf_path}: the feet's collision spheres differ or are missing")
+            raise RobotError(
+                f"{self.urdf_path}: the feet's collision spheres differ or are missing"
+            )
         return found.pop()
 
     def add_to(self, plant: MultibodyPlant, parameters: ModelParameters | None = None):
@@ -459,8 +466,8 @@ def _load(folder: str) -> Robot:
 
 
 def load_robot(robot: "str | Path | Robot | None" = None) -> "Robot":
-    """A robot by its name (a shipped robot: `shipped_robots()`), by its folder,
-    or as it is; None is the default robot. Loaded once per process."""
+    """Returns the Robot of a name (a shipped robot: `shipped_robots()`), of a
+    folder, or as it is; None is the default robot. Loaded once per process."""
     if isinstance(robot, Robot):
         return robot
     if robot is None:

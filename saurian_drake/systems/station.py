@@ -265,7 +265,9 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
     builder.ExportInput(actuation_input, "actuation")
     builder.ExportOutput(measured, "measured_state")
 
-    contact = builder.AddNamedSystem("foot_contact", FootContact(plant, instance, robot.foot_bodies))
+    contact = builder.AddNamedSystem(
+        "foot_contact", FootContact(plant, instance, robot.foot_bodies)
+    )
     builder.Connect(plant.get_contact_results_output_port(), contact.get_input_port())
     builder.ExportOutput(contact.GetOutputPort("contact_forces"), "contact_forces")
     builder.ExportOutput(contact.GetOutputPort("nonfoot_contact"), "nonfoot_contact")

@@ -4,6 +4,8 @@
 # in the project's conventions. Units SI.
 name: saurian
 urdf: saurian.urdf
+# Its walks report the paper's figures (Sec. 6.1) beside theirs.
+is_the_papers: true
 joints:
   hip_x: hip_x
   hip_z: hip_z

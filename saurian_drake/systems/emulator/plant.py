@@ -97,7 +97,9 @@ class Plant:
         q, v = (
             initial_state
             if initial_state is not None
-            else initial_walking_state(scenario, load_library(scenario.gait.library, scenario.robot))
+            else initial_walking_state(
+                scenario, load_library(scenario.gait.library, scenario.robot)
+            )
         )
         set_station_state(self.station, self.context, np.asarray(q), np.asarray(v))
         self.station.GetInputPort("hip_force").FixValue(
