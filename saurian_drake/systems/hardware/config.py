@@ -138,6 +138,15 @@ class Watchdog:
     # a controller fault (the run stops, it is not sent); below, commands are
     # clamped to max_torque_Nm.
     max_command_ratio: float = 2.0
+    # Replies carry no sequence number: each drive's are paired with its
+    # frames in order. More than this many replies in a row from one drive
+    # after their tick's `reply_deadline_s` is a fault of that drive (the
+    # controller would act on readings that many periods old; a reply lost
+    # looks like a drive one period late from then on, and ends the run too).
+    max_late_replies: int = 3
+    # More than this many commands in a row that one drive answers more than
+    # once is a fault of that drive.
+    max_double_replies: int = 3
     # More deadline misses than this in a row (a tick that ends after the
     # next one's slot) is a loop overrun (real time only).
     max_missed_ticks: int = 3

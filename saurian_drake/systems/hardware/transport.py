@@ -4,15 +4,30 @@
 descriptor (socketcan, the loopback buses) are read by the control loop's
 own thread, waiting on all of them at once with select (no thread switch
 between a reply and the loop); others (virtual, pcan, ...) each by a Notifier
-thread into one queue. Every frame is stamped with its arrival
-(`time.monotonic`, when read). Per tick it sends every drive its command, then collects
+thread into one queue. Only interfaces whose `recv(timeout=0)` is a poll
+(socketcan and this project's loopback and inline buses) are read in the
+loop's thread; every other (serial, slcan, pcan, virtual, ...) gets a reader
+thread even when it has a file descriptor, since a `recv` there may block
+for the port's own timeout whatever it is asked (python-can's `serial`
+does). Every read is bounded: a drain takes at most `MAX_DRAIN_FRAMES`
+frames and ends at its deadline, so that a node streaming without pause
+cannot hold up the loop, the start or the stop. Every frame is stamped with
+its arrival (`time.monotonic`, when read). Per tick it sends every drive its command, then collects
 the replies until each drive has answered, or a bus error (an error frame,
 bus-off, a reader exception) or a frame of an unknown id has come (either
 ends the wait at once), or the tick's deadline passes. No request-response
 round trips, never `send_periodic`.
 
+Replies carry no sequence number; the transport pairs each drive's replies
+with its frames in order, one each (an answer to a frame unanswered for
+longer than `watchdog.reply_timeout_s` counts as lost), and a drive whose
+replies come after their tick's deadline more than `watchdog.max_late_replies`
+times in a row, or that answers more than `watchdog.max_double_replies`
+commands in a row more than once, is a fault of that drive.
+
 It is a context manager: leaving it, however that happens, is the safe stop
-(see `safe_stop`; idempotent) and closes the buses. The bus capture
+(see `safe_stop`; idempotent; nothing to stop before the first "enter motor
+mode" went out) and closes the buses. The bus capture
 (`hardware.capture`: candump .log or Vector .blf) is written by a process
 of its own, best effort: it never blocks nor breaks a tick or the stop.
 
@@ -55,6 +70,14 @@ _READER_POLL_S = 0.05
 _ZERO_REPLY_WAIT_S = 1e-3
 # Closing waits this long for the capture's writer (s).
 _CAPTURE_CLOSE_S = 1.0
+# Interfaces whose recv(timeout=0) returns at once (read in the loop's thread).
+POLLING_INTERFACES = frozenset({"socketcan", loopback.INTERFACE, inline.INTERFACE})
+# A drain reads at most this many frames (then the rest waits for the next look).
+MAX_DRAIN_FRAMES = 256
+# One look at a readable bus reads at most this many frames from it.
+_READ_BATCH = 16
+# A drive's frames awaiting their answers, at most (older ones count as lost).
+_MAX_UNANSWERED = 64
 
 
 class CanFault(Exception):
@@ -100,8 +123,24 @@ def _fileno(bus: can.BusABC) -> int:
     """The bus's file descriptor, -1 if it has none."""
     try:
         return bus.fileno()
-    except NotImplementedError:
+    except (NotImplementedError, can.CanError, OSError):
         return -1
+
+
+class _DriveBook:
+    """One drive's frames awaiting answers and its runs of late and double answers."""
+
+    __slots__ = ("deadlines", "answers", "late_run", "late_by_s", "double_run")
+
+    def __init__(self):
+        # The deadline (monotonic) of each frame sent and not answered yet, oldest first.
+        self.deadlines: collections.deque = collections.deque(maxlen=_MAX_UNANSWERED)
+        # Replies since the last command; replies in a row after their deadline
+        # and how late the last was (s); commands in a row answered more than once.
+        self.answers = 0
+        self.late_run = 0
+        self.late_by_s = 0.0
+        self.double_run = 0
 
 
 def describe_error_frame(msg: can.Message) -> str:
@@ -148,6 +187,14 @@ class CanTransport:
         self._inbox: collections.deque = collections.deque()
         self._capture: BusCapture | None = None
         self._stopped = False
+        # Whether an "enter motor mode" went out since the last stop (else
+        # nothing needs stopping).
+        self._entered = False
+        self._books = {a: _DriveBook() for a in self._drives}
+        watchdog = config.watchdog
+        self._lost_after_s = watchdog.reply_timeout_s
+        self._max_late = watchdog.max_late_replies
+        self._max_double = watchdog.max_double_replies
         # How the last safe stop went (None before one).
         self.stop_record: StopRecord | None = None
 
@@ -202,7 +249,10 @@ class CanTransport:
             raise CanFault(f"bus {len(self._buses)} ({name}) cannot be opened: {e}") from e
         if self._capture_path is not None:
             self._capture = BusCapture(self._capture_path, [b.channel for b in self._config.buses])
-        descriptors = [_fileno(bus) for bus in self._buses]
+        descriptors = [
+            _fileno(bus) if b.interface in POLLING_INTERFACES else -1
+            for b, bus in zip(self._config.buses, self._buses)
+        ]
         if all(fd >= 0 for fd in descriptors):
             self._readers = {fd: i for i, fd in enumerate(descriptors)}
         else:
@@ -212,6 +262,7 @@ class CanTransport:
                 for i, bus in enumerate(self._buses)
             ]
         self._stopped = False
+        self._entered = False
         self.stop_record = None
         log.info("opened %s", ", ".join(self._names))
 
@@ -287,7 +338,10 @@ class CanTransport:
             drive = (index, msg.data[0]) if msg.data else None
             if drive is not None and drive not in self._drives:
                 received.errors.append(f"reply from unknown drive id {msg.data[0]} on bus {index}")
-            elif pending is not None:
+                return
+            if drive is not None:
+                self._book_reply(drive, arrival, received)
+            if pending is not None:
                 received.replies.append((index, arrival, msg))
                 pending.discard(drive)
         elif (
@@ -298,6 +352,49 @@ class CanTransport:
             received.boom, received.boom_arrival = msg, arrival
         else:
             received.errors.append(f"{where}: frame from unknown id 0x{msg.arbitration_id:03X}")
+
+    def _book_reply(self, drive, arrival: float, received: Received) -> None:
+        """Pairs a drive's reply with its oldest frame awaiting one; a fault
+        of `received` if the drive has answered late, or twice, too often."""
+        book = self._books[drive]
+        book.answers += 1
+        if book.answers == 2:  # a second answer to one command
+            book.double_run += 1
+            if book.double_run > self._max_double:
+                received.errors.append(
+                    f"{self._drive_name(drive)}: answers twice, {book.double_run} commands "
+                    f"in a row answered more than once (at most {self._max_double})"
+                )
+        deadlines = book.deadlines
+        while deadlines and arrival - deadlines[0] > self._lost_after_s:
+            deadlines.popleft()  # never answered: lost
+        if not deadlines:
+            return  # it answers no frame of this host's
+        late_by = arrival - deadlines.popleft()
+        if late_by <= 0.0:
+            book.late_run = 0
+            return
+        book.late_run += 1
+        book.late_by_s = late_by
+        if book.late_run > self._max_late:
+            received.errors.append(
+                f"{self._drive_name(drive)}: answers late, {book.late_run} replies in a row "
+                f"after their tick's {self._config.watchdog.reply_deadline_s * 1e3:g} ms "
+                f"reply deadline (at most {self._max_late}; the last {late_by * 1e3:.1f} ms "
+                "after it)"
+            )
+
+    def _drive_name(self, drive) -> str:
+        bus, drive_id = drive
+        return f"drive {self._joint_at[drive]} (id {drive_id}, bus {bus})"
+
+    def _sent(self, drive, deadline: float) -> None:
+        """Books a frame sent to a drive, to be answered by `deadline` (monotonic)."""
+        book = self._books[drive]
+        if book.answers < 2:
+            book.double_run = 0
+        book.answers = 0
+        book.deadlines.append(deadline)
 
     def _next(self, timeout: float):
         """The next arrival, (bus index, arrival, frame or reader exception), waiting
@@ -311,8 +408,12 @@ class CanTransport:
             ready, _, _ = select.select(list(self._readers), [], [], max(timeout, 0.0))
             for fd in ready:
                 index = self._readers[fd]
+                bus = self._buses[index]
                 try:
-                    while (msg := self._buses[index].recv(timeout=0.0)) is not None:
+                    for _ in range(_READ_BATCH):
+                        msg = bus.recv(timeout=0.0)
+                        if msg is None:
+                            break
                         self._inbox.append((index, time.monotonic(), msg))
                         if self._capture is not None:
                             self._capture.record(index, msg)
@@ -329,12 +430,18 @@ class CanTransport:
             item = self._next(remaining)
             if item is not None:
                 self._sort(item, received, pending)
-        self._drain(received, pending)
+        self._drain(received, pending, deadline)
 
-    def _drain(self, received: Received, pending: set | None) -> None:
-        """Sorts what has already arrived, without waiting."""
-        while (item := self._next(0.0)) is not None:
+    def _drain(self, received: Received, pending: set | None, until: float) -> None:
+        """Sorts what has already arrived, without waiting: at most
+        `MAX_DRAIN_FRAMES` frames, and none after `until` (monotonic)."""
+        for _ in range(MAX_DRAIN_FRAMES):
+            item = self._next(0.0)
+            if item is None:
+                return
             self._sort(item, received, pending)
+            if time.monotonic() >= until:
+                return
 
     def _require_active(self) -> None:
         if not self._buses:
@@ -352,10 +459,13 @@ class CanTransport:
         self._stopped = False
         self.stop_record = None
         received = Received()
-        self._drain(received, None)
         timeout = self._config.watchdog.startup_timeout_s
         deadline = time.monotonic() + timeout
+        self._drain(received, None, deadline)
+        self._books = {a: _DriveBook() for a in self._drives}
         for bus, drive_id in self.address.values():
+            self._entered = True  # from now on the drives may be in motor mode
+            self._sent((bus, drive_id), deadline)
             self._send_by(bus, drive_id, ENTER_MOTOR_MODE, deadline)
         pending = set(self.address.values())
         self._collect(received, pending, deadline, lambda: not pending)
@@ -396,11 +506,12 @@ class CanTransport:
         if deadline is None:
             deadline = time.monotonic() + self._config.watchdog.reply_deadline_s
         received = Received()
-        self._drain(received, None)
+        self._drain(received, None, deadline)
         try:
             for joint, data in commands.items():
-                bus, drive_id = self.address[joint]
-                self._send_by(bus, drive_id, data, deadline)
+                address = self.address[joint]
+                self._sent(address, deadline)
+                self._send_by(address[0], address[1], data, deadline)
         except CanFault as e:
             received.errors.append(str(e))
             return received
@@ -420,9 +531,16 @@ class CanTransport:
         same deadline, confirms it. Drives unconfirmed are named in
         `outcome`. Nothing is logged before every frame is out, and SIGINT,
         SIGTERM and SIGHUP wait until the stop is done (`hardware.signals`).
+        Before the first "enter motor mode" went out no drive is in motor
+        mode: nothing is sent, and the stop ends at once.
         """
         with deferred_signals():
             if self._stopped or not self._buses:
+                return
+            if not self._entered:
+                self._stopped = True
+                self.stop_record = StopRecord(reason, time.time(), None, [], [])
+                log.info("stop before any drive entered motor mode: nothing to send (%s)", reason)
                 return
             began_at = time.time()
             deadline = time.monotonic() + self._config.watchdog.stop_deadline_s
@@ -483,9 +601,12 @@ class CanTransport:
                 log.error("%s", self.outcome)
 
     def _file_stop_replies(self, book: "_StopBook", *, wait_s: float) -> None:
-        """Files the replies arrived (waiting up to wait_s for one) into the stop's book."""
+        """Files the replies arrived (waiting up to wait_s for one) into the
+        stop's book: at most `MAX_DRAIN_FRAMES`."""
         item = self._next(wait_s)
-        while item is not None:
+        for _ in range(MAX_DRAIN_FRAMES):
+            if item is None:
+                return
             index, arrival, msg = item
             if (
                 isinstance(msg, can.Message)
