@@ -28,6 +28,7 @@ from saurian_drake.systems.hardware.config import (
     BusOff,
     CorruptBytes,
     DelayReplies,
+    DoubleReplies,
     DropReplies,
     ErrorFrame,
     FreezeBoom,
@@ -37,7 +38,7 @@ from saurian_drake.systems.hardware.config import (
     WrongId,
     drive_of,
 )
-from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE
+from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE, decode_boom
 from saurian_drake.systems.hardware.station import hardware_session
 from saurian_drake.systems.scenario import load_scenario
 from tests.test_hardware_protocol import DBC
@@ -189,6 +190,41 @@ def test_every_fault_ends_in_the_safe_stop(fault, reason, within_s, tmp_path):
     assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
 
 
+def test_a_drive_answering_late_every_tick_is_a_fault_that_names_it(tmp_path):
+    """Replies 3 ms late against a 2 ms deadline: each lands in the next
+    tick's window, where it would pass for that tick's reply; paired with its
+    own command, it is late, and the fourth in a row stops the run."""
+    scenario = hil_scenario(DelayReplies(joint="k_r", delay_s=0.003, start_s=0.3))
+    watchdog = scenario.hardware.watchdog
+    watchdog.reply_deadline_s = 0.002
+    # Silences and ages count in wall time: at a 2 ms deadline a loaded
+    # machine's stall could end the lockstep run first.
+    watchdog.reply_timeout_s = watchdog.boom_timeout_s = 0.05
+    result, session, emulator = run_hil(scenario, tmp_path)
+    assert re.fullmatch(
+        r"drive k_r \(id 4, bus 1\): answers late, 4 replies in a row after their tick's "
+        r"2 ms reply deadline \(at most 3; the last \d\.\d ms after it\).*",
+        session.fault,
+    ), session.fault
+    # Three ticks of late replies pass; the fourth stops (a tick or two of
+    # silence before the first late reply lands).
+    period = scenario.controller.period_s
+    assert 0.3 <= result.logs["t"][-1] <= 0.3 + 7 * period + 1e-9
+    assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
+
+
+def test_a_drive_answering_twice_is_a_fault_that_names_it(tmp_path):
+    scenario = hil_scenario(DoubleReplies(joint="h_l", start_s=0.3))
+    result, session, emulator = run_hil(scenario, tmp_path)
+    assert session.fault == (
+        "drive h_l (id 1, bus 0): answers twice, 4 commands in a row answered more than "
+        "once (at most 3)"
+    )
+    period = scenario.controller.period_s
+    assert 0.3 - period <= result.logs["t"][-1] <= 0.3 + 5 * period + 1e-9
+    assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
+
+
 def test_a_drive_missing_at_the_start_fails_it_with_its_name(tmp_path):
     scenario = hil_scenario(StopDrive(joint="h_r", start_s=0.0))
     scenario.hardware.watchdog.startup_timeout_s = 0.2
@@ -261,6 +297,48 @@ def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
     assert stop["reason"].startswith("fall: ") and stop["not_confirmed"] == []
     sent = sent_by_host(output / "can.log")
     assert all(sent[drive_id][-1] == EXIT_MOTOR_MODE for drive_id in (1, 2, 3, 4))
+
+
+def test_a_fall_stops_every_drive_within_20_ms_of_the_boom_frame_showing_it(tmp_path):
+    """The torso pitches past 0.3 rad at about 70 ms of the walk; every frame
+    is read on the virtual buses by a third end of each (timestamps: the
+    senders' time.time()). After the boom frame showing the fall the host
+    sends each drive its stop (zero torque, exit motor mode) and nothing else."""
+    scenario = hil_scenario()
+    scenario.fall.max_torso_pitch_rad = 0.3
+    sniffers = [can.Bus(interface="virtual", channel=b.channel) for b in scenario.hardware.buses]
+    try:
+        result, session, emulator = run_hil(scenario, tmp_path)
+        frames = [
+            (msg, i)
+            for i, bus in enumerate(sniffers)
+            for msg in iter(lambda b=bus: b.recv(0), None)
+        ]
+    finally:
+        for bus in sniffers:
+            bus.shutdown()
+    assert re.fullmatch(r"fall: torso pitch 0\.3\d rad beyond the limit", session.fault)
+    assert result.metrics["fell"] and result.metrics["fall_reason"] == session.fault[6:]
+    frames.sort(key=lambda f: f[0].timestamp)
+    boom = scenario.hardware.boom.frame_id
+    fall_at = next(
+        msg.timestamp
+        for msg, i in frames
+        if i == 0
+        and msg.arbitration_id == boom
+        and abs(decode_boom(msg.data).torso_pitch_rad) > 0.3
+    )
+    after = [
+        (msg.arbitration_id, bytes(msg.data), msg.timestamp)
+        for msg, _ in frames
+        if msg.timestamp > fall_at and msg.arbitration_id in (1, 2, 3, 4)
+    ]
+    for drive_id in (1, 2, 3, 4):
+        sent = [data for i, data, _ in after if i == drive_id]
+        assert len(sent) == 2 and sent[1] == EXIT_MOTOR_MODE, (drive_id, sent)
+    last_exit_ms = (max(t for _, data, t in after if data == EXIT_MOTOR_MODE) - fall_at) * 1e3
+    print(f"\nfall: last exit frame {last_exit_ms:.1f} ms after the boom frame showing it")
+    assert last_exit_ms <= 20
 
 
 def test_sigterm_ends_the_command_in_the_safe_stop_with_143(tmp_path):

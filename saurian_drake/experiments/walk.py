@@ -27,7 +27,7 @@ from saurian_drake.experiments.browser import screenshots
 from saurian_drake.experiments.outputs import strict_json
 from saurian_drake.experiments.plots import walk_plots
 from saurian_drake.gaits.library import load_library
-from saurian_drake.model.falls import fall_code, fall_message
+from saurian_drake.model.falls import FALL_PREFIX, fall_code, fall_message
 from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
@@ -87,9 +87,10 @@ class WalkMonitor(LeafSystem):
     message starting with `FALL_PREFIX`.
     """
 
-    FALL_PREFIX = "fall: "
+    FALL_PREFIX = FALL_PREFIX
     # Falls take hundreds of ms; checking every tick would cost a Python
-    # callback per tick. The state check (`falls.fall_code`, compiled) costs
+    # callback per tick (on hardware the interface checks every tick, in
+    # its own). The state check (`falls.fall_code`, compiled) costs
     # a few µs; the non-foot check sorts the contact results (about 60 µs in
     # a walk): at 10 Hz it costs 0.6 µs per 1 ms step.
     PERIOD_S = 0.02

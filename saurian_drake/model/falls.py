@@ -12,6 +12,8 @@ from saurian_drake.model.jit import jit
 from saurian_drake.model.pinned import terrain_height
 
 WALKING, DIVERGED, HIP_LOW, TORSO_PITCH = range(4)
+# How the reason of a run that ended at a fall begins (the walk reads it so).
+FALL_PREFIX = "fall: "
 
 
 @dataclasses.dataclass

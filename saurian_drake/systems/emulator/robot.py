@@ -74,6 +74,7 @@ from saurian_drake.systems.hardware.config import (
     BusOff,
     CorruptBytes,
     DelayReplies,
+    DoubleReplies,
     DropReplies,
     ErrorFrame,
     FreezeBoom,
@@ -490,14 +491,15 @@ class CanRobotEmulator:
                 arbitration_id=self._config.host_id, data=bytes(data), is_extended_id=False
             )
             delay = self._active(DelayReplies, drive)
-            if delay:
-                self._sequence += 1
-                heapq.heappush(
-                    self._delayed,
-                    (time.monotonic() + delay.delay_s, self._sequence, drive.bus, msg),
-                )
-            else:
-                self._send(drive.bus, msg)
+            for _ in range(2 if self._active(DoubleReplies, drive) else 1):
+                if delay:
+                    self._sequence += 1
+                    heapq.heappush(
+                        self._delayed,
+                        (time.monotonic() + delay.delay_s, self._sequence, drive.bus, msg),
+                    )
+                else:
+                    self._send(drive.bus, msg)
 
     def _run(self) -> None:
         """The frames' clock: delayed replies and, while the plant waits, the

@@ -181,6 +181,15 @@ class DelayReplies:
 
 
 @dataclasses.dataclass
+class DoubleReplies:
+    """The drive (every drive if joint is empty) answers every frame twice."""
+
+    joint: str = ""
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
 class StopDrive:
     """The drive goes silent and limp."""
 
@@ -264,6 +273,7 @@ class BusOff:
 Fault = typing.Union[
     DropReplies,
     DelayReplies,
+    DoubleReplies,
     StopDrive,
     CorruptBytes,
     WrongId,

@@ -9,6 +9,7 @@ import time
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+from saurian_drake.model.falls import FALL_PREFIX, WALKING, fall_code, fall_message
 from saurian_drake.systems.hardware import scheduling
 from saurian_drake.systems.hardware.config import JOINTS, CanHardware, drive_of
 from saurian_drake.systems.hardware.protocol import (
@@ -72,7 +73,10 @@ class CanHardwareInterface(LeafSystem):
     `watchdog.reply_timeout_s`; a boom frame older than
     `watchdog.boom_timeout_s`; a frozen boom node (its frames bit-identical
     for longer than `watchdog.boom_frozen_s` while a joint moved more than
-    `watchdog.boom_frozen_motion_rad`). Silences and ages count in wall-clock
+    `watchdog.boom_frozen_motion_rad`); with `fall_limits`, a fall
+    (`model.falls.fall_code`, compiled, on the tick's measured state: the
+    stop's reason and the status's message then start with "fall: ", as the
+    walk's monitor's do). Silences and ages count in wall-clock
     time. MIT replies carry no sequence number: a reply that misses its own
     tick's deadline is dropped when the next tick starts, but one that lands
     in a later tick's window passes for that tick's; delays longer than the
@@ -89,8 +93,23 @@ class CanHardwareInterface(LeafSystem):
         *,
         period_s: float,
         drive_damping_Nms_per_rad: float = 0.0,
+        fall_limits=None,
+        terrain_segments=None,
     ):
+        """`fall_limits` (a `model.falls.FallLimits`; None: no fall check) and
+        `terrain_segments` ([x0, z0, x1, z1] rows, m) say what a fall is."""
         super().__init__()
+        self._fall = None
+        if fall_limits is not None:
+            self._fall = (
+                np.ascontiguousarray(terrain_segments, dtype=float),
+                float(fall_limits.min_hip_height_m),
+                float(fall_limits.max_torso_pitch_rad),
+            )
+        # The tick's measured state for the fall check (compiled: an array).
+        self._y = np.zeros(14)
+        if self._fall is not None:
+            fall_code(self._y, *self._fall)  # compiled (or loaded) now, not in a tick
         # The drives' own rate loop (joint side): commands then carry it
         # with the rates measured last (`JointScale.torque_command`).
         self._drive_damping = drive_damping_Nms_per_rad
@@ -221,6 +240,7 @@ class CanHardwareInterface(LeafSystem):
             or self._read_replies(received.replies, measured, book, check_jumps=True)
             or self._read_boom(received, t, now, measured, book)
             or self._check_silence(now, book, self.timing.tick_start)
+            or self._check_fall(measured)
         )
         if reason is not None:
             return self._stop(reason)
@@ -233,7 +253,21 @@ class CanHardwareInterface(LeafSystem):
         # Not EventStatus.Failed: from an update inside AdvanceTo, pydrake
         # 1.51 crashes formatting its message (it names a Python system
         # without holding the GIL). The reason is the status's message.
+        if reason.startswith(FALL_PREFIX):  # the walk's own word for it
+            return EventStatus.ReachedTermination(self, reason)
         return EventStatus.ReachedTermination(self, f"safe stop: {reason}")
+
+    def _check_fall(self, measured) -> str | None:
+        """A fall in the tick's measured state, if any (compiled: a few µs)."""
+        if self._fall is None:
+            return None
+        y = self._y
+        y[:] = measured
+        segments, min_hip_height, max_torso_pitch = self._fall
+        code = fall_code(y, segments, min_hip_height, max_torso_pitch)
+        if code == WALKING:
+            return None
+        return FALL_PREFIX + fall_message(code, y, segments)
 
     # ---- checks ---------------------------------------------------------
 

@@ -43,6 +43,7 @@ from saurian_drake.systems.hardware.config import check_hardware
 from saurian_drake.systems.hardware.interface import CanHardwareInterface
 from saurian_drake.systems.hardware.signals import raise_on_signals
 from saurian_drake.systems.hardware.transport import CanTransport
+from saurian_drake.systems.terrain import make_profile
 
 log = logging.getLogger(__name__)
 
@@ -148,6 +149,9 @@ def MakeCanHardwareStation(scenario, meshcat: Meshcat | None = None):
             transport,
             period_s=scenario.controller.period_s,
             drive_damping_Nms_per_rad=scenario.controller.drive_damping_Nms_per_rad,
+            # Checked every tick: a fall stops the drives within the tick.
+            fall_limits=scenario.fall,
+            terrain_segments=make_profile(scenario.terrain).segments,
         ),
     )
     if session is not None:
