@@ -242,12 +242,17 @@ def test_the_command_line_runs_over_virtual_can(tmp_path, capsys):
     assert "nothing sent" in plan
 
     output = tmp_path / "run"
+    output.mkdir()
+    (output / "reaction_forces.png").write_bytes(b"a simulated walk's, before")
     assert main(["hardware", str(HIL), "--emulate", "--steps", "2", "--output", str(output)]) == 0
     summary = capsys.readouterr().out
     assert "2 steps over CAN (emulated)" in summary and "stopped cleanly" in summary
     assert "(lockstep)" in summary
     for name in ("metrics.json", "log.npz", "can.log", "tick_times.png", "tick_times.npz"):
         assert (output / name).is_file()
+    # The plots draw what the hardware measures: no foot forces.
+    assert (output / "tracking_and_torques.png").is_file()
+    assert not (output / "reaction_forces.png").exists()
     hardware = json.loads((output / "metrics.json").read_text())["hardware"]
     timing = hardware["timing"]
     assert timing["mode"] == "lockstep" and timing["ticks"] > 100
@@ -276,6 +281,43 @@ def test_the_command_line_refuses_bad_input_in_one_line(arguments, error, capsys
     assert main(["hardware", *arguments]) == 2
     captured = capsys.readouterr()
     assert captured.err.splitlines() == [error] and captured.out == ""
+
+
+@pytest.mark.parametrize("command", ["hardware", "emulate"])
+def test_an_interface_python_can_does_not_know_is_refused_in_one_line(command, tmp_path, capsys):
+    scenario = tmp_path / "nonsense.yaml"
+    scenario.write_text(HIL.read_text().replace("interface: virtual", "interface: nonsense", 1))
+    arguments = ["--dry-run"] if command == "hardware" else ["--duration", "0.1"]
+    assert main([command, str(scenario), *arguments, "--output", str(tmp_path / "out")]) == 2
+    captured = capsys.readouterr()
+    assert re.fullmatch(
+        rf"saurian {command}: error: {re.escape(str(scenario))}: field "
+        r"'station\.buses\[0\]\.interface': 'nonsense' is not an interface python-can knows "
+        r"\(one of [a-z0-9_, ]*socketcan[a-z0-9_, ]*virtual\)\n",
+        captured.err,
+    ), captured.err
+    assert captured.out == ""
+
+
+def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_path, capsys):
+    """The second bus is a serial port that does not exist: the emulator
+    closes the first and names the second."""
+    pytest.importorskip("serial")
+    scenario = tmp_path / "no_port.yaml"
+    scenario.write_text(
+        HIL.read_text().replace(
+            "interface: virtual\n    channel: saurian_right",
+            "interface: serial\n    channel: /dev/saurian-no-such-port",
+        )
+    )
+    arguments = ["emulate", str(scenario), "--duration", "0.1", "--output", str(tmp_path)]
+    assert main(arguments) == 2
+    captured = capsys.readouterr()
+    assert re.fullmatch(
+        rf"saurian emulate: error: {re.escape(str(scenario))}: field 'station\.buses\[1\]': "
+        r"serial:/dev/saurian-no-such-port cannot be opened: .*No such file or directory.*\n",
+        captured.err,
+    ), captured.err
 
 
 def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):

@@ -28,7 +28,10 @@ def _run_hardware(args) -> int:
         config = scenario.hardware  # the station must be the robot over CAN
     except ScenarioError as e:
         raise ScenarioError(f"{args.scenario}: {e}") from None
-    check_hardware(config, period_s=scenario.controller.period_s)
+    try:
+        check_hardware(config, period_s=scenario.controller.period_s)
+    except ScenarioError as e:
+        raise ScenarioError(f"{args.scenario}: {e}") from None
     output = Path(args.output)
     loads = bus_loads(config, 1.0 / scenario.controller.period_s)
     for load in overloaded(config, loads):

@@ -14,7 +14,6 @@ import logging
 import time
 from pathlib import Path
 
-import can
 import numpy as np
 
 from saurian_drake.errors import SaurianError, ScenarioError
@@ -198,7 +197,10 @@ def emulate(
     bus capture (into `output`, if the scenario names one). `name` (the
     scenario's file) starts the messages of a scenario it refuses."""
     config = scenario.hardware
-    check_hardware(config, period_s=scenario.controller.period_s)
+    try:
+        check_hardware(config, period_s=scenario.controller.period_s)
+    except ScenarioError as e:
+        raise ScenarioError(f"{name}: {e}") from None
     for i, bus in enumerate(config.buses):
         if bus.interface == inline.INTERFACE:
             raise ScenarioError(
@@ -215,10 +217,9 @@ def emulate(
     capture = output / config.capture_file if config.capture_file else None
     emulator = CanRobotEmulator(scenario, capture_path=capture)
     try:
-        emulator.__enter__()
-    except (can.CanError, OSError, ValueError, ImportError) as e:
-        emulator.__exit__(None, None, None)
-        raise SaurianError(f"the scenario's buses cannot be opened: {e}") from None
+        emulator.__enter__()  # on failure it has closed what it opened
+    except ScenarioError as e:
+        raise ScenarioError(f"{name}: {e}") from None
     try:
         log.info(
             "emulating the robot%s; Ctrl-C ends",

@@ -365,7 +365,11 @@ def walk_plots(result, output_dir, scenario=None) -> None:
     friction = scenario.plant.contact.friction if scenario else FRICTION_COEFFICIENT
     tracking_figure(arrays, output_dir / "tracking_and_torques.png", torque_limit)
     terrain = make_profile(scenario.terrain) if scenario else None
-    forces_figure(arrays, output_dir / "reaction_forces.png", friction, terrain)
+    forces = output_dir / "reaction_forces.png"
+    if np.isfinite(arrays["foot_forces"]).any():
+        forces_figure(arrays, forces, friction, terrain)
+    else:  # not measured (on hardware: no foot sensors): nothing to draw
+        forces.unlink(missing_ok=True)
     phase_portrait_figure(arrays, output_dir / "phase_portrait.png")
     step_lengths_figure(arrays, output_dir / "step_lengths.png")
 

@@ -58,6 +58,7 @@ from pathlib import Path
 import can
 import numpy as np
 
+from saurian_drake.errors import ScenarioError
 from saurian_drake.systems.emulator.clock import SlotClock
 from saurian_drake.systems.emulator.plant import (
     MAX_CATCH_UP_S,
@@ -166,6 +167,7 @@ class CanRobotEmulator:
         self._last_boom: bytes | None = None
         self._released = False
         self._buses: list[can.BusABC] = []
+        self._selectable = False
         self._notifiers: list[can.Notifier] = []
         self._capture: BusCapture | None = None
         self._stopping = threading.Event()
@@ -203,9 +205,18 @@ class CanRobotEmulator:
             # On a loopback or inline bus the emulator is the robot's end.
             ends = (loopback.INTERFACE, inline.INTERFACE)
             end = {"node": "robot"} if bus.interface in ends else {}
-            self._buses.append(
-                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end)
-            )
+            try:
+                self._buses.append(
+                    can.Bus(
+                        interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end
+                    )
+                )
+            except (can.CanError, OSError, ValueError, ImportError) as e:
+                self.__exit__(None, None, None)
+                raise ScenarioError(
+                    f"field 'station.buses[{i}]': {bus.interface}:{bus.channel} cannot be "
+                    f"opened: {e}"
+                ) from None
             if self._inline:
                 self._buses[-1].answer = functools.partial(self._on_inline_frame, i)
         if self._capture_path is not None:

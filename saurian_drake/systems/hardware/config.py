@@ -18,8 +18,11 @@ import dataclasses
 import os
 import typing
 
+import can
+
 from saurian_drake.errors import ScenarioError
 from saurian_drake.systems.fields import non_negative, positive
+from saurian_drake.systems.hardware import inline, loopback
 
 # The station's actuation order; drives are named by these.
 JOINTS = ("h_l", "h_r", "k_l", "k_r")
@@ -364,6 +367,14 @@ def check_hardware(config: CanHardware, *, period_s: float) -> None:
 
     if not config.buses:
         bad("buses", "needs at least one bus")
+    known = {*can.interfaces.VALID_INTERFACES, loopback.INTERFACE, inline.INTERFACE}
+    for i, bus in enumerate(config.buses):
+        if bus.interface not in known:
+            bad(
+                f"buses[{i}].interface",
+                f"{bus.interface!r} is not an interface python-can knows "
+                f"(one of {', '.join(sorted(known))})",
+            )
     drives = {}
     for i, drive in enumerate(config.drives):
         where = f"drives[{i}]"
