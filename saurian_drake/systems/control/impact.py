@@ -37,7 +37,6 @@ class ImpactDetectorConfig:
         require(self, POSITIVE, "min_swing_time_s", "contact_force_N")
         require(self, NON_NEGATIVE, "min_step_length_m", "height_tolerance_m")
 
-
 # `ImpactDetectorConfig` as `landed` takes it (`jit.as_record`).
 DETECTOR_RECORD = record_dtype(ImpactDetectorConfig)
 
