@@ -5,6 +5,7 @@ direct simulation; every injected fault ends in the safe stop with its
 reason, in bounded time, each drive's last frame being "exit motor mode".
 """
 
+import dataclasses
 import json
 import os
 import re
@@ -22,6 +23,8 @@ import pytest
 
 from saurian_drake.cli import main
 from saurian_drake.experiments.walk import WalkMonitor, walk
+from saurian_drake.model.drives import MitCommand
+from saurian_drake.systems.emulator.plant import EmulatedDrive
 from saurian_drake.systems.emulator.robot import CanRobotEmulator
 from saurian_drake.systems.hardware.config import (
     JOINTS,
@@ -449,3 +452,43 @@ def test_a_failed_emulated_plant_is_reported(tmp_path, capsys, caplog, monkeypat
     metrics = json.loads((output / "metrics.json").read_text())["hardware"]
     assert metrics["emulator_plant_failure"] == "the contact solver did not converge"
     assert "the emulated plant had stopped: the contact solver did not converge" in caplog.text
+
+
+def physical_over_can():
+    """diagrams/physical.yaml (backlashed, compliant drives with their own
+    rate loop, kd 5 N·m·s/rad) on the HIL scenario's CAN station."""
+    station = hil_scenario().station
+    return dataclasses.replace(load_scenario(DIAGRAMS / "physical.yaml"), station=station)
+
+
+def test_the_physical_robot_through_the_emulator_walks_like_the_direct_walk(tmp_path):
+    """In lockstep: the same plant, the same first ticks (until the CAN
+    branch's boom rates, difference quotients through a low-pass filter,
+    part the controllers), and a walk of the same speed and steps. The drives'
+    rate loop (the commands' kd) acts once: the emulated plant's own."""
+    scenario = physical_over_can()
+    steps = 4
+    direct = walk(scenario=scenario.simulated(), steps=steps)
+    emulated, session, _ = run_hil(scenario, tmp_path, steps=steps)
+    assert session.fault is None and not emulated.metrics["fell"]
+    for key in ("torques", "joints", "joint_rates"):
+        np.testing.assert_allclose(emulated.logs[key][:3], direct.logs[key][:3], atol=1e-12)
+    for name in ("mean_speed_mps", "mean_step_length_m"):
+        assert emulated.metrics[name] == pytest.approx(direct.metrics[name], rel=0.05), name
+
+
+def test_an_emulated_drive_leaves_its_rate_loop_to_a_plant_that_models_it():
+    """The plant of physical.yaml applies kd·(q̇ at the tick - q̇ of the motor)
+    at every plant step; the drive's MIT law then adds only its torque, at
+    any rate (free running its state has moved on since the host measured)."""
+    scenario = physical_over_can()
+    config = scenario.hardware
+    drive = EmulatedDrive("k_l", config, rate_loop_in_plant=True)
+    bare = EmulatedDrive("k_l", config)
+    command = MitCommand(velocity_rad_per_s=1.0, kd_Nms_per_rad=5.0, torque_Nm=0.5)
+    for d in (drive, bare):
+        d.motor_mode, d.command = True, command
+    assert drive.motor_torque(0.0, 0.2) == pytest.approx(0.5)
+    assert bare.motor_torque(0.0, 0.2) == pytest.approx(0.5 + 5.0 * 0.8)
+    with CanRobotEmulator(scenario) as emulator:
+        assert all(d.rate_loop_in_plant for d in emulator._drives.values())

@@ -25,6 +25,7 @@ that fails (the contact solver gives up) stops; the emulator then sends no
 more boom frames, and the host's watchdog sees it.
 """
 
+import dataclasses
 import gc
 import logging
 import multiprocessing
@@ -59,10 +60,18 @@ _GAIN, _MAX_SHIFT = 0.05, 0.05
 
 
 class EmulatedDrive:
-    """One drive's firmware state."""
+    """One drive's firmware state.
 
-    def __init__(self, joint: str, config):
+    With `rate_loop_in_plant` (the scenario's `controller.drive_damping_Nms_per_rad`
+    > 0) the plant the emulator steps models the drive's own rate loop
+    (`systems.actuators`: kd·(q̇ at the tick - q̇ of the motor) at every
+    plant step, kd the scenario's), and the drive applies the rest of the
+    MIT law here: its command's kd term would otherwise act twice.
+    """
+
+    def __init__(self, joint: str, config, *, rate_loop_in_plant: bool = False):
         self.joint = joint
+        self.rate_loop_in_plant = rate_loop_in_plant
         self.index = JOINTS.index(joint)
         self.scale = JointScale(drive_of(config, joint))
         self.drive_id = self.scale.drive.drive_id
@@ -83,7 +92,10 @@ class EmulatedDrive:
         none out of motor mode."""
         if not self.motor_mode:
             return 0.0
-        return mit_torque(self.command, p, v, self.scale.drive.ranges.torque_Nm)
+        command = self.command
+        if self.rate_loop_in_plant:  # the plant applies the kd term, every plant step
+            command = dataclasses.replace(command, kd_Nms_per_rad=0.0)
+        return mit_torque(command, p, v, self.scale.drive.ranges.torque_Nm)
 
 
 class Plant:
@@ -91,6 +103,8 @@ class Plant:
 
     def __init__(self, scenario, initial_state=None):
         self.period_s = scenario.controller.period_s
+        # The station models the drives' own rate loop (see EmulatedDrive).
+        self.rate_loop = scenario.controller.drive_damping_Nms_per_rad > 0
         self.station = MakeSaurianStation(scenario.simulated())
         self.simulator = Simulator(self.station)
         self.context = self.simulator.get_mutable_context()
@@ -347,7 +361,9 @@ class _PlantClock:
 
     def __init__(self, plant: Plant, block: np.ndarray, config):
         self._plant, self._block = plant, block
-        self._drives = [EmulatedDrive(j, config) for j in JOINTS]
+        self._drives = [
+            EmulatedDrive(j, config, rate_loop_in_plant=plant.rate_loop) for j in JOINTS
+        ]
         self._clock = SlotClock(
             plant.period_s / config.realtime_rate,
             max_late_s=MAX_CATCH_UP_S,

@@ -153,7 +153,9 @@ class CanRobotEmulator:
         # When `_poll` last looked, and how often it looks at most (s).
         self._polled_at = -math.inf
         self._poll_every_s = 0.1 * self._slot
-        self._drives = {j: EmulatedDrive(j, config) for j in JOINTS}
+        # The plant models the drives' own rate loop (see EmulatedDrive).
+        loop = scenario.controller.drive_damping_Nms_per_rad > 0
+        self._drives = {j: EmulatedDrive(j, config, rate_loop_in_plant=loop) for j in JOINTS}
         self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
         self._faults = list(config.emulator.faults)
         self._rng = np.random.default_rng(config.emulator.seed)
