@@ -194,19 +194,20 @@ def test_every_fault_ends_in_the_safe_stop(fault, reason, within_s, tmp_path):
 
 
 def test_a_drive_answering_late_every_tick_is_a_fault_that_names_it(tmp_path):
-    """Replies 3 ms late against a 2 ms deadline: each lands in the next
+    """Replies 15 ms late against a 10 ms deadline: each lands in the next
     tick's window, where it would pass for that tick's reply; paired with its
-    own command, it is late, and the fourth in a row stops the run."""
-    scenario = hil_scenario(DelayReplies(joint="k_r", delay_s=0.003, start_s=0.3))
+    own command, it is late, and the fourth in a row stops the run. (In
+    lockstep every reply waits for the plant's step: a deadline of a few ms
+    would make a loaded machine's drives all late.)"""
+    scenario = hil_scenario(DelayReplies(joint="k_r", delay_s=0.015, start_s=0.3))
     watchdog = scenario.hardware.watchdog
-    watchdog.reply_deadline_s = 0.002
-    # Silences and ages count in wall time: at a 2 ms deadline a loaded
-    # machine's stall could end the lockstep run first.
-    watchdog.reply_timeout_s = watchdog.boom_timeout_s = 0.05
+    watchdog.reply_deadline_s = 0.01
+    # Silences and ages count in wall time: each tick now takes 10 ms or more.
+    watchdog.reply_timeout_s = watchdog.boom_timeout_s = 0.1
     result, session, emulator = run_hil(scenario, tmp_path)
     assert re.fullmatch(
         r"drive k_r \(id 4, bus 1\): answers late, 4 replies in a row after their tick's "
-        r"2 ms reply deadline \(at most 3; the last \d\.\d ms after it\).*",
+        r"10 ms reply deadline \(at most 3; the last \d\.\d ms after it\).*",
         session.fault,
     ), session.fault
     # Three ticks of late replies pass; the fourth stops (a tick or two of

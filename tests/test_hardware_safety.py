@@ -400,6 +400,7 @@ def test_a_late_loop_is_a_loop_overrun(config, robot, monkeypatch, stall_s, ever
     config.watchdog.reply_deadline_s = 0.8e-3
     # The scripted drives' and boom's thread may lag on a busy machine.
     config.watchdog.reply_timeout_s = config.watchdog.boom_timeout_s = 0.1
+    config.watchdog.max_late_replies = 1000
     if every_tick:
         config.watchdog.max_lateness_s = 1.0
     else:

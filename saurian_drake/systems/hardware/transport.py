@@ -434,13 +434,15 @@ class CanTransport:
 
     def _drain(self, received: Received, pending: set | None, until: float) -> None:
         """Sorts what has already arrived, without waiting: at most
-        `MAX_DRAIN_FRAMES` frames, and none after `until` (monotonic)."""
-        for _ in range(MAX_DRAIN_FRAMES):
+        `MAX_DRAIN_FRAMES` frames, and after `until` (monotonic) no more than
+        a tick is owed (a reply of each drive and a boom frame)."""
+        owed = len(self._drives)
+        for i in range(MAX_DRAIN_FRAMES):
             item = self._next(0.0)
             if item is None:
                 return
             self._sort(item, received, pending)
-            if time.monotonic() >= until:
+            if i >= owed and time.monotonic() >= until:
                 return
 
     def _require_active(self) -> None:
