@@ -5,6 +5,7 @@ direct simulation; every injected fault ends in the safe stop with its
 reason, in bounded time, each drive's last frame being "exit motor mode".
 """
 
+import dataclasses
 import json
 import os
 import re
@@ -22,12 +23,15 @@ import pytest
 
 from saurian_drake.cli import main
 from saurian_drake.experiments.walk import WalkMonitor, walk
+from saurian_drake.model.drives import MitCommand
+from saurian_drake.systems.emulator.plant import EmulatedDrive
 from saurian_drake.systems.emulator.robot import CanRobotEmulator
 from saurian_drake.systems.hardware.config import (
     JOINTS,
     BusOff,
     CorruptBytes,
     DelayReplies,
+    DoubleReplies,
     DropReplies,
     ErrorFrame,
     FreezeBoom,
@@ -37,7 +41,7 @@ from saurian_drake.systems.hardware.config import (
     WrongId,
     drive_of,
 )
-from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE
+from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE, decode_boom
 from saurian_drake.systems.hardware.station import hardware_session
 from saurian_drake.systems.scenario import load_scenario
 from tests.test_hardware_protocol import DBC
@@ -189,6 +193,42 @@ def test_every_fault_ends_in_the_safe_stop(fault, reason, within_s, tmp_path):
     assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
 
 
+def test_a_drive_answering_late_every_tick_is_a_fault_that_names_it(tmp_path):
+    """Replies 15 ms late against a 10 ms deadline: each lands in the next
+    tick's window, where it would pass for that tick's reply; paired with its
+    own command, it is late, and the fourth in a row stops the run. (In
+    lockstep every reply waits for the plant's step: a deadline of a few ms
+    would make a loaded machine's drives all late.)"""
+    scenario = hil_scenario(DelayReplies(joint="k_r", delay_s=0.015, start_s=0.3))
+    watchdog = scenario.hardware.watchdog
+    watchdog.reply_deadline_s = 0.01
+    # Silences and ages count in wall time: each tick now takes 10 ms or more.
+    watchdog.reply_timeout_s = watchdog.boom_timeout_s = 0.1
+    result, session, emulator = run_hil(scenario, tmp_path)
+    assert re.fullmatch(
+        r"drive k_r \(id 4, bus 1\): answers late, 4 replies in a row after their tick's "
+        r"10 ms reply deadline \(at most 3; the last \d\.\d ms after it\).*",
+        session.fault,
+    ), session.fault
+    # Three ticks of late replies pass; the fourth stops (a tick or two of
+    # silence before the first late reply lands).
+    period = scenario.controller.period_s
+    assert 0.3 <= result.logs["t"][-1] <= 0.3 + 7 * period + 1e-9
+    assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
+
+
+def test_a_drive_answering_twice_is_a_fault_that_names_it(tmp_path):
+    scenario = hil_scenario(DoubleReplies(joint="h_l", start_s=0.3))
+    result, session, emulator = run_hil(scenario, tmp_path)
+    assert session.fault == (
+        "drive h_l (id 1, bus 0): answers twice, 4 commands in a row answered more than "
+        "once (at most 3)"
+    )
+    period = scenario.controller.period_s
+    assert 0.3 - period <= result.logs["t"][-1] <= 0.3 + 5 * period + 1e-9
+    assert_safe_stop_was_last(scenario, emulator, tmp_path / scenario.hardware.capture_file)
+
+
 def test_a_drive_missing_at_the_start_fails_it_with_its_name(tmp_path):
     scenario = hil_scenario(StopDrive(joint="h_r", start_s=0.0))
     scenario.hardware.watchdog.startup_timeout_s = 0.2
@@ -206,12 +246,17 @@ def test_the_command_line_runs_over_virtual_can(tmp_path, capsys):
     assert "nothing sent" in plan
 
     output = tmp_path / "run"
+    output.mkdir()
+    (output / "reaction_forces.png").write_bytes(b"a simulated walk's, before")
     assert main(["hardware", str(HIL), "--emulate", "--steps", "2", "--output", str(output)]) == 0
     summary = capsys.readouterr().out
     assert "2 steps over CAN (emulated)" in summary and "stopped cleanly" in summary
     assert "(lockstep)" in summary
     for name in ("metrics.json", "log.npz", "can.log", "tick_times.png", "tick_times.npz"):
         assert (output / name).is_file()
+    # The plots draw what the hardware measures: no foot forces.
+    assert (output / "tracking_and_torques.png").is_file()
+    assert not (output / "reaction_forces.png").exists()
     hardware = json.loads((output / "metrics.json").read_text())["hardware"]
     timing = hardware["timing"]
     assert timing["mode"] == "lockstep" and timing["ticks"] > 100
@@ -242,6 +287,43 @@ def test_the_command_line_refuses_bad_input_in_one_line(arguments, error, capsys
     assert captured.err.splitlines() == [error] and captured.out == ""
 
 
+@pytest.mark.parametrize("command", ["hardware", "emulate"])
+def test_an_interface_python_can_does_not_know_is_refused_in_one_line(command, tmp_path, capsys):
+    scenario = tmp_path / "nonsense.yaml"
+    scenario.write_text(HIL.read_text().replace("interface: virtual", "interface: nonsense", 1))
+    arguments = ["--dry-run"] if command == "hardware" else ["--duration", "0.1"]
+    assert main([command, str(scenario), *arguments, "--output", str(tmp_path / "out")]) == 2
+    captured = capsys.readouterr()
+    assert re.fullmatch(
+        rf"saurian {command}: error: {re.escape(str(scenario))}: field "
+        r"'station\.buses\[0\]\.interface': 'nonsense' is not an interface python-can knows "
+        r"\(one of [a-z0-9_, ]*socketcan[a-z0-9_, ]*virtual\)\n",
+        captured.err,
+    ), captured.err
+    assert captured.out == ""
+
+
+def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_path, capsys):
+    """The second bus is a serial port that does not exist: the emulator
+    closes the first and names the second."""
+    pytest.importorskip("serial")
+    scenario = tmp_path / "no_port.yaml"
+    scenario.write_text(
+        HIL.read_text().replace(
+            "interface: virtual\n    channel: saurian_right",
+            "interface: serial\n    channel: /dev/saurian-no-such-port",
+        )
+    )
+    arguments = ["emulate", str(scenario), "--duration", "0.1", "--output", str(tmp_path)]
+    assert main(arguments) == 2
+    captured = capsys.readouterr()
+    assert re.fullmatch(
+        rf"saurian emulate: error: {re.escape(str(scenario))}: field 'station\.buses\[1\]': "
+        r"serial:/dev/saurian-no-such-port cannot be opened: .*No such file or directory.*\n",
+        captured.err,
+    ), captured.err
+
+
 def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
     """The fall limit above the hip: a fall at the first tick."""
     scenario = tmp_path / "fall.yaml"
@@ -261,6 +343,48 @@ def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
     assert stop["reason"].startswith("fall: ") and stop["not_confirmed"] == []
     sent = sent_by_host(output / "can.log")
     assert all(sent[drive_id][-1] == EXIT_MOTOR_MODE for drive_id in (1, 2, 3, 4))
+
+
+def test_a_fall_stops_every_drive_within_20_ms_of_the_boom_frame_showing_it(tmp_path):
+    """The torso pitches past 0.3 rad at about 70 ms of the walk; every frame
+    is read on the virtual buses by a third end of each (timestamps: the
+    senders' time.time()). After the boom frame showing the fall the host
+    sends each drive its stop (zero torque, exit motor mode) and nothing else."""
+    scenario = hil_scenario()
+    scenario.fall.max_torso_pitch_rad = 0.3
+    sniffers = [can.Bus(interface="virtual", channel=b.channel) for b in scenario.hardware.buses]
+    try:
+        result, session, emulator = run_hil(scenario, tmp_path)
+        frames = [
+            (msg, i)
+            for i, bus in enumerate(sniffers)
+            for msg in iter(lambda b=bus: b.recv(0), None)
+        ]
+    finally:
+        for bus in sniffers:
+            bus.shutdown()
+    assert re.fullmatch(r"fall: torso pitch 0\.3\d rad beyond the limit", session.fault)
+    assert result.metrics["fell"] and result.metrics["fall_reason"] == session.fault[6:]
+    frames.sort(key=lambda f: f[0].timestamp)
+    boom = scenario.hardware.boom.frame_id
+    fall_at = next(
+        msg.timestamp
+        for msg, i in frames
+        if i == 0
+        and msg.arbitration_id == boom
+        and abs(decode_boom(msg.data).torso_pitch_rad) > 0.3
+    )
+    after = [
+        (msg.arbitration_id, bytes(msg.data), msg.timestamp)
+        for msg, _ in frames
+        if msg.timestamp > fall_at and msg.arbitration_id in (1, 2, 3, 4)
+    ]
+    for drive_id in (1, 2, 3, 4):
+        sent = [data for i, data, _ in after if i == drive_id]
+        assert len(sent) == 2 and sent[1] == EXIT_MOTOR_MODE, (drive_id, sent)
+    last_exit_ms = (max(t for _, data, t in after if data == EXIT_MOTOR_MODE) - fall_at) * 1e3
+    print(f"\nfall: last exit frame {last_exit_ms:.1f} ms after the boom frame showing it")
+    assert last_exit_ms <= 20
 
 
 def test_sigterm_ends_the_command_in_the_safe_stop_with_143(tmp_path):
@@ -329,3 +453,43 @@ def test_a_failed_emulated_plant_is_reported(tmp_path, capsys, caplog, monkeypat
     metrics = json.loads((output / "metrics.json").read_text())["hardware"]
     assert metrics["emulator_plant_failure"] == "the contact solver did not converge"
     assert "the emulated plant had stopped: the contact solver did not converge" in caplog.text
+
+
+def physical_over_can():
+    """diagrams/physical.yaml (backlashed, compliant drives with their own
+    rate loop, kd 5 N·m·s/rad) on the HIL scenario's CAN station."""
+    station = hil_scenario().station
+    return dataclasses.replace(load_scenario(DIAGRAMS / "physical.yaml"), station=station)
+
+
+def test_the_physical_robot_through_the_emulator_walks_like_the_direct_walk(tmp_path):
+    """In lockstep: the same plant, the same first ticks (until the CAN
+    branch's boom rates, difference quotients through a low-pass filter,
+    part the controllers), and a walk of the same speed and steps. The drives'
+    rate loop (the commands' kd) acts once: the emulated plant's own."""
+    scenario = physical_over_can()
+    steps = 4
+    direct = walk(scenario=scenario.simulated(), steps=steps)
+    emulated, session, _ = run_hil(scenario, tmp_path, steps=steps)
+    assert session.fault is None and not emulated.metrics["fell"]
+    for key in ("torques", "joints", "joint_rates"):
+        np.testing.assert_allclose(emulated.logs[key][:3], direct.logs[key][:3], atol=1e-12)
+    for name in ("mean_speed_mps", "mean_step_length_m"):
+        assert emulated.metrics[name] == pytest.approx(direct.metrics[name], rel=0.05), name
+
+
+def test_an_emulated_drive_leaves_its_rate_loop_to_a_plant_that_models_it():
+    """The plant of physical.yaml applies kd·(q̇ at the tick - q̇ of the motor)
+    at every plant step; the drive's MIT law then adds only its torque, at
+    any rate (free running its state has moved on since the host measured)."""
+    scenario = physical_over_can()
+    config = scenario.hardware
+    drive = EmulatedDrive("k_l", config, rate_loop_in_plant=True)
+    bare = EmulatedDrive("k_l", config)
+    command = MitCommand(velocity_rad_per_s=1.0, kd_Nms_per_rad=5.0, torque_Nm=0.5)
+    for d in (drive, bare):
+        d.motor_mode, d.command = True, command
+    assert drive.motor_torque(0.0, 0.2) == pytest.approx(0.5)
+    assert bare.motor_torque(0.0, 0.2) == pytest.approx(0.5 + 5.0 * 0.8)
+    with CanRobotEmulator(scenario) as emulator:
+        assert all(d.rate_loop_in_plant for d in emulator._drives.values())

@@ -10,9 +10,11 @@ from saurian_drake.model.jit import jit
 from saurian_drake.model.pinned import terrain_height
 from saurian_drake.model.robot import FallLimits
 
-__all__ = ["FallLimits", "fall_code", "fall_message"]
+__all__ = ["FALL_PREFIX", "FallLimits", "fall_code", "fall_message"]
 
 WALKING, DIVERGED, HIP_LOW, TORSO_PITCH = range(4)
+# How the reason of a run that ended at a fall begins (the walk reads it so).
+FALL_PREFIX = "fall: "
 
 
 @jit

@@ -58,6 +58,7 @@ from pathlib import Path
 import can
 import numpy as np
 
+from saurian_drake.errors import ScenarioError
 from saurian_drake.systems.emulator.clock import SlotClock
 from saurian_drake.systems.emulator.plant import (
     MAX_CATCH_UP_S,
@@ -74,6 +75,7 @@ from saurian_drake.systems.hardware.config import (
     BusOff,
     CorruptBytes,
     DelayReplies,
+    DoubleReplies,
     DropReplies,
     ErrorFrame,
     FreezeBoom,
@@ -151,7 +153,9 @@ class CanRobotEmulator:
         # When `_poll` last looked, and how often it looks at most (s).
         self._polled_at = -math.inf
         self._poll_every_s = 0.1 * self._slot
-        self._drives = {j: EmulatedDrive(j, config) for j in JOINTS}
+        # The plant models the drives' own rate loop (see EmulatedDrive).
+        loop = scenario.controller.drive_damping_Nms_per_rad > 0
+        self._drives = {j: EmulatedDrive(j, config, rate_loop_in_plant=loop) for j in JOINTS}
         self._by_address = {(d.bus, d.drive_id): d for d in self._drives.values()}
         self._faults = list(config.emulator.faults)
         self._rng = np.random.default_rng(config.emulator.seed)
@@ -165,6 +169,7 @@ class CanRobotEmulator:
         self._last_boom: bytes | None = None
         self._released = False
         self._buses: list[can.BusABC] = []
+        self._selectable = False
         self._notifiers: list[can.Notifier] = []
         self._capture: BusCapture | None = None
         self._stopping = threading.Event()
@@ -202,9 +207,18 @@ class CanRobotEmulator:
             # On a loopback or inline bus the emulator is the robot's end.
             ends = (loopback.INTERFACE, inline.INTERFACE)
             end = {"node": "robot"} if bus.interface in ends else {}
-            self._buses.append(
-                can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end)
-            )
+            try:
+                self._buses.append(
+                    can.Bus(
+                        interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate, **end
+                    )
+                )
+            except (can.CanError, OSError, ValueError, ImportError) as e:
+                self.__exit__(None, None, None)
+                raise ScenarioError(
+                    f"field 'station.buses[{i}]': {bus.interface}:{bus.channel} cannot be "
+                    f"opened: {e}"
+                ) from None
             if self._inline:
                 self._buses[-1].answer = functools.partial(self._on_inline_frame, i)
         if self._capture_path is not None:
@@ -490,14 +504,15 @@ class CanRobotEmulator:
                 arbitration_id=self._config.host_id, data=bytes(data), is_extended_id=False
             )
             delay = self._active(DelayReplies, drive)
-            if delay:
-                self._sequence += 1
-                heapq.heappush(
-                    self._delayed,
-                    (time.monotonic() + delay.delay_s, self._sequence, drive.bus, msg),
-                )
-            else:
-                self._send(drive.bus, msg)
+            for _ in range(2 if self._active(DoubleReplies, drive) else 1):
+                if delay:
+                    self._sequence += 1
+                    heapq.heappush(
+                        self._delayed,
+                        (time.monotonic() + delay.delay_s, self._sequence, drive.bus, msg),
+                    )
+                else:
+                    self._send(drive.bus, msg)
 
     def _run(self) -> None:
         """The frames' clock: delayed replies and, while the plant waits, the

@@ -18,8 +18,11 @@ import dataclasses
 import os
 import typing
 
+import can
+
 from saurian_drake.errors import ScenarioError
 from saurian_drake.systems.fields import non_negative, positive
+from saurian_drake.systems.hardware import inline, loopback
 
 # The station's actuation order; drives are named by these.
 JOINTS = ("h_l", "h_r", "k_l", "k_r")
@@ -138,6 +141,15 @@ class Watchdog:
     # a controller fault (the run stops, it is not sent); below, commands are
     # clamped to max_torque_Nm.
     max_command_ratio: float = 2.0
+    # Replies carry no sequence number: each drive's are paired with its
+    # frames in order. More than this many replies in a row from one drive
+    # after their tick's `reply_deadline_s` is a fault of that drive (the
+    # controller would act on readings that many periods old; a reply lost
+    # looks like a drive one period late from then on, and ends the run too).
+    max_late_replies: int = 3
+    # More than this many commands in a row that one drive answers more than
+    # once is a fault of that drive.
+    max_double_replies: int = 3
     # More deadline misses than this in a row (a tick that ends after the
     # next one's slot) is a loop overrun (real time only).
     max_missed_ticks: int = 3
@@ -167,6 +179,15 @@ class DelayReplies:
     joint: str = ""
     # Wall-clock delay of every reply (s).
     delay_s: float = non_negative(0.1)
+    # Emulated time the fault starts (s).
+    start_s: float = 0.0
+
+
+@dataclasses.dataclass
+class DoubleReplies:
+    """The drive (every drive if joint is empty) answers every frame twice."""
+
+    joint: str = ""
     # Emulated time the fault starts (s).
     start_s: float = 0.0
 
@@ -255,6 +276,7 @@ class BusOff:
 Fault = typing.Union[
     DropReplies,
     DelayReplies,
+    DoubleReplies,
     StopDrive,
     CorruptBytes,
     WrongId,
@@ -345,6 +367,14 @@ def check_hardware(config: CanHardware, *, period_s: float) -> None:
 
     if not config.buses:
         bad("buses", "needs at least one bus")
+    known = {*can.interfaces.VALID_INTERFACES, loopback.INTERFACE, inline.INTERFACE}
+    for i, bus in enumerate(config.buses):
+        if bus.interface not in known:
+            bad(
+                f"buses[{i}].interface",
+                f"{bus.interface!r} is not an interface python-can knows "
+                f"(one of {', '.join(sorted(known))})",
+            )
     drives = {}
     for i, drive in enumerate(config.drives):
         where = f"drives[{i}]"
