@@ -182,3 +182,27 @@ def test_no_robots_figures_or_names_in_the_code():
                 if re.search(pattern, code):
                     found.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()}")
     assert not found, "\n".join(found)
+
+
+def test_a_can_station_takes_its_robots_can_map(tmp_path, monkeypatch):
+    """A `station: !CanHardware` that names no drives has its robot's, from
+    the CAN map in the robot's folder; one that names them keeps its own."""
+    from saurian_drake.systems.hardware.config import robot_drives
+
+    saurian = load_scenario(data="station: !CanHardware {}")
+    assert [(d.joint, d.drive_id) for d in saurian.station.drives] == [
+        ("h_l", 1), ("h_r", 2), ("k_l", 3), ("k_r", 4)
+    ]
+    assert saurian.station.drives == robot_drives("saurian")
+    folder = tmp_path / "walker"
+    shutil.copytree(load_robot("saurian").folder, folder)
+    can = (folder / "can.yaml").read_text()
+    (folder / "can.yaml").write_text(can.replace("drive_id: 4", "drive_id: 9"))
+    monkeypatch.chdir(tmp_path)
+    mine = load_scenario(data="robot: walker\nstation: !CanHardware {}")
+    assert [d.drive_id for d in mine.station.drives] == [1, 2, 3, 9]
+    named = load_scenario(
+        data="robot: walker\nstation: !CanHardware {drives: [{joint: h_l, drive_id: 7}, "
+        "{joint: h_r, drive_id: 8}, {joint: k_l, drive_id: 5}, {joint: k_r, drive_id: 6}]}"
+    )
+    assert [d.drive_id for d in named.station.drives] == [7, 8, 5, 6]

@@ -48,6 +48,13 @@ def _default_file() -> dict:
     return yaml.safe_load(path.read_text(encoding="utf-8"))
 
 
+def default_can_drive(field: str):
+    """A field of the default robot's first CAN drive (its CAN map read as
+    plain YAML): the default of `hardware.config.Drive`'s robot fields."""
+    path = robot_folder(DEFAULT_ROBOT) / _default_file()["can_map"]
+    return yaml.safe_load(path.read_text(encoding="utf-8"))["drives"][0][field]
+
+
 def default_value(path: str):
     """A value of the default robot's file by its dotted path (e.g.
     "fall.min_hip_height_m"): the default of a config field that is the
@@ -196,9 +203,11 @@ class RobotFile:
     walk: WalkDefaults = dataclasses.field(default_factory=WalkDefaults)
     # The robot is the paper's: its walks report the paper's figures beside theirs.
     is_the_papers: bool = False
-    # Why the robot cannot run over CAN (`station: !CanHardware`), in one
-    # line for `saurian hardware`; empty: it can, with the drives and boom
-    # node its CAN scenario's station describes.
+    # Its CAN map, relative to the folder: the `drives` of a `station:
+    # !CanHardware {...}` that names none (ids, directions, gears, limits).
+    can_map: str = ""
+    # Why the robot has no CAN map, in one line for `saurian hardware`
+    # (exactly one of can_map and this is given).
     no_can_map_reason: str = ""
 
 
@@ -249,7 +258,7 @@ def _missing(config, path: str) -> list[str]:
         value = getattr(config, f.name)
         if dataclasses.is_dataclass(value):
             out += _missing(value, f"{path}{f.name}.")
-        elif value == "" and f.name != "no_can_map_reason":
+        elif value == "" and f.name not in ("can_map", "no_can_map_reason"):
             out.append(path + f.name)
     return out
 
@@ -267,6 +276,8 @@ def _problem(f: RobotFile) -> str | None:
         bounds = getattr(design, name)
         if len(bounds) != 2 or not bounds[0] < bounds[1]:
             return f"field 'gait_design.{name}': needs [lo, hi] with lo < hi, got {bounds!r}"
+    if bool(f.can_map) == bool(f.no_can_map_reason):
+        return "field 'can_map': give either it or no_can_map_reason (why there is none)"
     names = [library.name for library in f.libraries]
     if f.walk.library not in names:
         return f"field 'walk.library': {f.walk.library!r} is not one of `libraries` ({names})"
@@ -364,6 +375,11 @@ class Robot:
             if link_name in names:
                 return part
         return None
+
+    @property
+    def can_map_path(self) -> Path | None:
+        """The robot's CAN map file, or None if it has none."""
+        return self.folder / self.file.can_map if self.file.can_map else None
 
     def library_path(self, name: str) -> Path | None:
         """The file of the robot's library `name`, or None if it has none of that name."""

@@ -65,7 +65,7 @@ from saurian_drake.systems.fields import (
     rule_of,
     sign_problem,
 )
-from saurian_drake.systems.hardware.config import CanHardware, Drive
+from saurian_drake.systems.hardware.config import CanHardware, Drive, robot_drives
 from saurian_drake.systems.rigid import Rigid
 from saurian_drake.systems.schedule import StepLengthChange
 from saurian_drake.systems.station import ContactParameters, InitialState, PlantConfig, Simulated
@@ -499,6 +499,13 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
             result = yaml_load_typed(schema=schema, data=text, defaults=result)
         except (RuntimeError, ValueError) as e:  # what the check did not catch
             raise ScenarioError(f"{name}: {e}") from None
+    stations = [raw.get("station") for raw in raws if isinstance(raw, dict)]
+    names_drives = any(isinstance(st, dict) and "drives" in st for st in stations)
+    if isinstance(result, Scenario) and isinstance(result.station, CanHardware):
+        robot = load_robot(result.robot)
+        if not names_drives and robot.can_map_path is not None:
+            # The robot's CAN map, unless the station names its drives.
+            result.station.drives = robot_drives(robot)
     try:
         check_rules(result)
     except ScenarioError as e:

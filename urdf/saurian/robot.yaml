@@ -64,6 +64,6 @@ libraries:
 walk:
   library: efficient
   step_length_m: 0.15
-# Saurian runs over CAN (`saurian hardware`): its drives and boom node are
-# the `station: !CanHardware {...}` of its CAN scenarios
-# (diagrams/hil_virtual_can.yaml).
+# Saurian over CAN (`saurian hardware`): its drives' ids and limits, the
+# drives of a `station: !CanHardware {...}` that names none.
+can_map: can.yaml

@@ -19,17 +19,16 @@ import os
 import typing
 
 import can
+from pydrake.common.yaml import yaml_load_typed
 
 from saurian_drake.errors import ScenarioError
+from saurian_drake.model.robot import default_can_drive, load_robot
 from saurian_drake.systems.fields import non_negative, positive
 from saurian_drake.systems.hardware import inline, loopback
 
 # The station's actuation order; drives are named by these.
 JOINTS = ("h_l", "h_r", "k_l", "k_r")
 
-_DEFAULT_IDS = {"h_l": 1, "h_r": 2, "k_l": 3, "k_r": 4}
-# The URDF's joint limits (rad): hips ±1.8, knees [-0.1, 2.4].
-_DEFAULT_LIMITS = {"h": [-1.8, 1.8], "k": [-0.1, 2.4]}
 
 
 @dataclasses.dataclass
@@ -67,18 +66,37 @@ class Drive:
     # Joint angle at motor position zero (rad).
     zero_offset_rad: float = 0.0
     # Joint angles [lo, hi] beyond which the run stops (rad).
-    limits_rad: typing.List[float] = dataclasses.field(default_factory=lambda: [-1.8, 1.8])
+    limits_rad: typing.List[float] = dataclasses.field(
+        default_factory=lambda: list(default_can_drive("limits_rad"))
+    )
     # Largest joint torque ever sent (N·m); commands are clamped to it.
-    max_torque_Nm: float = 5.0
+    max_torque_Nm: float = dataclasses.field(
+        default_factory=lambda: float(default_can_drive("max_torque_Nm"))
+    )
     # Largest plausible joint rate (rad/s); a reply reporting more is a fault.
     max_rate_rad_per_s: float = 20.0
 
 
+@dataclasses.dataclass
+class CanMap:
+    """A robot's CAN map (its folder's file the robot file names)."""
+
+    drives: typing.List[Drive] = dataclasses.field(default_factory=list)
+
+
+def robot_drives(robot=None) -> typing.List[Drive]:
+    """The drives of a robot's CAN map (the default robot unless named)."""
+    r = load_robot(robot)
+    if r.can_map_path is None:
+        raise ScenarioError(f"{r.name} has no CAN map: {r.file.no_can_map_reason}")
+    try:
+        return yaml_load_typed(schema=CanMap, filename=str(r.can_map_path)).drives
+    except (RuntimeError, ValueError) as e:
+        raise ScenarioError(f"{r.can_map_path}: {e}") from None
+
+
 def _default_drives() -> typing.List[Drive]:
-    return [
-        Drive(joint=j, drive_id=_DEFAULT_IDS[j], limits_rad=list(_DEFAULT_LIMITS[j[0]]))
-        for j in JOINTS
-    ]
+    return robot_drives()
 
 
 @dataclasses.dataclass
