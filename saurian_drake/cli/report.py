@@ -9,16 +9,16 @@ from saurian_drake.errors import ScenarioError
 from saurian_drake.experiments import report
 from saurian_drake.experiments.outputs import check_output_folder, staged_folder
 from saurian_drake.experiments.report import (
-    DEFAULT_LIBRARY,
-    EXPERIMENTS,
-    LIBRARIES,
     earlier_summaries,
     failed_experiments,
     library_label,
+    page_name,
     run_experiments,
     summary_file,
     write_report,
 )
+from saurian_drake.model.resources import shipped_robots
+from saurian_drake.model.robot import DEFAULT_ROBOT, load_robot
 
 
 def _run(args) -> int:
@@ -32,25 +32,33 @@ def _run(args) -> int:
                 f"--campaign {folder}: no results.json there (run saurian campaign)"
             )
         campaigns.append(json.loads(path.read_text()))
-    library = args.library
-    if library not in LIBRARIES and not Path(library).is_file():
+    robot = load_robot(args.robot)
+    library = args.library or robot.file.walk.library
+    if library not in robot.library_names and not Path(library).is_file():
         raise ScenarioError(
-            f"--library {library!r}: neither a shipped library ({', '.join(LIBRARIES)}) "
-            "nor a library file"
+            f"--library {library!r}: neither one of {robot.name}'s libraries "
+            f"({', '.join(robot.library_names)}) nor a library file"
         )
     output = Path(args.output)
     # The other libraries' results from earlier runs into this folder.
     others = earlier_summaries(output, library)
-    runs = run_experiments(library, workers=args.workers)
-    names = ("report.md", "report.html", summary_file(library))
+    runs = run_experiments(library, workers=args.workers, robot=args.robot)
+    page_file = page_name(args.robot)
+    names = (f"{page_file}.md", f"{page_file}.html", summary_file(library))
     with staged_folder(output, names) as staging:
         write_report(
-            runs, staging, time.perf_counter() - start, campaigns, library=library, others=others
+            runs,
+            staging,
+            time.perf_counter() - start,
+            campaigns,
+            library=library,
+            others=others,
+            robot=args.robot,
         )
-    page = output / "report.html"
+    page = output / f"{page_file}.html"
     failed = failed_experiments(runs)
     print(
-        f"{len(EXPERIMENTS) - len(failed)} of {len(EXPERIMENTS)} experiments pass "
+        f"{len(runs) - len(failed)} of {len(runs)} experiments pass for {robot.name} "
         f"on the {library_label(library)} library"
         + (f" (failing: {', '.join(failed)})" if failed else "")
         + f"; report in {page}"
@@ -77,11 +85,17 @@ def register(subparsers) -> None:
         help="a `saurian campaign` output folder whose limits the report lists (repeatable)",
     )
     parser.add_argument(
+        "--robot",
+        default=DEFAULT_ROBOT,
+        metavar="NAME",
+        help=f"whose experiments ({', '.join(shipped_robots())}; default {DEFAULT_ROBOT}): "
+        "another robot's are diagrams/NAME/*.yaml, its page report_NAME.html",
+    )
+    parser.add_argument(
         "--library",
-        default=DEFAULT_LIBRARY,
         metavar="NAME|FILE.json",
-        help=f"the gait library every experiment walks on: {', '.join(LIBRARIES)} "
-        f"(default {DEFAULT_LIBRARY}) or a library file",
+        help="the gait library every experiment walks on: one of the robot's (default: "
+        "its walks' own; Saurian's efficient or paper) or a library file",
     )
     parser.add_argument(
         "--workers",

@@ -21,7 +21,6 @@ from saurian_drake.experiments.analysis import (
     theta_series,
     touchdown_mask,
 )
-from saurian_drake.model.resources import scenario_path
 from saurian_drake.model.robot import load_robot
 from saurian_drake.systems.scenario import load_scenario
 from saurian_drake.systems.schedule import SETTLED_TOLERANCE_M
@@ -456,23 +455,24 @@ def phase_figure(runs: dict, labels: dict, path, title):
     fig.savefig(path, dpi=110)
 
 
-def report_figures(runs: dict, output) -> list[tuple[str, str]]:
-    """The report's figures; returns (file name, caption) pairs."""
+def report_figures(runs: dict, output, folder, titles: dict, robot=None) -> list[tuple[str, str]]:
+    """The report's figures of a robot's runs (scenarios of `folder`, their
+    `titles` by file name); returns (file name, caption) pairs."""
     figures = []
     for key, name, caption in (
         ("slopes.yaml", "fig8a_slopes.png", "Fig. 8a: walking up +3°, flat and down -3°"),
-        ("stairs.yaml", "fig8b_stairs.png", "Fig. 8b: steps of ±10 mm"),
+        ("stairs.yaml", "fig8b_stairs.png", f"Fig. 8b: {titles.get('stairs.yaml')}"),
     ):
-        profile = make_profile(load_scenario(_diagram(key)).terrain)
-        stick_figure(runs[key], output / name, caption, profile.height)
+        profile = make_profile(load_scenario(folder / key).terrain)
+        stick_figure(runs[key], output / name, caption, profile.height, robot)
         figures.append((name, caption))
     step_speed_figure(
         runs,
         {
             "walk.yaml": "nominal",
-            "push_forward.yaml": "+0.4 N on the hip",
-            "push_backward.yaml": "-0.4 N on the hip",
-            "torque_impulse.yaml": "±2 N·m impulses after 10 steps",
+            "push_forward.yaml": f"{titles.get('push_forward.yaml')} on the hip",
+            "push_backward.yaml": f"{titles.get('push_backward.yaml')} on the hip",
+            "torque_impulse.yaml": f"{titles.get('torque_impulse.yaml')} after 10 steps",
         },
         output / "fig9_speed.png",
     )
@@ -492,7 +492,3 @@ def report_figures(runs: dict, output) -> list[tuple[str, str]]:
     )
     figures.append(("fig11_masses.png", "Fig. 11: Θ-Θ̇ for masses of 80, 100 and 120 %"))
     return figures
-
-
-def _diagram(name):
-    return scenario_path(name)

@@ -11,6 +11,11 @@ lists the limits and sweeps that `saurian campaign` wrote to DIR.
 the default, or `paper`, the paper's 0.42 m/s); each run also leaves its
 results in `experiments_NAME.json`, and the page puts every library run into
 the same folder side by side.
+
+`--robot NAME` runs another robot's experiments: the same files in its own
+folder of `diagrams/` (`diagrams/rabbit/`, the disturbances scaled to it),
+on its library, into `report_NAME.md` and `report_NAME.html` beside the
+default robot's page; an experiment its folder has no file for is left out.
 """
 
 import dataclasses
@@ -50,19 +55,35 @@ TABLE_2 = {"RABBIT": 0.380, "MABEL": 0.290, "Saurian (paper)": 0.129, "Cornell b
 
 @dataclasses.dataclass(frozen=True)
 class Experiment:
+    # What it is; {push}, {stairs}, {impulse} are the scenario's magnitudes.
     name: str
     scenario: str
     paper: str  # the paper's figure, as it states it
+
+    def title(self, scenario) -> str:
+        """The name with the scenario's own magnitudes (a robot's scaled ones)."""
+        d, terrain = scenario.disturbances, scenario.terrain
+        heights = [abs(s.height_m) for s in getattr(terrain, "steps", [])] or [
+            abs(getattr(s, "height_m", 0.0)) for s in getattr(terrain, "segments", [])
+        ]
+        torques = [abs(t) for i in d.impulses for t in i.joint_torques_Nm]
+        return self.name.format(
+            push=f"{d.hip_force_N[0]:+g}",
+            stairs=f"{1e3 * max(heights, default=0.0):g}",
+            impulse=f"{max(torques, default=0.0):g}",
+        )
 
 
 EXPERIMENTS = (
     Experiment("nominal walking", "walk.yaml", "Sec. 6.1: 0.42 m/s, |λ| 0.7753, 0.2754"),
     Experiment("slopes ±3°", "slopes.yaml", "Fig. 8a: walks up, flat and down ±3°"),
-    Experiment("stairs ±10 mm", "stairs.yaml", "Fig. 8b: height changes within ±10 mm"),
-    Experiment("push +0.4 N", "push_forward.yaml", "Fig. 9: 0.53 m/s"),
-    Experiment("push -0.4 N", "push_backward.yaml", "Fig. 9: 0.20 m/s"),
+    Experiment("stairs ±{stairs} mm", "stairs.yaml", "Fig. 8b: height changes within ±10 mm"),
+    Experiment("push {push} N", "push_forward.yaml", "Fig. 9: 0.53 m/s"),
+    Experiment("push {push} N", "push_backward.yaml", "Fig. 9: 0.20 m/s"),
     Experiment(
-        "torque impulses ±2 N·m", "torque_impulse.yaml", "Figs. 9-10: recovers the nominal speed"
+        "torque impulses ±{impulse} N·m",
+        "torque_impulse.yaml",
+        "Figs. 9-10: recovers the nominal speed",
     ),
     Experiment("masses 80 %", "mass_80.yaml", "Fig. 11: walks"),
     Experiment("masses 120 %", "mass_120.yaml", "Fig. 11: walks"),
@@ -72,7 +93,7 @@ EXPERIMENTS = (
         "Sec. 6.5: the prototype walks (backlash, compliance, Coulomb friction, the bar)",
     ),
     Experiment(
-        "all at once: slopes, stairs, push +0.4 N, impulses, masses 120 %",
+        "all at once: slopes, stairs, push {push} N, impulses, masses 120 %",
         "everything.yaml",
         "— (not in the paper)",
     ),
@@ -87,11 +108,25 @@ PAPER_SPEED_TOLERANCE = 0.03
 NOMINAL_SCENARIOS = {"paper": "walk_paper.yaml"}
 
 
-def scenario_file(experiment: Experiment, library: str) -> Path:
-    """The scenario an experiment walks on `library`."""
+def experiments_folder(robot: str | None = None) -> Path:
+    """The folder of a robot's experiments: `diagrams/` for the default
+    robot, `diagrams/NAME/` for another."""
+    r = load_robot(robot)
+    return DIAGRAMS if r is _ROBOT else DIAGRAMS / r.name
+
+
+def scenario_file(experiment: Experiment, library: str, robot: str | None = None) -> Path:
+    """The scenario an experiment walks on `library` (of `robot`)."""
+    folder = experiments_folder(robot)
     if experiment.scenario == "walk.yaml":
-        return DIAGRAMS / NOMINAL_SCENARIOS.get(library, experiment.scenario)
-    return DIAGRAMS / experiment.scenario
+        return folder / NOMINAL_SCENARIOS.get(library, experiment.scenario)
+    return folder / experiment.scenario
+
+
+def robot_experiments(robot: str | None = None) -> tuple:
+    """The experiments the robot's folder has a scenario for."""
+    folder = experiments_folder(robot)
+    return tuple(e for e in EXPERIMENTS if (folder / e.scenario).is_file())
 
 
 def run_experiment(scenario_path: str, library: str | None = None) -> dict:
@@ -114,7 +149,7 @@ def run_experiment(scenario_path: str, library: str | None = None) -> dict:
         result.metrics["closed_loop_stability"] = scenario_stability(scenario)
     logs = result.logs
     every = slice(None, None, 10)  # 10 ms
-    theta, theta_dot = theta_series(logs)
+    theta, theta_dot = theta_series(logs, robot=scenario.robot)
     records = step_records(logs)
     ok = (
         passed(result.metrics, scenario.plant.contact.friction)
@@ -122,7 +157,11 @@ def run_experiment(scenario_path: str, library: str | None = None) -> dict:
     )
     if library == "paper" and Path(scenario_path).name in ("walk.yaml", "walk_paper.yaml"):
         ok = ok and paper_speed_met(result.metrics["mean_speed_mps"])
+    name = Path(scenario_path).name
+    name = "walk.yaml" if name in NOMINAL_SCENARIOS.values() else name
+    experiment = next((e for e in EXPERIMENTS if e.scenario == name), None)
     return {
+        "title": experiment.title(scenario) if experiment else Path(scenario_path).stem,
         "metrics": result.metrics,
         "passed": bool(ok),
         "t": logs["t"][every],
@@ -261,8 +300,13 @@ def library_summary(runs: dict, library: str) -> dict:
     return {
         "library": library_label(library),
         "experiments": {
-            e.name: {"ours": _ours(e, runs[e.scenario]), "passed": runs[e.scenario]["passed"]}
+            e.scenario: {
+                "title": runs[e.scenario]["title"],
+                "ours": _ours(e, runs[e.scenario]),
+                "passed": runs[e.scenario]["passed"],
+            }
             for e in EXPERIMENTS
+            if e.scenario in runs
         },
         "nominal": {
             "mean_speed_mps": nominal["mean_speed_mps"],
@@ -279,9 +323,13 @@ def side_by_side(summaries: list) -> tuple[tuple, list]:
         head += (f"{summary['library']}: ours", f"{summary['library']}: result")
     rows = []
     for e in EXPERIMENTS:
-        row = (e.name, e.paper)
-        for summary in summaries:
-            got = summary["experiments"].get(e.name)
+        # Keyed by scenario file (by name in summaries of an older layout).
+        found = [
+            x["experiments"].get(e.scenario) or x["experiments"].get(e.name) for x in summaries
+        ]
+        titles = sorted({got["title"] for got in found if got and "title" in got})
+        row = (" / ".join(titles) or e.name, e.paper)
+        for got in found:
             row += (got["ours"], "pass" if got["passed"] else "FAIL") if got else ("—", "—")
         rows.append(row)
     return head, rows
@@ -310,24 +358,29 @@ def write_report(
     campaigns: list = (),
     library: str = DEFAULT_LIBRARY,
     others: list = (),
+    robot: str | None = None,
 ) -> Path:
-    """report.md, report.html, the figures and this library's summary JSON
-    into output; `others` are other libraries' summaries to set beside it."""
+    """report.md, report.html (`page_name(robot)`), the figures and this
+    library's summary JSON into output; `others` are other libraries'
+    summaries to set beside it."""
     output.mkdir(parents=True, exist_ok=True)
     label = library_label(library)
-    figures = report_figures(runs, output)
+    r = load_robot(robot)
+    titles = {scenario: run["title"] for scenario, run in runs.items()}
+    figures = report_figures(runs, output, experiments_folder(robot), titles, r.name)
     if label != DEFAULT_LIBRARY:  # each library's figures beside the others'
         for name, _ in figures:
             (output / name).replace(output / f"{label}_{name}")
         figures = [(f"{label}_{name}", caption) for name, caption in figures]
     rows = [
         (
-            e.name,
+            runs[e.scenario]["title"],
             e.paper,
             _ours(e, runs[e.scenario]),
             "pass" if runs[e.scenario]["passed"] else "FAIL",
         )
         for e in EXPERIMENTS
+        if e.scenario in runs
     ]
     summary = library_summary(runs, library)
     (output / summary_file(library)).write_text(json.dumps(summary, indent=1) + "\n")
@@ -342,7 +395,10 @@ def write_report(
                 f"{x['nominal']['cost_of_transport']:.3f}",
             )
         )
-    title = f"Saurian in Drake: the experiments of Sec. 6 against the paper (library {label})"
+    title = (
+        f"Saurian in Drake: the experiments of Sec. 6 against the paper ({r.name}, "
+        f"library {label})"
+    )
     lines = [
         f"# {title}",
         "",
@@ -366,7 +422,8 @@ def write_report(
         f"Generated by `saurian report` in {wall_s:.0f} s.",
     ]
     markdown = "\n".join(lines) + "\n"
-    (output / "report.md").write_text(markdown)
+    page = page_name(robot)
+    (output / f"{page}.md").write_text(markdown)
     table = "".join(
         f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td><td>{html.escape(c)}</td>"
         f"<td class='{d.lower()}'>{d}</td></tr>"
@@ -384,7 +441,7 @@ def write_report(
         if side_rows
         else ""
     )
-    (output / "report.html").write_text(
+    (output / f"{page}.html").write_text(
         "<!doctype html><html><head><meta charset='utf-8'><title>Saurian in Drake: report"
         "</title><style>body{font-family:sans-serif;max-width:1000px;margin:auto}"
         "td,th{border:1px solid #ccc;padding:4px}table{border-collapse:collapse}"
@@ -397,7 +454,14 @@ def write_report(
         f"{limits}<h2>Figures</h2>{images}<p>Generated by <code>saurian report</code> in "
         f"{wall_s:.0f} s.</p></body></html>\n"
     )
-    return output / "report.html"
+    return output / f"{page}.html"
+
+
+def page_name(robot: str | None = None) -> str:
+    """The report page's file name (no suffix): `report` for the default
+    robot, `report_NAME` for another."""
+    r = load_robot(robot)
+    return "report" if r is _ROBOT else f"report_{r.name}"
 
 
 def earlier_summaries(output: Path, library: str) -> list:
@@ -413,22 +477,28 @@ def earlier_summaries(output: Path, library: str) -> list:
     return others
 
 
-def run_experiments(library: str = DEFAULT_LIBRARY, workers: int | None = None) -> dict:
-    """Walks every experiment on `library`; returns `run_experiment`'s results
+def run_experiments(
+    library: str | None = None, workers: int | None = None, robot: str | None = None
+) -> dict:
+    """Walks every experiment of the robot (the default robot unless named)
+    on `library` (None: the robot's own); returns `run_experiment`'s results
     by scenario file name (worker processes, one per core by default; one
     worker runs in this process)."""
+    r = load_robot(robot)
+    library = library or r.file.walk.library
+    experiments = robot_experiments(robot)
     engine = Engine(workers=workers, in_process=workers == 1)
     try:
-        paths = [str(scenario_file(e, library)) for e in EXPERIMENTS]
+        paths = [str(scenario_file(e, library, robot)) for e in experiments]
         experiment = functools.partial(
-            run_experiment, library=None if library == DEFAULT_LIBRARY else library
+            run_experiment, library=None if library == r.file.walk.library else library
         )
         results = engine.map(experiment, paths, "experiments")
     finally:
         engine.close()
-    return {e.scenario: r for e, r in zip(EXPERIMENTS, results)}
+    return {e.scenario: r for e, r in zip(experiments, results)}
 
 
 def failed_experiments(runs: dict) -> list[str]:
-    """The names of the experiments whose run did not pass."""
-    return [e.name for e in EXPERIMENTS if not runs[e.scenario]["passed"]]
+    """The titles of the experiments whose run did not pass."""
+    return [run["title"] for run in runs.values() if not run["passed"]]

@@ -1,0 +1,11 @@
+# Scaled from Saurian's diagrams/mass_80.yaml to RABBIT by dimensional analysis (mass m,
+# leg L = 0.8 m against 0.37 m, g): lengths x2.16, forces by the weight x6.04, torques by
+# m g L x13.1, times x1.47; angles and mass factors as they are. `saurian report --robot
+# rabbit` walks it (docs/robots.md).
+robot: rabbit
+steps: 20
+plant:
+  model:
+    torso: {mass: 0.8, inertia: 0.8}
+    thigh: {mass: 0.8, inertia: 0.8}
+    shin: {mass: 0.8, inertia: 0.8}

@@ -1,0 +1,13 @@
+# Scaled from Saurian's diagrams/stairs.yaml to RABBIT by dimensional analysis (mass m,
+# leg L = 0.8 m against 0.37 m, g): lengths x2.16, forces by the weight x6.04, torques by
+# m g L x13.1, times x1.47; angles and mass factors as they are. `saurian report --robot
+# rabbit` walks it (docs/robots.md).
+robot: rabbit
+steps: 24
+terrain: !Stairs
+  start_x_m: 1.08
+  steps:
+    - {height_m: 0.0216, length_m: 0.97}
+    - {height_m: 0.0216, length_m: 0.97}
+    - {height_m: -0.0216, length_m: 0.97}
+    - {height_m: -0.0216, length_m: 0.97}
