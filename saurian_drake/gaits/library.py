@@ -324,6 +324,122 @@ class GaitLibrary:
         )
 
 
+# What each entry of a library file holds: a number (0), a list of numbers
+# (1), a matrix (2), a stack of matrices (3), a mapping of these, or
+# `MARGINS` (a mapping of names to numbers).
+MARGINS = "margins"
+_GAIT_FIELDS = {
+    "step_length_m": 0,
+    "period_s": 0,
+    "speed_mps": 0,
+    "max_torque_Nm": 0,
+    "max_joint_rate_radps": 0,
+    "min_normal_force_N": 0,
+    "max_friction_ratio": 0,
+    "cost_of_transport": 0,
+    "poincare_eigenvalues_abs": 1,
+    "poincare_jacobian": 2,
+    "fixed_point": {"eta1_kgm2ps": 0, "theta_rad": 0},
+    "momentum_ratio": 0,
+    "min_mid_step_clearance_m": 0,
+    "max_swing_foot_height_m": 0,
+    "margins": MARGINS,
+    "bezier": {"coefficients": 2, "theta_plus": 0, "theta_minus": 0},
+}
+_SURFACE_FIELDS = {
+    "coefficients": 3,
+    "theta_center": 0,
+    "theta_scale": 0,
+    "step_center": 0,
+    "step_scale": 0,
+    "theta_plus_coefficients": 1,
+    "theta_minus_coefficients": 1,
+    "step_length_range_m": 1,
+    "max_error_per_joint_rad": 1,
+    "max_error_rad": 0,
+    "max_theta_range_error_rad": 0,
+}
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _value_problem(value, kind, path: str) -> tuple[str, str] | None:
+    """(field, why) of the first entry of `value` that is not of `kind`."""
+    if isinstance(kind, dict) or kind == MARGINS:
+        if not isinstance(value, dict):
+            return path, f"expected a mapping, got {value!r}"
+        fields = kind if isinstance(kind, dict) else dict.fromkeys(value, 0)
+        for name, sub in fields.items():
+            if name not in value:
+                return f"{path}.{name}", "missing"
+            problem = _value_problem(value[name], sub, f"{path}.{name}")
+            if problem is not None:
+                return problem
+        return None
+    if kind == 0:
+        if not _is_number(value):
+            return path, f"expected a number, got {value!r}"
+        if not np.isfinite(value):
+            return path, f"must be finite, got {value!r}"
+        return None
+    if not isinstance(value, list) or not value:
+        return path, f"expected a non-empty list, got {value!r}"
+    for i, entry in enumerate(value):
+        problem = _value_problem(entry, kind - 1, f"{path}[{i}]")
+        if problem is not None:
+            return problem
+    if kind > 1 and len({np.shape(entry) for entry in value}) > 1:
+        return path, "its rows differ in length"
+    return None
+
+
+def library_data_problem(d) -> tuple[str, str] | None:
+    """(field, why) of the first entry of a library file's data `d` (its
+    parsed JSON) that the walk cannot use, or None: a missing or non-numeric
+    entry, a NaN or an infinity, no gaits, a gait's Bézier coefficients not
+    4 rows (one per joint, `JOINT_ORDER`) or its Θ⁺ = Θ⁻, surfaces that are
+    not 4 square matrices."""
+    if not isinstance(d, dict):
+        return "", f"expected a mapping, got {type(d).__name__}"
+    for name in ("format_version", "settings", "gaits", "surfaces"):
+        if name not in d:
+            return name, "missing"
+    if not isinstance(d["settings"], dict):
+        return "settings", f"expected a mapping, got {d['settings']!r}"
+    gaits = d["gaits"]
+    if not isinstance(gaits, list) or not gaits:
+        return "gaits", f"expected a non-empty list of gaits, got {gaits!r}"
+    for i, gait in enumerate(gaits):
+        problem = _value_problem(gait, _GAIT_FIELDS, f"gaits[{i}]")
+        if problem is not None:
+            return problem
+        bezier = gait["bezier"]
+        if len(bezier["coefficients"]) != len(JOINT_ORDER):
+            return (
+                f"gaits[{i}].bezier.coefficients",
+                f"expected {len(JOINT_ORDER)} rows ({', '.join(JOINT_ORDER)}), "
+                f"got {len(bezier['coefficients'])}",
+            )
+        if bezier["theta_plus"] == bezier["theta_minus"]:
+            return f"gaits[{i}].bezier.theta_minus", "equals theta_plus: the step has no span"
+        if gait["step_length_m"] <= 0:
+            return f"gaits[{i}].step_length_m", f"must be positive, got {gait['step_length_m']!r}"
+    problem = _value_problem(d["surfaces"], _SURFACE_FIELDS, "surfaces")
+    if problem is not None:
+        return problem
+    shape = np.shape(d["surfaces"]["coefficients"])
+    if shape[0] != len(JOINT_ORDER) or shape[1] != shape[2]:
+        return "surfaces.coefficients", f"expected 4 square matrices, got the shape {shape}"
+    for name in ("theta_scale", "step_scale"):
+        if d["surfaces"][name] == 0:
+            return f"surfaces.{name}", "must not be 0 (it divides)"
+    if len(d["surfaces"]["step_length_range_m"]) != 2:
+        return "surfaces.step_length_range_m", "expected [shortest, longest] (m)"
+    return None
+
+
 def save_library(library: GaitLibrary, path: Path | str = LIBRARY_PATH) -> Path:
     """Writes the library as JSON (atomically: a temporary file, then rename)."""
     path = Path(path)
@@ -341,6 +457,15 @@ def library_path(library: Path | str) -> Path:
     return Path(library)
 
 
+def _gait_named(data: dict, field: str) -> str:
+    """" (the gait of 0.15 m)" for a field of a gait whose step length reads."""
+    index = field.removeprefix("gaits[").partition("]")[0]
+    if not field.startswith("gaits[") or not index.isdigit():
+        return ""
+    length = data["gaits"][int(index)].get("step_length_m")
+    return f" (the gait of {length:g} m)" if _is_number(length) else ""
+
+
 def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
     """Reads a library file, or a shipped library by name (not cached)."""
     path = library_path(path)
@@ -350,6 +475,16 @@ def read_library(path: Path | str = LIBRARY_PATH) -> GaitLibrary:
         raise GaitLibraryError(f"no gait library at {path}") from None
     except json.JSONDecodeError as e:
         raise GaitLibraryError(f"{path} is not valid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise GaitLibraryError(
+            f"{path}: not a gait library (a JSON object of format_version, settings, "
+            "gaits and surfaces)"
+        )
+    # Another format's file is refused by its version (from_json), not its fields.
+    problem = library_data_problem(data) if data.get("format_version") == FORMAT_VERSION else None
+    if problem is not None:
+        field, why = problem
+        raise GaitLibraryError(f"{path}: field '{field}'{_gait_named(data, field)}: {why}")
     try:
         return GaitLibrary.from_json(data)
     except (KeyError, TypeError, ValueError) as e:

@@ -43,14 +43,17 @@ import re
 import typing
 from pathlib import Path
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from saurian_drake.errors import FieldError, ScenarioError
+from saurian_drake.gaits.library import load_library
+from saurian_drake.model.dynamics import pinned_model
 from saurian_drake.model.falls import FallLimits
-from saurian_drake.model.robot import LinkScale
+from saurian_drake.model.robot import LinkScale, ModelParameters, foot_sphere
 from saurian_drake.systems.actuators import check_actuators, check_drive_loop, is_ideal
 from saurian_drake.systems.control.config import ControllerConfig, GaitConfig
 from saurian_drake.systems.disturbances import Disturbances, Impulse
@@ -139,6 +142,48 @@ def _simulator_config() -> SimulatorConfig:
     return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1.0e-6, max_step_size=1.0e-3)
 
 
+# The controller's ticks a step at least: the generator, the detector and
+# the GPI each act once a tick. Measured on walk.yaml (8 steps): at 5 ms a
+# tick (83 ticks in the library's shortest step) the walk holds but its
+# torque peaks rise from 3.0 to 3.9 N·m; at 8 ms (52 ticks) it falls within
+# three steps. 100 keeps a margin below what still walks.
+MIN_TICKS_PER_STEP = 100
+
+
+def check_controller_period(period_s: float, library: str) -> None:
+    """Raises FieldError unless `controller.period_s` gives MIN_TICKS_PER_STEP
+    ticks in the shortest step of the gait library (its gaits' period_s)."""
+    shortest = min(g.period_s for g in load_library(library).gaits)
+    top = shortest / MIN_TICKS_PER_STEP
+    if period_s > top:
+        raise FieldError(
+            "controller.period_s",
+            f"{period_s:g} s is longer than {top:.3g} s, a {MIN_TICKS_PER_STEP}th of the "
+            f"shortest step of the gait library {library!r} ({shortest:.3f} s): the "
+            "controller acts once a tick and cannot track a step in fewer ticks",
+        )
+
+
+def standing_hip_height_m(parameters: ModelParameters | None = None) -> float:
+    """The hip's height above level ground with the legs straight down (m),
+    from the model: the hip above the foot frame, and the foot's sphere
+    reaching below the frame by its radius less its centre's height."""
+    radius, centre = foot_sphere(parameters)
+    return float(pinned_model(parameters).hip_position(np.zeros(5))[1] + radius - centre)
+
+
+def check_fall_height(fall: FallLimits, parameters: ModelParameters) -> None:
+    """Raises FieldError unless `fall.min_hip_height_m` is below the
+    robot's standing hip height (at or above it, every state is a fall)."""
+    standing = standing_hip_height_m(parameters)
+    if fall.min_hip_height_m >= standing:
+        raise FieldError(
+            "fall.min_hip_height_m",
+            f"{fall.min_hip_height_m:g} m is not below the robot's standing hip height "
+            f"({standing:.3f} m, legs straight): the walk would be a fall at once",
+        )
+
+
 @dataclasses.dataclass
 class Scenario:
     """One experiment: what `load_scenario` returns.
@@ -172,8 +217,12 @@ class Scenario:
     steps: int = positive(20)
 
     def __post_init__(self):
-        """The rules between configs: the drives need the contact plant, and
-        their explicit forces and own loop must be stable at its step."""
+        """The rules between configs: the controller samples each step often
+        enough, a fall is below the robot's standing height, the drives need
+        the contact plant, and their explicit forces and own loop must be
+        stable at its step."""
+        check_controller_period(self.controller.period_s, self.gait.library)
+        check_fall_height(self.fall, self.plant.model)
         a, model = self.plant.actuators, self.plant.model
         time_step_s = self.plant_config.time_step
         kd = self.controller.drive_damping_Nms_per_rad
@@ -243,6 +292,54 @@ _TagLoader.add_implicit_resolver(
     re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
     list("-+0123456789."),
 )
+
+def _duplicate_key(node, path: str = "") -> tuple[str, int, int] | None:
+    """(field, line, earlier line) of the first key given twice in a mapping
+    of the composed YAML `node` (YAML forbids it; PyYAML keeps the last)."""
+    if isinstance(node, yaml.MappingNode):
+        seen = {}
+        for key, value in node.value:
+            name = key.value if isinstance(key, yaml.ScalarNode) else str(key.value)
+            sub = f"{path}.{name}" if path else name
+            if name in seen:
+                return sub, key.start_mark.line + 1, seen[name]
+            seen[name] = key.start_mark.line + 1
+            found = _duplicate_key(value, sub)
+            if found is not None:
+                return found
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            found = _duplicate_key(item, f"{path}[{i}]")
+            if found is not None:
+                return found
+    return None
+
+
+def _read_yaml(name: str, text: str):
+    """The raw YAML of a source (tags as `__tag__`); raises ScenarioError
+    naming the source and the line of a syntax error, or the field whose
+    key is given twice."""
+    loader = _TagLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        duplicate = _duplicate_key(node)
+        if duplicate is not None:
+            field, line, first = duplicate
+            lines = f"line {line}" if line == first else f"lines {first} and {line}"
+            raise ScenarioError(f"{name}: field '{field}': given twice ({lines}); keep one")
+        return loader.construct_document(node)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        what = e.problem + (f" ({e.context})" if e.context else "")
+        raise ScenarioError(f"{name}: not valid YAML{where}: {what}") from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{name}: not valid YAML: {e}".replace("\n", " ")) from None
+    finally:
+        loader.dispose()
+
 
 # The rules of the fields of configs that are not ours, in the form of our
 # fields' metadata (`systems.fields.Rule`), by type and field.
@@ -433,10 +530,7 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
     if data is not None:
         sources.append(("<override>", data))
     for name, text in sources:
-        try:
-            raw = yaml.load(text, Loader=_TagLoader)
-        except yaml.YAMLError as e:
-            raise ScenarioError(f"{name}: not valid YAML: {e}".replace("\n", " "))
+        raw = _read_yaml(name, text)
         if raw is None:
             raise ScenarioError(
                 f"{name}: empty; a scenario is a YAML mapping (`{{}}` takes every default)"
