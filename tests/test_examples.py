@@ -32,12 +32,15 @@ def test_every_public_name_says_what_it_returns():
             assert re.search(r"\breturns?\b", doc, flags=re.I), f"{name}: says not what it returns"
 
 
-def test_readme_has_the_two_examples():
+def test_readme_has_the_three_examples():
     blocks = readme_python_blocks()
-    assert len(blocks) == 2
+    assert len(blocks) == 3
     assert "build_walking_diagram" in blocks[0] and "walk(" in blocks[0]
     assert 'GetInputPort("actuation")' in blocks[1]
     assert 'GetOutputPort("measured_state")' in blocks[1]
+    # A LeafSystem of the user's own, wired to the walking diagram's exported port.
+    assert "(LeafSystem)" in blocks[2] and "build_walking_diagram" in blocks[2]
+    assert 'robot.GetOutputPort("measured_state")' in blocks[2]
 
 
 @pytest.mark.parametrize("index", range(len(readme_python_blocks())))

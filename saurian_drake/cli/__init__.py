@@ -16,6 +16,7 @@ import os
 import re
 import sys
 import textwrap
+from pathlib import Path
 
 from saurian_drake.cli import (
     bench,
@@ -29,6 +30,7 @@ from saurian_drake.cli import (
     walk,
 )
 from saurian_drake.errors import SaurianError
+from saurian_drake.model.jit import cache_dir
 
 log = logging.getLogger("saurian")
 
@@ -88,6 +90,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _os_error_line(error: OSError) -> str:
+    """The error, naming $SAURIAN_CACHE_DIR when it is the cache that failed."""
+    cache = cache_dir()
+    filename = Path(error.filename) if isinstance(error.filename, str) else None
+    if filename is None or not (filename == cache or filename.is_relative_to(cache)):
+        return str(error)
+    variable = os.environ.get("SAURIAN_CACHE_DIR")
+    named = f"$SAURIAN_CACHE_DIR={variable}" if variable else f"{cache} (no $SAURIAN_CACHE_DIR)"
+    return (
+        f"the cache folder {named} cannot hold the compiled model "
+        f"({error.strerror}: {error.filename}); set SAURIAN_CACHE_DIR to a folder you can write"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -114,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:  # the file system refused (disk full, ...)
         if args.verbose:
             raise
-        print(f"saurian {args.command}: error: {e}", file=sys.stderr)
+        print(f"saurian {args.command}: error: {_os_error_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"saurian {args.command}: interrupted", file=sys.stderr)

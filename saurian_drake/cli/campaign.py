@@ -18,7 +18,17 @@ def _run(args) -> int:
     output = Path(args.output)
     with staged_folder(output, CAMPAIGN_FILES) as staging:
         write_campaign(results, staging)
+    nominal = (
+        "the nominal walk to round-off: its fields changed nothing "
+        f"in {results['steps']} steps; more steps may reach them"
+    )
     for limit in results["limits"]:
+        if limit["no_effect"]:
+            print(
+                f"{limit['label']}: no effect up to {limit['largest_passing']:g} "
+                f"(the walk at it is {nominal})"
+            )
+            continue
         bound = (
             "beyond the search"
             if limit["beyond_search"]
@@ -29,6 +39,9 @@ def _run(args) -> int:
         marks = " ".join(
             f"{v:g}:{'pass' if ok else 'FAIL'}" for v, ok in zip(sweep["values"], sweep["passed"])
         )
+        if sweep["no_effect"]:
+            print(f"{sweep['label']}: no effect ({marks}; every run is {nominal})")
+            continue
         print(f"{sweep['label']}: {sweep['pass_fraction']:.0%} pass ({marks})")
     rho = results["ultimate_bound_rho"]
     print(f"ultimate bound ρ = {rho:.4f}" if rho is not None else "ultimate bound ρ: no run passed")

@@ -18,8 +18,8 @@ def _run(args) -> int:
     scenario = load_scenario(args.scenario)
     if args.plant:
         scenario = with_plant(scenario, args.plant)
-    lengths = parse_step_lengths(args.step_lengths) if args.step_lengths else None
-    if lengths:
+    lengths = parse_step_lengths(args.step_lengths) if args.step_lengths is not None else None
+    if lengths is not None:
         check_step_lengths(scenario, lengths)
     # A scenario the map cannot take is refused before any simulation.
     ClosedLoopMap.check(scenario)

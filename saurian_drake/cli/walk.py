@@ -14,10 +14,33 @@ from saurian_drake.experiments.walk import (
     write_outputs,
     write_screenshots,
 )
+from saurian_drake.gaits.library import load_library
 from saurian_drake.systems.scenario import load_scenario
 from saurian_drake.systems.visualization import make_meshcat
 
 log = logging.getLogger(__name__)
+
+# A paced walk expected to take longer than this on the wall clock is
+# warned about before it starts (s).
+SLOW_WALK_S = 600.0
+
+
+def _warn_if_slow(rate: float, scenario, steps: int) -> None:
+    """Warns when --realtime RATE (> 0) makes the walk's `steps` steps of
+    its gait last more than SLOW_WALK_S of wall time: legal, but likely a typo."""
+    if rate <= 0:
+        return
+    period_s = load_library(scenario.gait.library).gait(scenario.gait.step_length_m).period_s
+    wall_s = steps * period_s / rate
+    if wall_s > SLOW_WALK_S:
+        log.warning(
+            "--realtime %g: %d steps of %.2f s will take about %.0f s (%.1f h) of wall time",
+            rate,
+            steps,
+            period_s,
+            wall_s,
+            wall_s / 3600,
+        )
 
 
 def _run(args) -> int:
@@ -29,6 +52,7 @@ def _run(args) -> int:
     if args.screenshots and not (args.meshcat or record):
         raise SaurianError("--screenshots needs --meshcat or --record (nothing to photograph)")
     steps = args.steps or scenario.steps
+    _warn_if_slow(args.realtime, scenario, steps)
     log.debug("walking %s (%s steps) -> %s", args.scenario, steps, output)
     meshcat = None
     if args.meshcat or record:

@@ -34,6 +34,7 @@ from saurian_drake.experiments.analysis import FRICTION_MARGIN, step_records
 from saurian_drake.experiments.outputs import strict_json
 from saurian_drake.experiments.plots import envelope_figure
 from saurian_drake.experiments.walk import walk
+from saurian_drake.systems.fields import positive
 from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -60,8 +61,8 @@ class Bisection:
     start: float = 0.0
     # The furthest value to try; its sign gives the direction.
     limit: float = 0.05
-    # Stop when the bracket is narrower than this.
-    tolerance: float = 0.001
+    # Stop when the bracket is narrower than this (> 0).
+    tolerance: float = positive(0.001)
     # A name for the report, e.g. "step up (m)".
     label: str = ""
     # Other fields held at these values in these runs.
@@ -78,6 +79,61 @@ class CampaignSpec:
     steps: int = 12
     sweeps: typing.List[Sweep] = dataclasses.field(default_factory=list)
     bisections: typing.List[Bisection] = dataclasses.field(default_factory=list)
+
+
+# A bisection halves its bracket once a round of walks: at most this many
+# rounds (2^30 is a billion-fold narrowing; float midpoints stall near 2^52).
+MAX_BISECTION_ROUNDS = 30
+
+
+def spec_problem(spec: CampaignSpec) -> tuple[str, str] | None:
+    """(field, why) of the first part of a loaded spec that cannot run, or
+    None: nothing to search, a sweep or bisection without fields, a sweep
+    without values, a bisection whose limit is its start or whose tolerance
+    would take more than MAX_BISECTION_ROUNDS rounds."""
+    if not spec.sweeps and not spec.bisections:
+        return "sweeps", "the spec has neither sweeps nor bisections: nothing to run"
+    for kind, items in (("sweeps", spec.sweeps), ("bisections", spec.bisections)):
+        for i, item in enumerate(items):
+            if not item.fields:
+                return f"{kind}[{i}].fields", "names no field to set"
+    for i, sweep in enumerate(spec.sweeps):
+        if not sweep.values:
+            return f"sweeps[{i}].values", "is empty; a sweep needs at least one value"
+    for i, b in enumerate(spec.bisections):
+        span = abs(b.limit - b.start)
+        if span == 0:
+            return f"bisections[{i}].limit", f"equals start ({b.start:g}): nothing to search"
+        if b.tolerance <= 0:
+            return f"bisections[{i}].tolerance", f"must be positive, got {b.tolerance!r}"
+        if span / b.tolerance > 2.0**MAX_BISECTION_ROUNDS:
+            return (
+                f"bisections[{i}].tolerance",
+                f"{b.tolerance:g} would take more than {MAX_BISECTION_ROUNDS} rounds of walks "
+                f"to narrow the bracket of {span:g}",
+            )
+    return None
+
+
+# Runs that differ by less than this (relative) are the same walk: a terrain
+# moved where the robot never steps changes its figures by round-off only
+# (about 1e-13), anything it meets by far more.
+SAME_WALK_RTOL = 1e-9
+
+
+def same_walk(a: dict, b: dict) -> bool:
+    """Whether two runs' figures (run_job's, not their overrides) agree to
+    round-off (SAME_WALK_RTOL): the overrides changed nothing the walk met."""
+    for key in a.keys() - {"overrides"}:
+        x, y = a[key], b.get(key)
+        if isinstance(x, (bool, str)) or x is None or y is None:
+            if x != y:
+                return False
+        elif np.shape(x) != np.shape(y) or not np.allclose(
+            x, y, rtol=SAME_WALK_RTOL, atol=1e-12, equal_nan=True
+        ):
+            return False
+    return True
 
 
 _INDEX = re.compile(r"^(\w+)(?:\[(\d+)\])?$")
@@ -254,10 +310,11 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
     spec_path = Path(spec_path)
     spec = load_scenario(spec_path, schema=CampaignSpec)
     scenario_path = str((spec_path.parent / spec.scenario).resolve())
+    problem = spec_problem(spec)
+    if problem is not None:
+        raise ScenarioError(f"{spec_path}: field '{problem[0]}': {problem[1]}")
     probe = load_scenario(scenario_path)
     for item in [*spec.sweeps, *spec.bisections]:
-        if not item.fields:
-            raise ScenarioError(f"{spec_path}: a sweep or bisection names no fields")
         for field in [*item.fields, *item.holding]:
             try:
                 set_field(probe, field, 0.0)  # the path exists
@@ -285,9 +342,9 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
                 "holding": dict(s.holding),
                 "values": list(s.values),
                 "passed": [r["passed"] for r in runs_of],
-                "pass_fraction": float(np.mean([r["passed"] for r in runs_of]))
-                if runs_of
-                else None,
+                "pass_fraction": float(np.mean([r["passed"] for r in runs_of])),
+                # Every run is the nominal walk: the fields changed nothing it met.
+                "no_effect": all(same_walk(r, nominal) for r in runs_of),
             }
         )
 
@@ -303,6 +360,11 @@ def run_campaign(spec_path: Path, engine: Engine) -> dict:
         return [r["passed"] for r in results]
 
     limits = bisect_all(spec.bisections, evaluate)
+    # bisect_all's first round tries every limit, in order. A limit that
+    # passes with the nominal walk's figures (to round-off) changed nothing
+    # the walk met (an edge beyond its last step): its search says nothing.
+    for limit, at_limit in zip(limits, runs):
+        limit["no_effect"] = limit["beyond_search"] and same_walk(at_limit, nominal)
     # The ultimate bound ρ (Sec. 4): the largest distance of z⁻ from the
     # nominal fixed point over every disturbed run that passed.
     fixed = np.mean(np.array(nominal["z_minus"])[-4:], axis=0)

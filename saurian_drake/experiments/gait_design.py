@@ -33,19 +33,30 @@ SHIPPED_SETTINGS = {
 
 def parse_step_lengths(text: str) -> list[float]:
     """'0.13:0.20:0.01' (inclusive) or '0.13,0.15,0.2' -> step lengths (m)."""
+    option = f"--step-lengths {text!r}"
     try:
         if ":" in text:
             start, stop, step = (float(v) for v in text.split(":"))
-            n = round((stop - start) / step) + 1
-            values = [round(start + i * step, 10) for i in range(n)]
         else:
             values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise StepLengthError(
-            f"--step-lengths {text!r}: use start:stop:step or a comma list (m)"
-        ) from None
-    if not values or min(values) <= 0:
-        raise StepLengthError(f"--step-lengths {text!r}: needs positive lengths (m)")
+        raise StepLengthError(f"{option}: use start:stop:step or a comma list (m)") from None
+    if ":" in text:
+        if not all(np.isfinite([start, stop, step])):
+            raise StepLengthError(f"{option}: start, stop and step must be finite (m)")
+        if step <= 0:
+            raise StepLengthError(f"{option}: the step must be positive, got {step:g} m")
+        if stop < start:
+            raise StepLengthError(
+                f"{option}: the range runs backwards ({start:g} > {stop:g}); "
+                f"write {stop:g}:{start:g}:{step:g}"
+            )
+        n = round((stop - start) / step) + 1
+        values = [round(start + i * step, 10) for i in range(n)]
+    if not values:
+        raise StepLengthError(f"{option}: names no step length (m)")
+    if not all(np.isfinite(values)) or min(values) <= 0:
+        raise StepLengthError(f"{option}: needs positive lengths (m)")
     return values
 
 

@@ -107,13 +107,14 @@ def staged_folder(folder, names):
     staging.rmdir()
 
 
-def write_file_atomically(path, text: str) -> Path:
-    """Writes text to a temporary file beside path, then renames it over path."""
+def write_file_atomically(path, text: str | bytes) -> Path:
+    """Writes text (or bytes) to a temporary file beside path, then renames
+    it over path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
-        with os.fdopen(fd, "w") as f:
+        with os.fdopen(fd, "wb" if isinstance(text, bytes) else "w") as f:
             f.write(text)
         # mkstemp makes the file private; give it the mode open() would.
         umask = os.umask(0)

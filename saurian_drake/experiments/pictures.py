@@ -37,14 +37,28 @@ def _show_stages(dot: str) -> str:
     )
 
 
-def diagram_svg(diagram, max_depth: int = 1) -> str:
-    """The diagram as SVG text (subsystems as boxes with their ports)."""
+# The pictures Graphviz renders, by the output file's suffix.
+PICTURE_FORMATS = ("svg", "png", "pdf")
+
+
+def diagram_picture(diagram, picture_format: str = "svg", max_depth: int = 1) -> bytes:
+    """The diagram rendered by Graphviz as `picture_format` (one of
+    PICTURE_FORMATS; subsystems as boxes with their ports)."""
+    if picture_format not in PICTURE_FORMATS:
+        raise SaurianError(
+            f"cannot draw a .{picture_format} picture: use one of .{', .'.join(PICTURE_FORMATS)}"
+        )
     dot = _show_stages(diagram.GetGraphvizString(max_depth=max_depth))
     (graph,) = pydot.graph_from_dot_data(dot)
     try:
-        return graph.create_svg().decode()
+        return graph.create(format=picture_format)
     except FileNotFoundError as e:  # no Graphviz `dot` on the PATH
         raise SaurianError(f"rendering needs Graphviz's `dot` program: {e}") from None
+
+
+def diagram_svg(diagram, max_depth: int = 1) -> str:
+    """The diagram as SVG text (subsystems as boxes with their ports)."""
+    return diagram_picture(diagram, "svg", max_depth).decode()
 
 
 def system_and_port_names(diagram) -> set[str]:

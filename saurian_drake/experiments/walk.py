@@ -147,11 +147,23 @@ def build_walking_diagram(
     meshcat=None,
     live_controls: bool = False,
     steps: int | None = None,
+    open_inputs: tuple[str, ...] = (),
 ) -> WalkingDiagram:
     """The station and the compound controller, wired as in Fig. 12.
 
     Returns a WalkingDiagram; the robot's state is not set yet (use
     `set_station_state` with its `initial_q`, `initial_v`).
+
+    The diagram exports the station's and the controller's output ports by
+    their own names (`measured_state`, `contact_forces`, ... of the station;
+    `gait_phase`, `actuation`, `references`, ... of the controller), as
+    manipulation's MakeHardwareStation exports its plant's, so that a system
+    of one's own can read them from a DiagramBuilder the diagram is added
+    to. Their inputs are wired inside; `open_inputs` names those (of either)
+    to leave open and export by their names instead: `hip_force` for a push
+    of one's own, `measured_state` for an estimator between the station and
+    the controller, `step_length` for a target, `actuation` for torques. An
+    open input must then be connected (or fixed) before the diagram runs.
 
     The target step length is the scenario's constant, its
     `gait.step_length_schedule` (a StepLengthSchedule on the step count) or,
@@ -277,9 +289,36 @@ def build_walking_diagram(
     if target is not None:
         loggers["step_length_target"] = LogVectorOutput(target, builder, control.period_s)
         loggers["step_length_target"].set_name("log_step_length_target")
+    export_ports(builder, (station, controller), open_inputs)
     diagram = builder.Build()
     diagram.set_name("saurian_walking")
     return WalkingDiagram(diagram, station, controller, monitor, loggers, q0, v0)
+
+
+def export_ports(builder: DiagramBuilder, systems, open_inputs=()) -> None:
+    """Exports every output port of `systems` under its own name, and each
+    input port that `open_inputs` names: disconnected from what drives it
+    inside, then exported under its name. Raises ValueError for a name that
+    is no input of `systems`."""
+    inputs = {}
+    for system in systems:
+        for i in range(system.num_input_ports()):
+            inputs.setdefault(system.get_input_port(i).get_name(), system.get_input_port(i))
+    unknown = [name for name in open_inputs if name not in inputs]
+    if unknown:
+        raise ValueError(
+            f"open_inputs {unknown}: no such input; the inputs are {', '.join(sorted(inputs))}"
+        )
+    connections = builder.connection_map()
+    for name in open_inputs:
+        port = inputs[name]
+        source = connections.get((port.get_system(), port.get_index()))
+        if source is not None:
+            builder.Disconnect(source[0].get_output_port(source[1]), port)
+        builder.ExportInput(port, name)
+    for system in systems:
+        for i in range(system.num_output_ports()):
+            builder.ExportOutput(system.get_output_port(i), system.get_output_port(i).get_name())
 
 
 @dataclasses.dataclass

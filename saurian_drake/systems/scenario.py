@@ -293,6 +293,7 @@ _TagLoader.add_implicit_resolver(
     list("-+0123456789."),
 )
 
+
 def _duplicate_key(node, path: str = "") -> tuple[str, int, int] | None:
     """(field, line, earlier line) of the first key given twice in a mapping
     of the composed YAML `node` (YAML forbids it; PyYAML keeps the last)."""
