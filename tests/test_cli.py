@@ -5,6 +5,7 @@ whole, strict and in the folder the user names; the help texts are true."""
 import importlib
 import json
 import logging
+import os
 import re
 import subprocess
 import sys
@@ -16,9 +17,11 @@ import pytest
 
 from saurian_drake.cli import gaits as gait_commands
 from saurian_drake.cli import main
+from saurian_drake.errors import SaurianError
 from saurian_drake.experiments.analysis import step_records
 from saurian_drake.experiments.walk import DEFAULT_SCENARIO, OUTPUT_FILES, walk
 from saurian_drake.gaits.library import LIBRARY_PATH, PAPER_LIBRARY_PATH, read_library
+from saurian_drake.systems import scenario as scenario_module
 from saurian_drake.systems.scenario import load_scenario
 from tests.test_scenario import DIAGRAMS
 
@@ -509,3 +512,235 @@ def test_gaits_json_into_a_closed_pipe_ends_quietly():
     err = dut.stderr.read().decode()
     assert dut.wait(timeout=120) == 141
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+# ---- malformed gait libraries: the file and the field, before any walk ------
+
+
+def _drop_bezier(d):
+    del d["gaits"][2]["bezier"]
+
+
+def _drop_surfaces(d):
+    del d["surfaces"]
+
+
+def _text_step_length(d):
+    d["gaits"][2]["step_length_m"] = "0.15"
+
+
+def _no_gaits(d):
+    d["gaits"] = []
+
+
+def _nan_coefficient(d):
+    d["gaits"][2]["bezier"]["coefficients"][1][2] = float("nan")
+
+
+@pytest.mark.parametrize(
+    "spoil, field, why",
+    [
+        (_drop_bezier, "gaits[2].bezier", "missing"),
+        (_drop_surfaces, "surfaces", "missing"),
+        (_text_step_length, "gaits[2].step_length_m", "expected a number"),
+        (_no_gaits, "gaits", "non-empty"),
+        (_nan_coefficient, "gaits[2].bezier.coefficients[1][2]", "finite"),
+    ],
+    ids=["no bezier", "no surfaces", "text step length", "no gaits", "NaN coefficient"],
+)
+def test_a_malformed_gait_library_names_its_file_and_field(
+    spoil, field, why, tmp_path, capsys, no_simulation
+):
+    data = json.loads(LIBRARY_PATH.read_text())
+    spoil(data)
+    library = tmp_path / "spoilt.json"
+    library.write_text(json.dumps(data))  # NaN is written as JSON's NaN
+    assert main(["gaits", "--library", str(library)]) == 2
+    one_error_line(capsys, library, f"field '{field}'", why)
+    assert capsys.readouterr().out == ""  # no table
+    scenario = tmp_path / "spoilt.yaml"
+    scenario.write_text(f"gait: {{library: '{library}'}}\n")
+    assert main(["walk", str(scenario), "--output", str(tmp_path / "out")]) == 2
+    one_error_line(capsys, scenario, "gait.library", library, f"field '{field}'")
+    assert not (tmp_path / "out").exists()
+
+
+# ---- campaign specs: refused before the nominal run --------------------------
+
+
+@pytest.mark.parametrize(
+    "body, field, why",
+    [
+        (
+            "bisections: [{fields: ['terrain.steps[0].height_m'], limit: 0.04, tolerance: 0}]",
+            "bisections[0].tolerance",
+            "must be positive",
+        ),
+        (
+            "bisections: [{fields: ['terrain.steps[0].height_m'], limit: 0.04, tolerance: -0.01}]",
+            "bisections[0].tolerance",
+            "must be positive",
+        ),
+        (
+            "bisections: [{fields: ['terrain.steps[0].height_m'], limit: 0.04, tolerance: 1e-300}]",
+            "bisections[0].tolerance",
+            "rounds",
+        ),
+        (
+            "bisections: [{fields: ['terrain.steps[0].height_m'], start: 0.01, limit: 0.01}]",
+            "bisections[0].limit",
+            "nothing to search",
+        ),
+        ("sweeps: [{fields: [terrain.start_x_m], values: []}]", "sweeps[0].values", "empty"),
+        ("sweeps: [{fields: [terrain.start_x_m]}]", "sweeps[0].values", "empty"),
+        ("sweeps: [{values: [0.5]}]", "sweeps[0].fields", "names no field"),
+        ("", "sweeps", "neither sweeps nor bisections"),
+    ],
+    ids=[
+        "tolerance 0",
+        "negative tolerance",
+        "tolerance too fine",
+        "limit at start",
+        "values []",
+        "no values",
+        "no fields",
+        "nothing to run",
+    ],
+)
+def test_a_campaign_spec_that_cannot_run_is_one_line(
+    body, field, why, tmp_path, capsys, no_simulation
+):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"scenario: {DIAGRAMS / 'step.yaml'}\nsteps: 2\n{body}\n")
+    out = tmp_path / "campaign"
+    assert main(["campaign", str(spec), "--output", str(out), "--in-process"]) == 2
+    one_error_line(capsys, spec, f"field '{field}'", why)
+    assert not out.exists()
+
+
+def test_a_search_the_walk_never_meets_is_reported_as_no_effect(tmp_path, capsys):
+    # Two steps end near x = 0.3 m; step.yaml's edge is at 0.53 m. A push
+    # acts from the first tick: it is searched, and reported as such.
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(
+        f"scenario: {DIAGRAMS / 'step.yaml'}\nsteps: 2\nbisections:\n"
+        "  - {label: up, fields: ['terrain.steps[0].height_m'], limit: 0.04, tolerance: 0.05}\n"
+        "  - {label: push, fields: ['disturbances.hip_force_N[0]'], limit: 0.1, tolerance: 0.5}\n"
+        "sweeps:\n"
+        "  - {label: edge, fields: [terrain.start_x_m], values: [0.5, 0.6],\n"
+        "     holding: {'terrain.steps[0].height_m': 0.01}}\n"
+    )
+    out = tmp_path / "campaign"
+    assert main(["campaign", str(spec), "--output", str(out), "--in-process"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    up, push, edge = (
+        next(ln for ln in lines if ln.startswith(f"{k}: ")) for k in ("up", "push", "edge")
+    )
+    assert "no effect up to 0.04" in up and "beyond the search" not in up, up
+    assert "in 2 steps" in up
+    assert "passes up to 0.1 (beyond the search)" in push, push
+    assert edge.startswith("edge: no effect"), edge
+    results = json.loads((out / "results.json").read_text())
+    assert [lim["no_effect"] for lim in results["limits"]] == [True, False]
+
+
+# ---- scenario fields no run can use ------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, field, why",
+    [
+        ("controller: {period_s: 0.5}\n", "controller.period_s", "shortest step"),
+        ("fall: {min_hip_height_m: 5}\n", "fall.min_hip_height_m", "standing hip height"),
+        ("steps: 3\nsteps: 4\n", "steps", "given twice (lines 1 and 2)"),
+        (
+            "terrain: !Stairs\n  steps:\n    - {height_m: 0.0, height_m: 0.1}\n",
+            "terrain.steps[0].height_m",
+            "given twice",
+        ),
+    ],
+    ids=["controller period", "fall height", "duplicate key", "duplicate nested key"],
+)
+def test_a_field_no_run_can_use_is_one_line(text, field, why, tmp_path, capsys, no_simulation):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["walk", str(path), "--output", str(out)]) == 2
+    one_error_line(capsys, path, f"field '{field}'", why)
+    assert not out.exists()
+
+
+def test_the_fall_height_is_bounded_by_the_models_standing_height(tmp_path, capsys):
+    # Legs straight down, the hip is a thigh and a shin above the ground
+    # (Table 1: 0.185 m each); the point feet's spheres touch at the foot.
+    standing = scenario_module.standing_hip_height_m()
+    assert standing == pytest.approx(0.185 + 0.185, abs=1e-9)
+    load_scenario(data=f"fall: {{min_hip_height_m: {standing - 1e-3}}}")
+    with pytest.raises(SaurianError, match="fall.min_hip_height_m"):
+        load_scenario(data=f"fall: {{min_hip_height_m: {standing}}}")
+
+
+def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path, capsys, no_simulation):
+    path = tmp_path / "broken.yaml"
+    path.write_text("steps: 3\nterrain: [1\n")
+    assert main(["walk", str(path), "--output", str(tmp_path / "out")]) == 2
+    err = one_error_line(capsys, path, "not valid YAML at line 3")
+    assert "<unicode string>" not in err
+
+
+def test_a_realtime_rate_that_takes_hours_is_warned_about(monkeypatch, caplog, tmp_path):
+    def stop(**kwargs):
+        raise KeyboardInterrupt  # the warning is due before the walk starts
+
+    monkeypatch.setattr(walk_command, "walk", stop)
+    with caplog.at_level(logging.WARNING):
+        assert main(["walk", "--realtime", "0.0001", "--output", str(tmp_path / "a")]) == 130
+    (warning,) = [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert "--realtime 0.0001" in warning.getMessage() and "h) of wall time" in warning.getMessage()
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        assert main(["walk", "--realtime", "1", "--output", str(tmp_path / "b")]) == 130
+    assert not [r for r in caplog.records if r.levelno == logging.WARNING]
+
+
+@pytest.mark.parametrize(
+    "argv, why",
+    [
+        (["stability", "--step-lengths", ""], "names no step length"),
+        (["stability", "--step-lengths", "0.2:0.13:0.01"], "runs backwards"),
+        (["design-gaits", "--step-lengths", "0.2:0.13:0.01"], "write 0.13:0.2:0.01"),
+        (["design-gaits", "--step-lengths", "0.13:0.2:0"], "the step must be positive"),
+    ],
+    ids=["empty", "backwards", "backwards design", "zero step"],
+)
+def test_step_lengths_that_name_no_gait_are_one_line(argv, why, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # design-gaits would write here
+    assert main(argv) == 2
+    one_error_line(capsys, "--step-lengths", why)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_diagram_draws_the_format_its_suffix_names(tmp_path, capsys):
+    png = tmp_path / "d.png"
+    assert main(["diagram", str(DEFAULT_SCENARIO), "--output", str(png)]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert main(["diagram", str(DEFAULT_SCENARIO), "--output", str(tmp_path / "d.jpg")]) == 2
+    one_error_line(capsys, "--output", "d.jpg", ".svg, .png, .pdf")
+    assert not (tmp_path / "d.jpg").exists()
+
+
+def test_a_cache_that_cannot_be_written_names_the_variable(read_only, tmp_path):
+    # A fresh process: this one has its kernels loaded already.
+    cache = read_only / "saurian_cache"
+    run = subprocess.run(
+        [sys.executable, "-m", "saurian_drake.cli", "diagram", str(DEFAULT_SCENARIO)]
+        + ["--output", str(tmp_path / "d.svg")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "SAURIAN_CACHE_DIR": str(cache)},
+    )
+    assert run.returncode == 2, run.stderr
+    (error,) = [line for line in run.stderr.splitlines() if "error:" in line]
+    assert f"$SAURIAN_CACHE_DIR={cache}" in error and "Traceback" not in run.stderr
+    assert not (tmp_path / "d.svg").exists()

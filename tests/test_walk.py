@@ -6,6 +6,9 @@ import sys
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from saurian_drake.experiments.analysis import stance_forces, step_records, touchdown_comparison
 from saurian_drake.experiments.campaign import passed
@@ -13,6 +16,7 @@ from saurian_drake.experiments.walk import DEFAULT_SCENARIO, build_walking_diagr
 from saurian_drake.gaits.library import load_library
 from saurian_drake.gaits.zero_dynamics import HybridZeroDynamics
 from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.station import set_station_state
 from tests.test_scenario import DIAGRAMS
 
 
@@ -30,6 +34,48 @@ def test_diagram_names_its_systems():
     dut = build_walking_diagram(load_scenario(DEFAULT_SCENARIO)).diagram
     for name in ("station", "compound_controller", "walk_monitor"):
         assert dut.HasSubsystemNamed(name)
+
+
+@pytest.mark.parametrize("name", ["walk.yaml", "hil_virtual_can.yaml"])
+def test_the_walking_diagram_exports_its_stations_and_controllers_ports(name):
+    scenario = load_scenario(DIAGRAMS / name)
+    walking = build_walking_diagram(scenario)
+    dut = walking.diagram
+    outputs = [dut.get_output_port(i).get_name() for i in range(dut.num_output_ports())]
+    expected = [
+        system.get_output_port(i).get_name()
+        for system in (walking.station, walking.controller)
+        for i in range(system.num_output_ports())
+    ]
+    assert outputs == expected and "measured_state" in outputs and "gait_phase" in outputs
+    assert dut.num_input_ports() == 0  # every input is wired inside
+    with pytest.raises(ValueError, match="no such input"):
+        build_walking_diagram(scenario, open_inputs=("hip_forces",))
+
+
+def _hip_x_after(walking, seconds, push_N=None):
+    builder = DiagramBuilder()
+    robot = builder.AddNamedSystem("walking", walking.diagram)
+    if push_N is not None:  # the user's own push on the open input
+        push = builder.AddNamedSystem("push", ConstantVectorSource(push_N))
+        builder.Connect(push.get_output_port(), robot.GetInputPort("hip_force"))
+    simulator = Simulator(builder.Build())
+    context = walking.station.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    set_station_state(walking.station, context, walking.initial_q, walking.initial_v)
+    simulator.AdvanceTo(seconds)
+    return walking.station.GetOutputPort("measured_state").Eval(context)[0]
+
+
+def test_a_push_of_ones_own_on_the_open_hip_force_is_the_scenarios_push():
+    pushed = load_scenario(DEFAULT_SCENARIO, data="disturbances: {hip_force_N: [0.4, 0.0]}")
+    by_scenario = _hip_x_after(build_walking_diagram(pushed), 1.0)
+    nominal = load_scenario(DEFAULT_SCENARIO)
+    opened = build_walking_diagram(nominal, open_inputs=("hip_force",))
+    assert opened.diagram.GetInputPort("hip_force").size() == 2
+    by_user = _hip_x_after(opened, 1.0, push_N=[0.4, 0.0])
+    unpushed = _hip_x_after(build_walking_diagram(nominal), 1.0)
+    assert by_user == by_scenario  # the same walk, to the bit
+    assert by_user - unpushed > 1e-3  # and the forward push carried the hip further
 
 
 def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):

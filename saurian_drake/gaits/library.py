@@ -458,7 +458,7 @@ def library_path(library: Path | str) -> Path:
 
 
 def _gait_named(data: dict, field: str) -> str:
-    """ " (the gait of 0.15 m)" for a field of a gait whose step length reads."""
+    """For a field of a gait whose step length reads, e.g. " (the gait of 0.15 m)"; else ""."""
     index = field.removeprefix("gaits[").partition("]")[0]
     if not field.startswith("gaits[") or not index.isdigit():
         return ""
