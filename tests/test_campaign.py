@@ -101,9 +101,11 @@ def test_a_malformed_spec_names_the_bad_field(tmp_path):
         run_campaign(spec, Engine(in_process=True, progress=False))
     spec.write_text(
         f"scenario: {DIAGRAMS / 'walk.yaml'}\n"
-        "sweeps:\n  - {fields: [steps], values: [3], holding: {disturbances.hip_forse_N[0]: 0.1}}\n"
+        # Quoted: in a flow mapping a plain key cannot hold brackets.
+        "sweeps:\n  - {fields: [steps], values: [3],\n"
+        "     holding: {'disturbances.hip_forse_N[0]': 0.1}}\n"
     )
-    with pytest.raises(ScenarioError, match=r"disturbances.hip_forse_N\[0\]"):
+    with pytest.raises(ScenarioError, match=r"no 'hip_forse_N' here"):
         run_campaign(spec, Engine(in_process=True, progress=False))
 
 

@@ -15,6 +15,7 @@ import saurian_drake
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+DOCS = ROOT / "docs"
 EXAMPLES = ROOT / "examples"
 NOTEBOOKS = sorted(EXAMPLES.glob("*.ipynb"))
 
@@ -32,15 +33,35 @@ def test_every_public_name_says_what_it_returns():
             assert re.search(r"\breturns?\b", doc, flags=re.I), f"{name}: says not what it returns"
 
 
-def test_readme_has_the_three_examples():
+def test_readme_has_the_two_examples():
     blocks = readme_python_blocks()
-    assert len(blocks) == 3
+    assert len(blocks) == 2
     assert "build_walking_diagram" in blocks[0] and "walk(" in blocks[0]
     assert 'GetInputPort("actuation")' in blocks[1]
     assert 'GetOutputPort("measured_state")' in blocks[1]
+
+
+def docs_python_blocks() -> list[tuple[str, str]]:
+    """(page, code) of every python block of the docs' pages."""
+    return [
+        (page.name, code)
+        for page in sorted(DOCS.glob("*.md"))
+        for code in re.findall(r"^```python\n(.*?)^```$", page.read_text(), flags=re.S | re.M)
+    ]
+
+
+def test_the_docs_wire_a_users_system_to_the_walking_diagram():
+    (code,) = [code for page, code in docs_python_blocks() if page == "controller.md"]
     # A LeafSystem of the user's own, wired to the walking diagram's exported port.
-    assert "(LeafSystem)" in blocks[2] and "build_walking_diagram" in blocks[2]
-    assert 'robot.GetOutputPort("measured_state")' in blocks[2]
+    assert "(LeafSystem)" in code and "build_walking_diagram" in code
+    assert 'robot.GetOutputPort("measured_state")' in code
+
+
+@pytest.mark.parametrize("index", range(len(docs_python_blocks())))
+def test_docs_example_runs_as_printed(index, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    page, code = docs_python_blocks()[index]
+    exec(compile(code, f"docs/{page}, python block", "exec"), {"__name__": "__main__"})
 
 
 @pytest.mark.parametrize("index", range(len(readme_python_blocks())))

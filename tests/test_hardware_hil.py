@@ -39,7 +39,7 @@ from saurian_drake.systems.hardware.config import (
 )
 from saurian_drake.systems.hardware.protocol import EXIT_MOTOR_MODE
 from saurian_drake.systems.hardware.station import hardware_session
-from saurian_drake.systems.scenario import load_scenario
+from saurian_drake.systems.scenario import load_scenario, standing_hip_height_m
 from tests.test_hardware_protocol import DBC
 from tests.test_scenario import DIAGRAMS
 
@@ -243,9 +243,11 @@ def test_the_command_line_refuses_bad_input_in_one_line(arguments, error, capsys
 
 
 def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
-    """The fall limit above the hip: a fall at the first tick."""
+    """The fall limit just below the standing hip height, above the walking
+    hip's (the legs are bent): a fall at the first check."""
     scenario = tmp_path / "fall.yaml"
-    scenario.write_text(HIL.read_text() + "fall:\n  min_hip_height_m: 2.0\n")
+    limit_m = standing_hip_height_m() - 1e-4
+    scenario.write_text(HIL.read_text() + f"fall:\n  min_hip_height_m: {limit_m}\n")
     output = tmp_path / "run"
     assert main(["hardware", str(scenario), "--emulate", "--output", str(output)]) == 1
     captured = capsys.readouterr()
