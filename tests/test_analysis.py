@@ -161,3 +161,39 @@ def test_report_sets_the_gait_libraries_side_by_side():
     assert scenario_file(EXPERIMENTS[1], "paper").name == EXPERIMENTS[1].scenario
     assert paper_speed_met(0.408) and paper_speed_met(0.432)
     assert not paper_speed_met(0.406) and not paper_speed_met(0.434)
+
+
+def test_a_robots_experiments_are_its_folders_with_their_own_magnitudes():
+    """`saurian report --robot rabbit` walks diagrams/rabbit/ (its scaled
+    disturbances), titled with their magnitudes, into report_rabbit.*;
+    the default robot's titles are the paper's experiments'."""
+    from saurian_drake.experiments.report import (
+        EXPERIMENTS,
+        experiments_folder,
+        page_name,
+        robot_experiments,
+        scenario_file,
+    )
+    from saurian_drake.systems.scenario import load_scenario
+
+    def titles(robot):
+        return {
+            e.scenario: e.title(load_scenario(scenario_file(e, "", robot)))
+            for e in robot_experiments(robot)
+        }
+
+    assert robot_experiments() == EXPERIMENTS
+    saurian = titles(None)
+    assert saurian["push_forward.yaml"] == "push +0.4 N"
+    assert saurian["push_backward.yaml"] == "push -0.4 N"
+    assert saurian["stairs.yaml"] == "stairs ±10 mm"
+    assert saurian["torque_impulse.yaml"] == "torque impulses ±2 N·m"
+    rabbit = titles("rabbit")
+    assert "physical.yaml" not in rabbit  # the AK80-9 robot is Saurian's alone
+    assert rabbit["push_forward.yaml"] == "push +2.4 N"
+    assert rabbit["stairs.yaml"] == "stairs ±21.6 mm"
+    assert rabbit["torque_impulse.yaml"] == "torque impulses ±26 N·m"
+    assert experiments_folder("rabbit").name == "rabbit"
+    for e in robot_experiments("rabbit"):
+        assert load_scenario(scenario_file(e, "rabbit", "rabbit")).robot == "rabbit"
+    assert page_name() == "report" and page_name("rabbit") == "report_rabbit"
