@@ -174,12 +174,16 @@ class Job:
     steps: int
 
 
-PASS_CRITERION = (
-    "Pass: every requested step without a fall and, after the first step, the "
-    "stance foot loaded (F_v > 0) and sticking (|F_h/F_v| ≤ 0.95 μ = 0.57) in single "
-    "support, and each touchdown's impulse inside the same cone. The torques are "
-    "clamped at ±5 N·m; 'saturated' is the share of ticks with a joint at the limit."
-)
+def pass_criterion(torque_limit_Nm: float, friction: float) -> str:
+    """What `passed` checks, in words, for a robot's torque limit (N·m) and
+    friction coefficient."""
+    return (
+        "Pass: every requested step without a fall and, after the first step, the "
+        f"stance foot loaded (F_v > 0) and sticking (|F_h/F_v| ≤ 0.95 μ = {0.95 * friction:.2f})"
+        " in single support, and each touchdown's impulse inside the same cone. The torques "
+        f"are clamped at ±{torque_limit_Nm:g} N·m; 'saturated' is the share of ticks with a "
+        "joint at the limit."
+    )
 
 
 def passed(metrics: dict, friction: float) -> bool:

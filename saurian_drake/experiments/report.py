@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from saurian_drake.experiments.analysis import station_states, step_records, theta_series
-from saurian_drake.experiments.campaign import PASS_CRITERION, Engine, passed
+from saurian_drake.experiments.campaign import Engine, pass_criterion, passed
 from saurian_drake.experiments.plots import report_figures
 from saurian_drake.experiments.stability import scenario_stability
 from saurian_drake.experiments.walk import walk
@@ -323,12 +323,13 @@ def side_by_side(summaries: list) -> tuple[tuple, list]:
         head += (f"{summary['library']}: ours", f"{summary['library']}: result")
     rows = []
     for e in EXPERIMENTS:
-        # Keyed by scenario file (by name in summaries of an older layout).
+        # Keyed by the file; an older summary by the default robot's title.
+        legacy = e.title(load_scenario(scenario_file(e, "")))
         found = [
-            x["experiments"].get(e.scenario) or x["experiments"].get(e.name) for x in summaries
+            x["experiments"].get(e.scenario) or x["experiments"].get(legacy) for x in summaries
         ]
-        titles = sorted({got["title"] for got in found if got and "title" in got})
-        row = (" / ".join(titles) or e.name, e.paper)
+        titles = sorted({got.get("title", legacy) for got in found if got})
+        row = (" / ".join(titles) or legacy, e.paper)
         for got in found:
             row += (got["ours"], "pass" if got["passed"] else "FAIL") if got else ("—", "—")
         rows.append(row)
@@ -338,8 +339,9 @@ def side_by_side(summaries: list) -> tuple[tuple, list]:
 _SIDE_TITLE = "The gait libraries side by side"
 _SIDE_INTRO = (
     "Every library whose experiments were run into this folder (`saurian report "
-    "--library NAME`); `efficient` walks at its least-effort speed, `paper` at the "
-    f"paper's {PAPER_SPEED_MPS} m/s (its nominal walk passes only within "
+    "--library NAME`, and another robot's, `--robot NAME`); `efficient` walks at its "
+    "least-effort speed, `paper` at the paper's"
+    f" {PAPER_SPEED_MPS} m/s (its nominal walk passes only within "
     f"{PAPER_SPEED_TOLERANCE:.0%} of it), every experiment with the trajectory "
     "generator of walk_paper.yaml (a blend of 1/8 s for its shorter steps)."
 )
@@ -367,6 +369,7 @@ def write_report(
     label = library_label(library)
     r = load_robot(robot)
     titles = {scenario: run["title"] for scenario, run in runs.items()}
+    criterion = pass_criterion(r.torque_limit_Nm, r.friction_coefficient)
     figures = report_figures(runs, output, experiments_folder(robot), titles, r.name)
     if label != DEFAULT_LIBRARY:  # each library's figures beside the others'
         for name, _ in figures:
@@ -402,7 +405,7 @@ def write_report(
     lines = [
         f"# {title}",
         "",
-        PASS_CRITERION,
+        criterion,
         "",
         *_md_table(("experiment", "the paper", "ours", "result"), rows),
         "",
@@ -447,7 +450,7 @@ def write_report(
         "td,th{border:1px solid #ccc;padding:4px}table{border-collapse:collapse}"
         ".pass{color:green}.fail{color:#b00}img{max-width:100%}</style></head><body>"
         f"<h1>{html.escape(title)}</h1>"
-        f"<p>{html.escape(PASS_CRITERION)}</p>"
+        f"<p>{html.escape(criterion)}</p>"
         f"<table><tr><th>experiment</th><th>the paper</th><th>ours</th><th>result</th></tr>"
         f"{table}</table>{side}<h2>Cost of transport (Table 2)</h2>"
         f"{_html_table(('testbed', 'C_T'), cot_rows)}"
