@@ -133,3 +133,26 @@ def test_committed_pictures_show_the_real_diagrams(name, scenario):
     diagram = walking_diagram(load_scenario(scenario))
     missing = {n for n in system_and_port_names(diagram) if n not in shown}
     assert not missing, f"{name} is out of date (run saurian diagram): {sorted(missing)}"
+
+
+def test_meshcat_draws_rabbit_as_its_urdf_says(tmp_path):
+    """RABBIT in Meshcat: its own links under its own model's path, and a
+    recording that shows a robot of its size (taller than Saurian's view)."""
+    meshcat = make_meshcat()
+    result = walk(
+        scenario=load_scenario(DIAGRAMS / "rabbit" / "walk.yaml"),
+        steps=2,
+        meshcat=meshcat,
+        record_html=tmp_path / "rabbit.html",
+    )
+    assert result.metrics["steps"] == 2
+    for link in ("torso", "left_femur", "right_tibia", "left_toe"):
+        assert meshcat.HasPath(f"/drake/visualizer/rabbit/{link}"), link
+    assert not meshcat.HasPath("/drake/visualizer/saurian")
+    shot = tmp_path / "rabbit.png"
+    assert screenshots((tmp_path / "rabbit.html").as_uri(), {shot: 1200}) == []
+    image = _pixels(shot)
+    drawn = np.abs(image - 255).sum(axis=2) > 100
+    # The robot fills much of the view's height, as the view is scaled to its leg.
+    rows = np.flatnonzero(drawn.mean(axis=1) > 0.002)
+    assert rows.size and (rows.max() - rows.min()) > 0.5 * image.shape[0]
