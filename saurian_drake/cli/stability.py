@@ -27,7 +27,7 @@ def _run(args) -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
-        print(format_table(rows))
+        print(format_table(rows, scenario.robot))
     return 0
 
 

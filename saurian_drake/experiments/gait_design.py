@@ -113,11 +113,12 @@ def format_table(library: GaitLibrary) -> str:
             )
         )
     s = library.surfaces
-    rows.append(
-        f"paper (Sec. 6.1, full closed loop): |λ| = "
-        f"{PAPER_EIGENVALUES_ABS[0]}, {PAPER_EIGENVALUES_ABS[1]}; ours are of the "
-        "restricted map on z⁻, whose guard is a fixed Θ (one eigenvalue 0)"
-    )
+    if load_robot(library.settings.get("robot")).file.is_the_papers:
+        rows.append(
+            f"paper (Sec. 6.1, full closed loop): |λ| = "
+            f"{PAPER_EIGENVALUES_ABS[0]}, {PAPER_EIGENVALUES_ABS[1]}; ours are of the "
+            "restricted map on z⁻, whose guard is a fixed Θ (one eigenvalue 0)"
+        )
     rows.append(
         f"surface fit error (max over the library): {s.max_error_rad:.4f} rad "
         f"(per joint {np.array2string(s.max_error_per_joint_rad, precision=4)}); "

@@ -539,8 +539,9 @@ def library_stability(scenario: Scenario, library=None, step_lengths=None, progr
     ]
 
 
-def format_table(rows) -> str:
-    """The table `saurian stability` prints."""
+def format_table(rows, robot=None) -> str:
+    """The table `saurian stability` prints (the paper's figures beside the
+    paper's robot's)."""
     lines = [
         "step (m)  plant    HZD δ²  surfaces δ²  closed loop |λ₁|, |λ₂| (± FD)"
         "               z⁻* [η₁ kg·m²/s, Θ rad]"
@@ -553,7 +554,9 @@ def format_table(rows) -> str:
             f"{r['surface_hzd_eigenvalue']:11.4f}  {lam[0]:.5f} ± {unc[0]:.1e}, "
             f"{lam[1]:.1e} ± {unc[1]:.1e}   [{fp['eta1_kgm2ps']:.5f}, {fp['theta_rad']:.5f}]"
         )
-    lines.append(f"the paper's closed loop: |λ| = {', '.join(map(str, PAPER_EIGENVALUES_ABS))}")
+    if load_robot(robot).file.is_the_papers:
+        paper = ", ".join(map(str, PAPER_EIGENVALUES_ABS))
+        lines.append(f"the paper's closed loop: |λ| = {paper}")
     return "\n".join(lines)
 
 
