@@ -14,32 +14,45 @@ def _setuptools():
 
 
 def test_the_package_list_is_the_tree():
+    """The code's packages (with __init__.py), the mapped folders, and every
+    data folder under them (a robot's folder, another robot's scenarios)."""
     config = _setuptools()
     mapped = config["package-dir"]
     code = {
         ".".join(p.parent.relative_to(ROOT).parts)
         for p in (ROOT / "saurian_drake").rglob("__init__.py")
     }
-    assert set(config["packages"]) == code | set(mapped)
+    data = {
+        f"{package}.{sub.name}"
+        for package, folder in mapped.items()
+        for sub in (ROOT / folder).iterdir()
+        if sub.is_dir() and not (sub / "__init__.py").exists() and not sub.name.startswith("_")
+    }
+    assert set(config["packages"]) == code | set(mapped) | data
     for package, folder in mapped.items():
         assert (ROOT / folder / "__init__.py").is_file(), package
 
 
 def test_every_scenario_and_robot_file_is_package_data():
-    """Every file of a robot's folder and every scenario, in subfolders too
-    (a subfolder with an __init__.py is a package of its own)."""
+    """Every file of a robot's folder and every scenario is in its package's data."""
     config = _setuptools()
     patterns = config["package-data"]
-    for package, folder in config["package-dir"].items():
-        root = ROOT / folder
-        shipped = {p for pattern in patterns[package] for p in root.glob(pattern)}
-        wanted = {
-            p
-            for p in root.rglob("*")
-            if p.suffix in (".yaml", ".urdf", ".json", ".dbc")
-            and not (p.parent != root and (p.parent / "__init__.py").is_file())
-        }
+    mapped = tuple(config["package-dir"])
+    for package in config["packages"]:
+        if not package.startswith(mapped):  # code, not data
+            continue
+        root = ROOT / _folder(config, package)
+        shipped = {p for pattern in patterns.get(package, []) for p in root.glob(pattern)}
+        wanted = {p for p in root.iterdir() if p.suffix in (".yaml", ".urdf", ".json", ".dbc")}
         assert wanted <= shipped, (package, wanted - shipped)
+
+
+def _folder(config, package: str) -> Path:
+    """The folder of a package, by the package-dir map or its name."""
+    for name, folder in config["package-dir"].items():
+        if package == name or package.startswith(name + "."):
+            return Path(folder, *package[len(name) :].split(".")[1:])
+    return Path(*package.split("."))
 
 
 def test_resources_are_the_repository_files():
