@@ -206,3 +206,22 @@ def test_a_can_station_takes_its_robots_can_map(tmp_path, monkeypatch):
         "{joint: h_r, drive_id: 8}, {joint: k_l, drive_id: 5}, {joint: k_r, drive_id: 6}]}"
     )
     assert [d.drive_id for d in named.station.drives] == [7, 8, 5, 6]
+
+
+def test_a_scenarios_robot_fields_are_its_robot_files():
+    """The configs' own defaults (the default robot's file) and
+    `Scenario.for_robot` (any robot's) read the same fields: for the default
+    robot they agree, and for RABBIT every robot field is its file's."""
+    from saurian_drake.systems.scenario import ROBOT_DEFAULTS, Scenario
+
+    def get(scenario, field):
+        for name in field.split("."):
+            scenario = getattr(scenario, name)
+        return scenario
+
+    default, rabbit, robot = Scenario(), Scenario.for_robot("rabbit"), load_robot("rabbit")
+    for field, source in ROBOT_DEFAULTS.items():
+        assert get(Scenario.for_robot("saurian"), field) == get(default, field), field
+        assert get(default, field) == load_robot().value(source), field
+        assert get(rabbit, field) == robot.value(source), field
+    assert rabbit.controller.torque_limit_Nm == 100.0 and rabbit.fall.min_hip_height_m == 0.43

@@ -303,7 +303,7 @@ def stick_points(q_station, parameters=None, robot=None) -> np.ndarray:
         return p[[0, 2], 0]
 
     hip, knee_l, foot_l, knee_r, foot_r = model.robot.stick_links()
-    top = (0.0, 0.0, model.robot.torso_top_m())
+    top = (0.0, 0.0, model.robot.torso_top_m)
     return np.array(
         [point(hip, top), point(hip), point(knee_l), point(foot_l), point(knee_r), point(foot_r)]
     )

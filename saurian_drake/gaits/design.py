@@ -184,30 +184,12 @@ class DesignSettings:
         robot_values = dataclasses.asdict(r.file.gait_design)
         robot_values["friction_coefficient"] = r.friction_coefficient
         robot_values["torque_limit_Nm"] = r.torque_limit_Nm
-        chosen = {}
-        for name in _ROBOT_REQUIREMENTS:
-            value = getattr(self, name)
-            if value is None:
-                value = robot_values[name]
-                value = tuple(value) if isinstance(value, list) else value
-            chosen[name] = value
+        chosen = {
+            name: tuple(value) if isinstance(value, list) else value
+            for name, value in robot_values.items()
+            if hasattr(self, name) and getattr(self, name) is None
+        }
         return dataclasses.replace(self, **chosen)
-
-
-# The requirements of a DesignSettings that are the robot's by default.
-_ROBOT_REQUIREMENTS = (
-    "friction_coefficient",
-    "torque_limit_Nm",
-    "min_normal_force_N",
-    "clearance_m",
-    "max_swing_foot_height_m",
-    "hip_bounds_rad",
-    "knee_bounds_rad",
-    "min_theta_rate",
-    "min_foot_speed_mps",
-    "max_touchdown_speed_mps",
-    "max_joint_rate_radps",
-)
 
 
 # Units in which the elastic phase weighs each constraint's violation.

@@ -428,6 +428,7 @@ class Robot:
         (instance,) = Parser(plant).AddModelsFromString(self.urdf_text(parameters), "urdf")
         return instance
 
+    @functools.cached_property
     def torso_top_m(self) -> float:
         """How far the torso's drawing reaches above the hip (m): the top of
         its visual boxes and cylinders in the URDF, for stick figures."""
@@ -445,6 +446,14 @@ class Robot:
                 if cylinder is not None:
                     top = max(top, z + float(cylinder.get("length")) / 2)
         return top
+
+    def value(self, path: str):
+        """A value of the robot file by its dotted path (e.g. "fall.min_hip_height_m"),
+        the paths `default_value` reads for the default robot."""
+        value = self.file
+        for key in path.split("."):
+            value = getattr(value, key)
+        return value
 
     def stick_links(self) -> tuple[str, ...]:
         """Frames of a stick figure: hip (torso), knees (shins), feet."""

@@ -149,6 +149,20 @@ def _simulator_config() -> SimulatorConfig:
     return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1.0e-6, max_step_size=1.0e-3)
 
 
+# The scenario's fields that are the robot's, and where its robot file gives
+# them (the configs' own defaults read the same paths of the default robot's
+# file, `model.robot.default_value`).
+ROBOT_DEFAULTS = {
+    "controller.torque_limit_Nm": "torque_limit_Nm",
+    "plant.contact.friction": "friction_coefficient",
+    "gait.library": "walk.library",
+    "gait.step_length_m": "walk.step_length_m",
+    "gait.initial_step_length_m": "walk.step_length_m",
+    "fall.min_hip_height_m": "fall.min_hip_height_m",
+    "fall.max_torso_pitch_rad": "fall.max_torso_pitch_rad",
+}
+
+
 def robot_problem(name: str) -> str | None:
     """Why `name` is not a robot `load_robot` can load, or None."""
     try:
@@ -288,15 +302,14 @@ class Scenario:
         robot's torque limit, friction, gait library, step length and fall
         limits where the robot file gives them."""
         r = load_robot(robot)
-        walk = r.file.walk
         scenario = cls()  # the default robot's, valid, then made the robot's
         scenario.robot = str(robot)
-        scenario.controller.torque_limit_Nm = r.torque_limit_Nm
-        scenario.plant.contact.friction = r.friction_coefficient
-        scenario.gait.library = walk.library
-        scenario.gait.step_length_m = walk.step_length_m
-        scenario.gait.initial_step_length_m = walk.step_length_m
-        scenario.fall = dataclasses.replace(r.file.fall)
+        for field, source in ROBOT_DEFAULTS.items():
+            *parents, name = field.split(".")
+            config = scenario
+            for parent in parents:
+                config = getattr(config, parent)
+            setattr(config, name, r.value(source))
         return scenario
 
     @property
