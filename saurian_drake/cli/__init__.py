@@ -24,6 +24,7 @@ from saurian_drake.cli import (
     diagram,
     gaits,
     hardware,
+    poles,
     report,
     simulate,
     stability,
@@ -35,7 +36,9 @@ from saurian_drake.model.jit import cache_dir
 log = logging.getLogger("saurian")
 
 # Modules that contribute subcommands, in the order `--help` lists them.
-_COMMAND_MODULES = (walk, simulate, gaits, campaign, report, stability, hardware, diagram, bench)
+_COMMAND_MODULES = (
+    walk, simulate, gaits, campaign, report, stability, poles, hardware, diagram, bench,
+)
 
 
 # ---- parsers ------------------------------------------------------------------

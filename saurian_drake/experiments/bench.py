@@ -66,7 +66,7 @@ from saurian_drake.model.pinned import (
 )
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import ControlTick
-from saurian_drake.systems.control.gpi import gpi_gains, gpi_torques
+from saurian_drake.systems.control.gpi import COMPENSATOR_ROWS, gpi_design, gpi_torques
 from saurian_drake.systems.control.impact import landed
 from saurian_drake.systems.control.trajectory import SurfaceArrays, references
 from saurian_drake.systems.scenario import load_scenario
@@ -185,7 +185,8 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
     surfaces = SurfaceArrays.from_surfaces(library.surfaces)
     trajectory = scenario.gait.trajectory
     generator = as_record(trajectory)
-    gains = gpi_gains(scenario.controller.roots)
+    design = gpi_design(scenario.controller.roots, scenario.controller.period_s,
+                        scenario.controller.period_s)  # fmt: skip
     segments = np.array([[-1e3, 0.0, 1e3, 0.0]])
     tau_c = np.zeros(7)
     period, limit = scenario.controller.period_s, scenario.controller.torque_limit_Nm
@@ -206,8 +207,8 @@ def _tick_parts_us(scenario, library, logs, samples: int) -> dict:
         D, G = pinned_mass_gravity(terms[i], stance[i])
         q = role_values(states[i, :7], stance[i])[:4]
         row = theta_joint_acceleration(terms[i], bias[i], stance[i], states[i, 7:], D, G)
-        return gpi_torques(gains, period, limit, np.zeros((5, 4)), q, q, np.zeros(4),
-                           np.ones(4), row, D, G)  # fmt: skip
+        return gpi_torques(design, period, limit, np.zeros((COMPENSATOR_ROWS, 4)), q, q,
+                           np.zeros(4), np.ones(4), row, D, G)  # fmt: skip
 
     def model(i):
         module.mass_terms(states[i, :7], p, terms[i])

@@ -32,13 +32,19 @@ from saurian_drake.model.falls import FALL_PREFIX, fall_code, fall_message
 from saurian_drake.model.resources import scenario_path
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
+from saurian_drake.systems.control.gpi import HELD
 from saurian_drake.systems.disturbances import DisturbanceSource
 from saurian_drake.systems.hardware.config import CanHardware
 from saurian_drake.systems.hardware.station import stop_robot
 from saurian_drake.systems.initial import initial_walking_state
 from saurian_drake.systems.scenario import Scenario
 from saurian_drake.systems.schedule import StepLengthSchedule, settling
-from saurian_drake.systems.station import MakeSaurianStation, contact_sensing, set_station_state
+from saurian_drake.systems.station import (
+    MakeSaurianStation,
+    contact_sensing,
+    loop_delay_s,
+    set_station_state,
+)
 from saurian_drake.systems.terrain import make_profile
 from saurian_drake.systems.visualization import MeshcatControls
 
@@ -197,6 +203,14 @@ def build_walking_diagram(
     control = scenario.controller
     q0, v0 = initial_walking_state(scenario, library)
     profile = make_profile(scenario.terrain)
+    delay = loop_delay_s(scenario)
+    held = HELD * control.period_s
+    if control.design == "sampled" and control.loop_delay_s is None and delay >= held:
+        raise ScenarioError(
+            f"field 'plant.actuators.sensing.delay_periods': the loop's delay of {delay:g} s "
+            f"is {HELD} periods or more, beyond what the sampled GPI compensates "
+            "(set controller.loop_delay_s, or controller.design: continuous)"
+        )
     try:
         controller = CompoundController(
             library,
@@ -208,6 +222,7 @@ def build_walking_diagram(
             initial_state=np.concatenate([q0, v0]),
             initial_step_length_m=scenario.gait.initial_step_length_m,
             model_kernels=kernels.load_kernels(scenario.robot),
+            loop_delay_s=delay,
         )
     except ValueError as e:
         raise ScenarioError(f"field 'controller.roots': {e}") from None

@@ -304,6 +304,30 @@ def MakeSaurianStation(scenario: "Scenario", meshcat: Meshcat | None = None):
     return station
 
 
+def loop_delay_s(scenario: "Scenario") -> float:
+    """How long after its measurement a command starts to act (s), in the
+    world `scenario.station` declares: the delay the sampled GPI is designed
+    for (`control.gpi.gpi_design`).
+
+    A discrete plant steps from the command held before the tick's update,
+    one plant step (`plant_config.time_step`, at most the period); the rigid
+    model's continuous integration takes the new command at once; a sensing
+    delay adds its periods. On CAN hardware the command goes out at the tick
+    after the one that computed it, from the replies of the tick before:
+    two periods, as real drives answer with the state at a command's arrival;
+    one in lockstep (`realtime_rate: 0`), where the emulator steps its plant
+    with a command before it answers.
+    """
+    period = scenario.controller.period_s
+    world = scenario.station
+    if isinstance(world, CanHardware):
+        return period if world.realtime_rate == 0 else 2.0 * period
+    sensing = scenario.plant.actuators.sensing.delay_periods * period
+    if isinstance(world, Rigid):
+        return sensing
+    return min(scenario.plant_config.time_step, period) + sensing
+
+
 def contact_sensing(scenario: "Scenario") -> ContactSensing | None:
     """Returns how the station's `generalized_contact_forces` arise, or None
     on CAN hardware (no foot forces are measured).

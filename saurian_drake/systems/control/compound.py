@@ -66,7 +66,13 @@ from saurian_drake.model.pinned import (
 )
 from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.control.config import ControllerConfig
-from saurian_drake.systems.control.gpi import GPI_SCRATCH_SIZE, gpi_gains, gpi_torques_into
+from saurian_drake.systems.control.gpi import (
+    COMPENSATOR_ROWS,
+    GPI_SCRATCH_SIZE,
+    HELD,
+    gpi_design,
+    gpi_torques_into,
+)
 from saurian_drake.systems.control.impact import DETECTOR_RECORD, ImpactDetectorConfig, landed
 from saurian_drake.systems.control.trajectory import (
     GENERATOR_RECORD,
@@ -99,7 +105,7 @@ OUTPUTS = np.dtype([
     ("tracking_error", "f8", 4),  # q - q_d of [h_l, h_r, k_l, k_r] at the tick, rad
 ])  # fmt: skip
 MEMORY = np.dtype([
-    ("integrators", "f8", (5, 4)),  # GPI: see gpi.gpi_command
+    ("compensator", "f8", (COMPENSATOR_ROWS, 4)),  # GPI: see gpi.gpi_command
     ("q_plus", "f8", 4),  # generator: joints after the exchange (role order)
     ("v_plus", "f8", 4),  # ... and their rates, from the impact map
     ("t0", "f8"),  # ... time of the exchange (s); NaN before the first tick
@@ -141,7 +147,10 @@ PARAMETERS = np.dtype([
     ("detector", DETECTOR_RECORD),  # ImpactDetectorConfig
     ("generator", GENERATOR_RECORD),  # TrajectoryConfig
     ("contact", record_dtype(ContactSensing)),  # how the feet's forces are split
-    ("gains", "f8", 6),  # GPI: gpi_gains of the controller's roots
+    # GPI: `gpi.gpi_design` of the controller's roots, period and loop delay.
+    ("gains", "f8", COMPENSATOR_ROWS + 1),
+    ("reconstructor", "f8", HELD + 1),
+    ("held", "i8"),
     # ... and these of ControllerConfig, by the same names:
     ("period_s", "f8"),
     ("torque_limit_Nm", "f8"),
@@ -286,7 +295,7 @@ def _tick(t, inputs, x, workspace, c, theta_poly, segments, powers):
     else:
         for i in range(4):
             forces[i] = np.nan
-    integrators = memory.integrators
+    compensator = memory.compensator
 
     # 1. The impact detector.
     exchange, step = landed(prm.detector, t, phase[1], stance, terms, y, forces, has_forces)
@@ -298,7 +307,7 @@ def _tick(t, inputs, x, workspace, c, theta_poly, segments, powers):
         _copy(memory.q_plus, q_s[:4])
         _copy(memory.v_plus, role_values(y[7:], stance)[:4])
         memory.t0 = t
-        integrators[:, :] = 0.0
+        compensator[:, :] = 0.0
     elif exchange:
         old = stance
         v_minus = previous_y[7:]
@@ -327,7 +336,7 @@ def _tick(t, inputs, x, workspace, c, theta_poly, segments, powers):
         _copy(memory.v_plus, v_s_plus[:4])
         memory.t0 = t
         out.step_length_reference = reset_step_length(c, scales, theta_poly, theta_plus, q_s[:4])
-        integrators[:, :] = 0.0
+        compensator[:, :] = 0.0
 
     # 2b. The generator's references.
     theta, theta_dot = theta_rate(terms, stance, y[7:])
@@ -348,8 +357,8 @@ def _tick(t, inputs, x, workspace, c, theta_poly, segments, powers):
     r_theta = theta_joint_acceleration_into(terms, bias, stance, y[7:], D, G, w_theta)
     u = scratch.u
     theta_ddot = gpi_torques_into(
-        prm.gains, prm.period_s, prm.torque_limit_Nm, integrators, joints, q_d, a_d,
-        theta_gain, w_theta, r_theta, D, G, scratch.gpi, u,
+        prm.gains, prm.reconstructor, prm.held, prm.period_s, prm.torque_limit_Nm, compensator,
+        joints, q_d, a_d, theta_gain, w_theta, r_theta, D, G, scratch.gpi, u,
     )  # fmt: skip
 
     # The reversals' shaping, after the GPI: its reconstructor integrates the
@@ -400,7 +409,7 @@ class ControlTick(LeafSystem):
 
     def __init__(self, library, *, controller, detector, trajectory, contact_sensing,
                  terrain_segments, initial_state, initial_step_length_m,
-                 model_kernels=None):  # fmt: skip
+                 model_kernels=None, loop_delay_s=None):  # fmt: skip
         super().__init__()
         self._kernels = model_kernels or kernels.load_kernels()
         self._tick = tick_function(self._kernels)
@@ -417,7 +426,11 @@ class ControlTick(LeafSystem):
         for name in ("period_s", "torque_limit_Nm", "reflected_inertia_kg_m2",
                      "reversal_torque_Nm", "reversal_dwell_s"):  # fmt: skip
             parameters[name] = getattr(controller, name)
-        parameters["gains"] = gpi_gains(controller.roots)
+        delay = controller.loop_delay_s
+        if delay is None:
+            delay = controller.period_s if loop_delay_s is None else loop_delay_s
+        self.design = gpi_design(controller.roots, controller.period_s, delay, controller.design)
+        parameters["gains"], parameters["reconstructor"], parameters["held"] = self.design
         parameters["link_scales"] = self._p
         parameters["step_length_decay"] = np.exp(-controller.period_s / trajectory.tau_sl_s)
         parameters["surface_scales"] = surfaces.scales
@@ -454,7 +467,7 @@ class ControlTick(LeafSystem):
         the step from what it measures (the passive trend from the measured
         joints and rates), at sl_r = `step_length_m`. With `step_ends` it is
         instead at the end of a step at sl_r = `step_length_m`, blend over and
-        integrators zero, so that the detector makes the next exchange (the
+        compensator zero, so that the detector makes the next exchange (the
         closed-loop Poincaré map starts there, `saurian_drake.experiments.stability`).
         The outputs are those of a tick at y with no contact force measured,
         held until the first tick: torques that hold the robot as it starts,
@@ -531,7 +544,11 @@ class CompoundController(Diagram):
     after an exchange with the left leg in support. `model_kernels` is the
     compiled model of the robot the controller's internal model is
     (`kernels.load_kernels(urdf)`; by default the nominal URDF's), whose
-    link scales are `controller.internal_model`.
+    link scales are `controller.internal_model`. `loop_delay_s` is how long
+    after its measurement a command starts to act (s; the station's
+    `loop_delay_s`), for which the sampled GPI is designed unless
+    `controller.loop_delay_s` sets it; None: one period, as on a discrete
+    plant stepped at the control period.
     """
 
     def __init__(
@@ -546,6 +563,7 @@ class CompoundController(Diagram):
         initial_state=None,
         initial_step_length_m: float | None = None,
         model_kernels=None,
+        loop_delay_s: float | None = None,
     ):
         super().__init__()
         builder = DiagramBuilder()
@@ -567,6 +585,7 @@ class CompoundController(Diagram):
                     initial_step_length_m or float(np.mean(library.surfaces.step_length_range_m))
                 ),
                 model_kernels=model_kernels,
+                loop_delay_s=loop_delay_s,
             ),
         )
         inputs = builder.AddNamedSystem("inputs", Multiplexer([14, 7, 1]))

@@ -12,9 +12,10 @@ from pathlib import Path
 from saurian_drake.errors import FieldError
 from saurian_drake.gaits.library import GaitLibraryError, read_library
 from saurian_drake.model.robot import ModelParameters, default_value, load_robot
+from saurian_drake.systems.control.gpi import DESIGNS, HELD
 from saurian_drake.systems.control.impact import ImpactDetectorConfig
 from saurian_drake.systems.control.trajectory import TrajectoryConfig
-from saurian_drake.systems.fields import NEGATIVE, listed, non_negative, positive
+from saurian_drake.systems.fields import NEGATIVE, Rule, listed, non_negative, positive
 from saurian_drake.systems.schedule import StepLengthChange
 
 
@@ -28,6 +29,18 @@ class ControllerConfig:
     )
     # Sampling period of the controller, generator and detector (s).
     period_s: float = positive(1.0e-3)
+    # How the roots become the sampled compensator's gains (`gpi.gpi_design`):
+    # "sampled" places the sampled loop's poles, with its loop delay, at
+    # e^{s_i T}; "continuous" runs the continuous-time gains of eq. (33) with
+    # forward-Euler integrators, as the paper writes them.
+    design: str = dataclasses.field(
+        default="sampled", metadata={"rule": Rule(choices=DESIGNS)}
+    )
+    # How long after its measurement a command starts to act (s), which the
+    # sampled design compensates; unset: the station's (one plant step in
+    # simulation, plus the sensing's delay; on CAN hardware two periods, one
+    # in lockstep with the emulator). Less than `gpi.HELD` (8) periods.
+    loop_delay_s: typing.Optional[float] = None
     # Torque saturation of every joint (N·m), eq. (52); the robot file's
     # torque_limit_Nm unless set.
     torque_limit_Nm: float = positive(factory=lambda: default_value("torque_limit_Nm"))
@@ -54,6 +67,13 @@ class ControllerConfig:
     reversal_dwell_s: float = non_negative(0.0)
 
     def __post_init__(self):
+        delay = self.loop_delay_s
+        if delay is not None and not 0.0 <= delay < HELD * self.period_s:
+            raise FieldError(
+                "loop_delay_s",
+                f"must be at least 0 and less than {HELD} periods "
+                f"({HELD * self.period_s:g} s), got {delay!r}",
+            )
         torque, dwell = self.reversal_torque_Nm, self.reversal_dwell_s
         if torque > 0 and dwell == 0:
             raise FieldError(

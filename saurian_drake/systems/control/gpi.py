@@ -6,6 +6,19 @@ GPI compensator (eq. 29): an integral reconstructor of the error rate (eq. 25)
 and m + 1 iterated integrals of the tracking error (eq. 28), m = 3. No state
 observer and no measured velocity: only joint positions and the torso pitch.
 
+Sampling. The paper designs the compensator in continuous time: the gains of
+eq. (33) place the roots s_i of the error's closed loop. Run at a period T,
+with the command applied one loop delay after the measurement it comes from
+(one plant step in Drake's discrete simulation, two periods on real drives),
+those gains put the loop's poles far from e^{s_i T} (at the paper's roots and
+T = 1 ms, -33.7 ± 7.0j, -39.5 ± 28.4j, -90.7 ± 91.7j 1/s with one period of
+delay). `gpi_design` therefore turns the roots into the gains of the sampled
+loop: the error chain ë = e_u discretised exactly under the zero-order hold,
+the delay as the compensator's memory of its latest commands, and the loop's
+poles placed at e^{s_i T} (those of the delay at the origin). The
+reconstructor then integrates the commands as the plant applies them, so it
+stays an estimate of ė. The derivation is in docs/controller.md.
+
 Feed-forward. u*_GPI = q̈_d (eq. 23) in whole: the references' q̈_d = a_d +
 (∂q_d/∂Θ) Θ̈ has a term in Θ̈, which depends on the joints' accelerations
 (Θ̈ = w·q̈_b + r₀, the internal model's unactuated row eliminating q̈_T,
@@ -27,8 +40,11 @@ These are compiled functions over arrays; `control.compound.CompoundController`
 runs them once per control tick after the detector and the generator.
 """
 
+import functools
 import math
+import typing
 
+import mpmath
 import numpy as np
 
 from saurian_drake.model.jit import jit
@@ -37,6 +53,21 @@ from saurian_drake.model.pinned import solve_in_place
 # Closed-loop roots of the dominant polynomial (33), Sec. 6.
 DEFAULT_ROOTS = (-40.0, -50.0, -60.0, -65.0, -70.0, -75.0)
 DISTURBANCE_MODEL_ORDER = 3  # m of eq. (17)
+
+
+# The compensator's memory of its latest commands (c_{k-1} .. c_{k-HELD}),
+# which the sampled design needs for a loop delay below HELD periods (a
+# design uses as many as its delay needs, `GpiDesign.held`).
+HELD = 8
+# Rows of the compensator's state (one column per joint): the reconstructor
+# ê̇, the iterated integrals ∫e .. ∫∫∫∫e, then the held commands.
+COMPENSATOR_ROWS = 5 + HELD
+# The design's working precision (decimal digits): its poles cluster within
+# 0.08 of z = 1, where a placement in double precision loses most digits.
+_DIGITS = 50
+# Designs: the sampled loop's (the default), or the paper's continuous
+# gains run as they are, with forward-Euler integrators.
+DESIGNS = ("sampled", "continuous")
 
 
 def gpi_gains(roots) -> np.ndarray:
@@ -49,36 +80,206 @@ def gpi_gains(roots) -> np.ndarray:
     return np.real(np.poly(roots))[1:]
 
 
-@jit
-def gpi_command(gains, integrators, e):
-    """e_u = -k5 ê̇ - k4 e - k3 ∫e - k2 ∫∫e - k1 ∫∫∫e - k0 ∫∫∫∫e (eqs. 27-28).
+class GpiDesign(typing.NamedTuple):
+    """The compensator's constants: e_u = -gains · [ê̇, e, ∫e, ∫∫e, ∫∫∫e,
+    ∫∫∫∫e, c_{k-1}, .., c_{k-held}] and ê̇ += reconstructor · [c_k, ..,
+    c_{k-held}] each period, c the commands e_u (rad/s²)."""
 
-    `integrators` (5 x 4, one column per joint): [ê̇, ∫e, ∫∫e, ∫∫∫e, ∫∫∫∫e].
+    gains: np.ndarray  # (COMPENSATOR_ROWS + 1,), zero beyond the held commands'
+    reconstructor: np.ndarray  # (HELD + 1,), s
+    held: int  # the latest commands the compensator holds (≤ HELD)
+
+
+def error_chain(period_s: float, delay_s: float, held: int = HELD):
+    """The sampled error chain ë = c with its loop delay, exactly under the
+    zero-order hold, with the compensator's integrals: x_{k+1} = A x_k + B c_k
+    for x = [e, ė, ∫e, ∫∫e, ∫∫∫e, ∫∫∫∫e, c_{k-1}, .., c_{k-held}] (mpmath
+    matrices), and the weights w_j (s) of ė_{k+1} = ė_k + Σ_j w_j c_{k-j}.
+
+    A delay τ = n T + f (0 ≤ f < T) applies c_{k-n-1} over the first f of the
+    period [t_k, t_k + T) and c_{k-n} over the rest, r = T - f."""
+    T, tau = mpmath.mpf(period_s), mpmath.mpf(delay_s)
+    n = int(mpmath.floor(tau / T + mpmath.mpf("1e-9")))
+    f = max(tau - n * T, mpmath.mpf(0))
+    if f < T * mpmath.mpf("1e-9"):
+        f = mpmath.mpf(0)
+    r = T - f
+    if n + (f > 0) > held:
+        raise ValueError(f"a loop delay of {delay_s} s needs more than {held} held commands")
+    size = 6 + held
+    A, B = mpmath.zeros(size, size), mpmath.zeros(size, 1)
+    A[0, 0] = A[1, 1] = 1
+    A[0, 1] = T
+    for i in range(2, 6):
+        A[i, i] = 1
+        A[i, i - 1 if i > 2 else 0] = T
+    weights = [mpmath.mpf(0)] * (held + 1)
+    # c_{k-n} over r, c_{k-n-1} over f (after which ė has moved by f c_{k-n-1}).
+    for j, (on_e, on_rate) in ((n, (r**2 / 2, r)), (n + 1, (f**2 / 2 + f * r, f))):
+        if on_rate == 0:
+            continue
+        weights[j] = on_rate
+        column = B if j == 0 else A
+        at = 0 if j == 0 else 5 + j
+        column[0, at] += on_e
+        column[1, at] += on_rate
+    if held:
+        B[6] = 1
+        for j in range(1, held):
+            A[6 + j, 5 + j] = 1
+    return A, B, weights
+
+
+@functools.lru_cache(maxsize=64)
+def _sampled_design(roots: tuple, period_s: float, delay_s: float) -> GpiDesign:
+    with mpmath.workdps(_DIGITS):
+        T = mpmath.mpf(period_s)
+        tau = mpmath.mpf(delay_s)
+        n = int(mpmath.floor(tau / T + mpmath.mpf("1e-9")))
+        held = n + int(tau - n * T > T * mpmath.mpf("1e-9"))
+        A, B, weights = error_chain(period_s, delay_s, held)
+        size = A.rows
+        # Placement in the delta operator, δ = (z - 1)/T, where the sampled
+        # loop looks like the continuous one (Ackermann's formula).
+        identity = mpmath.eye(size)
+        A_d, B_d = (A - identity) / T, B / T
+        poles = [mpmath.expm1(mpmath.mpf(s) * T) / T for s in roots] + [-1 / T] * held
+        reach = mpmath.zeros(size, size)
+        column = B_d
+        for j in range(size):
+            for i in range(size):
+                reach[i, j] = column[i]
+            column = A_d * column
+        polynomial = identity
+        for p in poles:
+            polynomial = polynomial * (A_d - p * identity)
+        last = mpmath.zeros(1, size)
+        last[0, size - 1] = 1
+        K = last * mpmath.inverse(reach) * polynomial
+        gains = np.zeros(COMPENSATOR_ROWS + 1)
+        # x = [e, ė, ...]: ė is the reconstructor's ê̇, gains' first entry.
+        gains[0], gains[1] = float(K[0, 1]), float(K[0, 0])
+        for i in range(2, size):
+            gains[i] = float(K[0, i])
+        reconstructor = np.zeros(HELD + 1)
+        reconstructor[: len(weights)] = [float(w) for w in weights]
+    return GpiDesign(gains, reconstructor, held)
+
+
+def gpi_design(roots, period_s: float, delay_s: float, design: str = "sampled") -> GpiDesign:
+    """The compensator for the error roots `roots` (1/s, eq. 33) at the period
+    `period_s`, the command applied `delay_s` after its measurement (s, less
+    than HELD periods).
+
+    "sampled": the sampled loop's poles at e^{s_i T}, the delay's at the
+    origin. "continuous": the gains of eq. (33) and a reconstructor that
+    integrates each command over the period it is computed in, by forward
+    Euler, as the paper writes the compensator (the loop delay is then not
+    seen)."""
+    k = gpi_gains(roots)
+    if design == "continuous":
+        gains = np.zeros(COMPENSATOR_ROWS + 1)
+        gains[:6] = k
+        reconstructor = np.zeros(HELD + 1)
+        reconstructor[0] = period_s
+        return GpiDesign(gains, reconstructor, 0)
+    if design != "sampled":
+        raise ValueError(f"design {design!r} is not one of {DESIGNS}")
+    if not 0.0 <= delay_s < HELD * period_s:
+        raise ValueError(f"a loop delay of {delay_s} s is outside [0, {HELD} periods)")
+    return _sampled_design(tuple(float(r) for r in roots), float(period_s), float(delay_s))
+
+
+def sampled_loop(design: GpiDesign, period_s: float, delay_s: float) -> np.ndarray:
+    """The map x_k -> x_{k+1} of one joint's sampled loop, as a matrix: the
+    compiled compensator (`gpi_command`, `gpi_advance`) on the chain ë = c,
+    integrated exactly over each period, where c_{k-n-1} acts over the first
+    f and c_{k-n} over the rest of [t_k, t_k + T) for a delay τ = n T + f
+    (less than HELD periods). x = [e, ė, the plant's c_{k-1} .. c_{k-HELD},
+    the compensator's rows]."""
+    n = int(np.floor(delay_s / period_s + 1e-9))
+    f = delay_s - n * period_s if delay_s - n * period_s > 1e-9 * period_s else 0.0
+    if n + (f > 0) > HELD:
+        raise ValueError(f"a loop delay of {delay_s} s is beyond {HELD} periods")
+    size = 2 + HELD + COMPENSATOR_ROWS
+
+    def step(x):
+        e, e_dot = x[0], x[1]
+        compensator = x[2 + HELD :].reshape(COMPENSATOR_ROWS, 1).copy()
+        c = gpi_command(design, compensator, np.array([e]))
+        commands = np.r_[c, x[2 : 2 + HELD]]  # c_k, c_{k-1}, ...
+        for duration, j in ((f, n + 1), (period_s - f, n)):
+            if duration > 0:
+                a = commands[j]
+                e, e_dot = e + e_dot * duration + a * duration**2 / 2, e_dot + a * duration
+        gpi_advance(design, compensator, np.array([x[0]]), c, True, period_s)
+        return np.r_[e, e_dot, commands[:HELD], compensator.ravel()]
+
+    return np.column_stack([step(column) for column in np.eye(size)])
+
+
+def loop_poles(design: GpiDesign, period_s: float, delay_s: float) -> np.ndarray:
+    """The poles of `sampled_loop` as s = ln(z)/T (1/s, sorted), leaving out
+    those of the delays (|z| < 0.5: the commands in flight, at the origin by
+    design) and the reconstructor's offset ê̇ - ė (z = 1, constant, which e
+    does not see). Computed from (M - I)/T, where poles near z = 1 stay apart."""
+    loop = sampled_loop(design, period_s, delay_s)
+    delta = np.linalg.eigvals((loop - np.eye(len(loop))) / period_s)
+    z = 1.0 + period_s * delta
+    kept = z[(np.abs(z) > 0.5) & (np.abs(delta) > 1e-6)]
+    return np.sort_complex(np.log(kept.astype(complex)) / period_s)
+
+
+@jit
+def gpi_command(design, compensator, e):
+    """e_u = -k5 ê̇ - k4 e - k3 ∫e - k2 ∫∫e - k1 ∫∫∫e - k0 ∫∫∫∫e - Σ_j k_{d,j} c_{k-j}
+    (eqs. 27-28; the held commands' terms are the sampled design's).
+
+    `compensator` (COMPENSATOR_ROWS x 4, one column per joint): [ê̇, ∫e, ∫∫e,
+    ∫∫∫e, ∫∫∫∫e, c_{k-1}, .., c_{k-HELD}]; `design` a `GpiDesign`.
     """
     out = np.empty(e.shape[0])
-    gpi_command_into(gains, integrators, e, out)
+    gpi_command_into(design[0], design[2], compensator, e, out)
     return out
 
 
 @jit
-def gpi_command_into(gains, integrators, e, out):
-    """`gpi_command` into `out` (as long as e)."""
+def gpi_command_into(gains, held, compensator, e, out):
+    """`gpi_command` into `out` (as long as e), of a design's `gains` and `held`."""
     for j in range(e.shape[0]):
-        s = gains[0] * integrators[0, j] + gains[1] * e[j]
-        for i in range(1, 5):
-            s += gains[i + 1] * integrators[i, j]
+        s = gains[0] * compensator[0, j] + gains[1] * e[j]
+        for i in range(1, 5 + held):
+            s += gains[i + 1] * compensator[i, j]
         out[j] = -s
 
 
 @jit
-def gpi_advance(integrators, e, e_u_realised, integrate_errors, period_s):
-    """The compensator's state one period later, in place (forward Euler)."""
+def gpi_advance(design, compensator, e, e_u_realised, integrate_errors, period_s):
+    """The compensator's state one period later, in place (`gpi_advance_into`)."""
+    gpi_advance_into(design[1], design[2], compensator, e, e_u_realised, integrate_errors,
+                     period_s)  # fmt: skip
+
+
+@jit
+def gpi_advance_into(reconstructor, held, compensator, e, e_u_realised, integrate_errors,
+                     period_s):  # fmt: skip
+    """The compensator's state one period later, in place: the iterated
+    integrals by forward Euler (the design's own definition of them), the
+    reconstructor by the commands as the plant applies them (`reconstructor`,
+    a `GpiDesign`'s), the `held` latest commands shifted by the realised one."""
     for j in range(e.shape[0]):
         if integrate_errors:
             for i in range(4, 1, -1):
-                integrators[i, j] += period_s * integrators[i - 1, j]
-            integrators[1, j] += period_s * e[j]
-        integrators[0, j] += period_s * e_u_realised[j]
+                compensator[i, j] += period_s * compensator[i - 1, j]
+            compensator[1, j] += period_s * e[j]
+        applied = reconstructor[0] * e_u_realised[j]
+        for i in range(1, held + 1):
+            applied += reconstructor[i] * compensator[4 + i, j]
+        compensator[0, j] += applied
+        if held > 0:
+            for i in range(4 + held, 5, -1):
+                compensator[i, j] = compensator[i - 1, j]
+            compensator[5, j] = e_u_realised[j]
 
 
 @jit
@@ -98,9 +299,12 @@ GPI_SCRATCH_SIZE = 28
 
 
 @jit
-def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gain, theta_row, D, G):
+def gpi_torques(design, period_s, limit, compensator, joints, q_d, a_d, theta_gain, theta_row, D,
+                G):  # fmt: skip
     """One GPI tick in role order; returns (u (4, N·m), Θ̈ rad/s²) and advances the state.
 
+    `design` is a `GpiDesign` (gains, reconstructor), `compensator` its state
+    (`gpi_command`).
     `joints`, `q_d` are the measured joints and their references (rad), the
     references' q̈_d = a_d + theta_gain Θ̈ (`trajectory.references`);
     `theta_row` is (w, r₀) of Θ̈ = w·q̈_b + r₀; D, G the internal model's at
@@ -108,15 +312,15 @@ def gpi_torques(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gai
     """
     u = np.empty(4)
     theta_ddot = gpi_torques_into(
-        gains, period_s, limit, integrators, joints, q_d, a_d, theta_gain, theta_row[0],
-        theta_row[1], D, G, np.empty(GPI_SCRATCH_SIZE), u,
+        design[0], design[1], design[2], period_s, limit, compensator, joints, q_d, a_d,
+        theta_gain, theta_row[0], theta_row[1], D, G, np.empty(GPI_SCRATCH_SIZE), u,
     )  # fmt: skip
     return u, theta_ddot
 
 
 @jit
-def gpi_torques_into(gains, period_s, limit, integrators, joints, q_d, a_d, theta_gain, w_theta,
-                     r_theta, D, G, scratch, u):  # fmt: skip
+def gpi_torques_into(gains, reconstructor, held, period_s, limit, compensator, joints, q_d, a_d,
+                     theta_gain, w_theta, r_theta, D, G, scratch, u):  # fmt: skip
     """`gpi_torques` with u written into `u` (4); returns Θ̈. `scratch` has
     `GPI_SCRATCH_SIZE` elements; (w_theta, r_theta) is `gpi_torques`' theta_row."""
     e = scratch[0:4]
@@ -125,7 +329,7 @@ def gpi_torques_into(gains, period_s, limit, integrators, joints, q_d, a_d, thet
     w = scratch[24:28]
     for j in range(4):
         e[j] = joints[j] - q_d[j]
-    gpi_command_into(gains, integrators, e, e_u)
+    gpi_command_into(gains, held, compensator, e, e_u)
     feedback_linearization_into(D, G, kappa_1, w)
     coupling = 1.0
     lead = r_theta
@@ -156,5 +360,5 @@ def gpi_torques_into(gains, period_s, limit, integrators, joints, q_d, a_d, thet
             theta_ddot += w_theta[j] * realised[j]
         for j in range(4):
             e_u[j] = realised[j] - a_d[j] - theta_gain[j] * theta_ddot
-    gpi_advance(integrators, e, e_u, not saturated, period_s)
+    gpi_advance_into(reconstructor, held, compensator, e, e_u, not saturated, period_s)
     return theta_ddot
