@@ -21,9 +21,11 @@ from pathlib import Path
 from saurian_drake.cli import (
     bench,
     campaign,
+    compare,
     diagram,
     gaits,
     hardware,
+    replay,
     report,
     simulate,
     stability,
@@ -35,7 +37,19 @@ from saurian_drake.model.jit import cache_dir
 log = logging.getLogger("saurian")
 
 # Modules that contribute subcommands, in the order `--help` lists them.
-_COMMAND_MODULES = (walk, simulate, gaits, campaign, report, stability, hardware, diagram, bench)
+_COMMAND_MODULES = (
+    walk,
+    simulate,
+    gaits,
+    campaign,
+    report,
+    stability,
+    hardware,
+    replay,
+    compare,
+    diagram,
+    bench,
+)
 
 
 # ---- parsers ------------------------------------------------------------------

@@ -12,6 +12,9 @@ from saurian_drake.experiments.hardware_run import (
     emulate,
     plan_lines,
 )
+from saurian_drake.experiments.outputs import check_output_file
+from saurian_drake.experiments.replay import write_replay
+from saurian_drake.experiments.runs import load_run
 from saurian_drake.systems.hardware import inline
 from saurian_drake.systems.hardware.budget import bus_loads, overloaded
 from saurian_drake.systems.hardware.config import check_hardware
@@ -33,6 +36,8 @@ def _run_hardware(args) -> int:
     except ScenarioError as e:
         raise ScenarioError(f"{args.scenario}: {e}") from None
     output = Path(args.output)
+    if args.record:  # written from the run's log after the run
+        check_output_file(args.record, "--record")
     loads = bus_loads(config, 1.0 / scenario.controller.period_s)
     for load in overloaded(config, loads):
         log.warning(
@@ -93,6 +98,9 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     fault = run.fault
     capture = run.capture_path
     run.write(result, loads)
+    if args.record:
+        write_replay(load_run(output, "--output"), Path(args.record))
+        log.info("replay of the run in %s", args.record)
     m = result.metrics
     t = m["hardware"]["timing"]
     misses = (
@@ -154,7 +162,8 @@ def register(subparsers) -> None:
             "a bad reply, a non-finite or out-of-bound command, a bus error, a "
             "fall, SIGINT, SIGTERM or SIGHUP) ends in the safe stop: zero torque "
             "and exit motor mode to every drive, as at every other end. Writes "
-            "metrics.json (with hardware.timing), log.npz, tick_times.png (and .npz) and the "
+            "metrics.json (with hardware.timing), log.npz, run.json (the robot and "
+            "terrain, for `saurian replay`), tick_times.png (and .npz) and the "
             "plots of `saurian walk`, plus the bus capture, into the output "
             "folder. Exits with 1 after a safe stop or a fall, 128 + the signal's "
             "number after a signal (130, 143, 129). Without --emulate nothing but "
@@ -191,6 +200,12 @@ def register(subparsers) -> None:
         "in this process on the virtual interface, in a process of its own on "
         "saurian_loopback buses (the whole robot over CAN without hardware); free "
         "running on its own wall clock in real time, in lockstep at realtime_rate 0",
+    )
+    hardware.add_argument(
+        "--record",
+        metavar="FILE.html",
+        help="after the run, write a standalone page that replays it offline from "
+        "its log (the measured states), as `saurian walk --record` does for a walk",
     )
     hardware.set_defaults(func=_run_hardware)
 

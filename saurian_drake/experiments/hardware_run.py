@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.experiments.runs import write_run_record
 from saurian_drake.experiments.walk import WalkResult, walk, write_outputs
 from saurian_drake.systems.emulator.robot import CanRobotEmulator, EmulatorProcess
 from saurian_drake.systems.hardware import inline, loopback
@@ -144,7 +145,8 @@ class HardwareRun:
     def write(self, result: WalkResult, loads) -> None:
         """Adds `hardware` (the safe stop, capture, bus loads, the loop's
         timing, the stop's record) to the walk's metrics and writes the walk's
-        outputs, tick_times.png and tick_times.npz into `output`."""
+        outputs, run.json (the robot and terrain, for a replay), tick_times.png
+        and tick_times.npz into `output`."""
         session = self.session
         capture = self.capture_path
         timing = session.interfaces[0].timing
@@ -167,6 +169,7 @@ class HardwareRun:
             "emulator_plant_failure": self.emulator.plant_failure if self.emulator else None,
         }
         write_outputs(result, self.output)
+        write_run_record(self.output, self.scenario, kind="hardware")  # for a replay
         timing.plot(self.output / "tick_times.png")
         np.savez_compressed(self.output / "tick_times.npz", **timing.arrays())
 
