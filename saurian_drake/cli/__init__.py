@@ -21,10 +21,12 @@ from pathlib import Path
 from saurian_drake.cli import (
     bench,
     campaign,
+    compare,
     diagram,
     gaits,
     hardware,
     poles,
+    replay,
     report,
     simulate,
     stability,
@@ -37,7 +39,18 @@ log = logging.getLogger("saurian")
 
 # Modules that contribute subcommands, in the order `--help` lists them.
 _COMMAND_MODULES = (
-    walk, simulate, gaits, campaign, report, stability, poles, hardware, diagram, bench,
+    walk,
+    simulate,
+    gaits,
+    campaign,
+    report,
+    stability,
+    poles,
+    hardware,
+    replay,
+    compare,
+    diagram,
+    bench,
 )
 
 
