@@ -699,12 +699,13 @@ def test_a_realtime_rate_that_takes_hours_is_warned_about(monkeypatch, caplog, t
     monkeypatch.setattr(walk_command, "walk", stop)
     with caplog.at_level(logging.WARNING):
         assert main(["walk", "--realtime", "0.0001", "--output", str(tmp_path / "a")]) == 130
-    (warning,) = [r for r in caplog.records if r.levelno == logging.WARNING]
+    # The command's own warnings (loading the scenario may warn of its own).
+    (warning,) = [r for r in caplog.records if r.name == "saurian_drake.cli.walk"]
     assert "--realtime 0.0001" in warning.getMessage() and "h) of wall time" in warning.getMessage()
     caplog.clear()
     with caplog.at_level(logging.WARNING):
         assert main(["walk", "--realtime", "1", "--output", str(tmp_path / "b")]) == 130
-    assert not [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert not [r for r in caplog.records if r.name == "saurian_drake.cli.walk"]
 
 
 @pytest.mark.parametrize(

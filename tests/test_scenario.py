@@ -163,3 +163,38 @@ def test_rules_between_fields_hold_for_configs_made_in_python():
 
     with pytest.raises(ScenarioError, match="field 'reversal_dwell_s'"):
         ControllerConfig(reversal_torque_Nm=0.2)
+
+
+def test_loading_warns_where_the_transition_breaks_the_papers_timing(caplog):
+    """5·τ_sl ≤ t_avg/2 (Sec. 5.3.1) for the gait library's mean step: a
+    breach is named with its file and both figures, a scenario within it is
+    loaded quietly."""
+    import logging
+
+    from saurian_drake.gaits.library import load_library
+    from saurian_drake.systems.scenario import transition_timing
+
+    def warnings():
+        return [
+            r.getMessage() for r in caplog.records if r.name == "saurian_drake.systems.scenario"
+        ]
+
+    with caplog.at_level(logging.WARNING):
+        paper = load_scenario(DIAGRAMS / "walk_paper.yaml")
+    steps = [g.period_s for g in load_library("paper").gaits]
+    five_tau, half_step = transition_timing(paper)
+    assert five_tau == pytest.approx(5 * paper.gait.trajectory.tau_sl_s)
+    assert half_step == pytest.approx(sum(steps) / len(steps) / 2) and five_tau > half_step
+    (warning,) = warnings()
+    assert "walk_paper.yaml" in warning
+    assert f"{five_tau:.3f} s" in warning and f"{half_step:.3f} s" in warning
+    for path, data in [
+        (DIAGRAMS / "walk.yaml", "gait: {trajectory: {tau_sl_s: 0.045}}"),
+        (DIAGRAMS / "walk_paper.yaml", "gait: {trajectory: {tau_sl_s: 0.035}}"),
+        (DIAGRAMS / "rabbit" / "walk.yaml", None),
+    ]:
+        caplog.clear()
+        with caplog.at_level(logging.WARNING):
+            within = load_scenario(path, data=data)
+        assert not warnings(), (path, data)
+        assert transition_timing(within)[0] <= transition_timing(within)[1]

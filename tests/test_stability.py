@@ -12,10 +12,15 @@ from saurian_drake.experiments.stability import (
     COARSE_STEP,
     FINE_STEP,
     PAPER_EIGENVALUES_ABS,
+    PHASE_SAMPLES,
     ClosedLoopMap,
+    StabilityError,
     analyse,
     central_jacobian,
+    format_table,
     gait_stability,
+    library_stability,
+    stated_eigenvalue,
     surface_guard,
 )
 from saurian_drake.experiments.walk import DEFAULT_SCENARIO
@@ -52,6 +57,43 @@ def test_on_a_linear_map_the_tool_returns_its_eigenvalues(phi):
     assert np.all(dut.uncertainty < 1e-10)
     if phi is PAPER_PHI:
         np.testing.assert_allclose(dut.eigenvalues_abs, PAPER_EIGENVALUES_ABS, atol=1e-4)
+
+
+def test_the_phase_maps_spread_is_added_to_the_uncertainty():
+    """Phase maps whose Φ differ from the map's give each eigenvalue their
+    largest distance as its phase spread, added to the step-size spread; a
+    phase map that jumps within the steps (no slope) is left out."""
+    z_star = np.array([0.95, 1.37])
+    phi = np.diag([0.63, 0.2])
+
+    def linear(matrix):
+        return lambda z: z_star + matrix @ (z - z_star)
+
+    def jumping(z):  # a step of 1e-4 at z⁻* + 1e-3 in η₁: its slope is no Φ
+        return linear(phi)(z) + (1e-4 if z[0] > z_star[0] + 1e-3 else 0.0)
+
+    shifted = [np.diag([0.63 + d, 0.2 - d / 2]) for d in (-2e-3, 1e-3, 3e-3)]
+    dut = analyse(linear(phi), z_star + [0.01, 0.0], phase_maps=[*map(linear, shifted), jumping])
+    np.testing.assert_allclose(dut.phase_spread, [3e-3, 1.5e-3], atol=1e-9)
+    np.testing.assert_allclose(dut.uncertainty, dut.step_size_spread + dut.phase_spread)
+    assert dut.phases_discarded == 1 and dut.phase_eigenvalues_abs.shape == (3, 2)
+
+
+def test_an_eigenvalue_below_the_resolution_is_stated_as_a_bound():
+    assert stated_eigenvalue(0.629095, 2.58e-3) == "0.629 ± 2.6e-03"
+    assert stated_eigenvalue(6.38e-5, 7.98e-5) == "< 1.5e-04"
+    assert stated_eigenvalue(5.46e-4, 7.7e-5) == "5.5e-04 ± 7.7e-05"
+    row = {
+        "step_length_m": 0.15,
+        "plant": "contact",
+        "hzd_eigenvalue": 0.6533,
+        "surface_hzd_eigenvalue": 0.6533,
+        "closed_loop_eigenvalues_abs": [0.629095, 6.38e-5],
+        "uncertainty": [2.58e-3, 7.98e-5],
+        "fixed_point": {"eta1_kgm2ps": 0.928, "theta_rad": 1.3696},
+    }
+    table = format_table([row])
+    assert "0.629 ± 2.6e-03, < 1.5e-04" in table and "6.4e-05" not in table
 
 
 def test_a_map_without_a_fixed_point_is_refused():
@@ -146,9 +188,54 @@ def test_contact_plant_gives_the_figures_within_their_uncertainty(
     lam_rigid = rigid.eigenvalues_abs[0]
     assert dut["closed_loop_eigenvalues_abs"][0] == pytest.approx(lam_rigid, abs=2e-3)
     lam, uncertainty = dut["closed_loop_eigenvalues_abs"], dut["uncertainty"]
-    assert max(uncertainty) < 1e-3 and 0.5 < lam[0] < 1.0 and 0 < lam[1] < lam[0]
+    assert max(uncertainty) < 5e-3 and 0.5 < lam[0] < 1.0 and 0 <= lam[1] < lam[0]
+    # The tick's phase against the touchdown, sampled over a period, moves
+    # |λ₁| by more than the step size does; the uncertainty holds both.
+    assert len(dut["phase_leads_s"]) == PHASE_SAMPLES and dut["phases_discarded"] <= 2
+    np.testing.assert_allclose(
+        uncertainty, np.add(dut["step_size_spread"], dut["phase_spread"]), rtol=1e-12
+    )
+    assert dut["phase_spread"][0] > dut["step_size_spread"][0] > 0
+    assert len(dut["eigenvalues_stated"]) == 2 and len(dut["resolved"]) == 2
     assert dut["hzd_eigenvalue"] == pytest.approx(0.6533, abs=1e-4)
     assert dut["finite_difference_steps"] == {"coarse": list(COARSE_STEP), "fine": list(FINE_STEP)}
+
+
+def test_the_uncertainty_holds_a_phase_it_did_not_sample(contact_stability):
+    """An independent phase of the tick grid (a lead between the sampled
+    ones): its Φ at z⁻* has |λ₁| within the stated uncertainty."""
+    dut = ClosedLoopMap(load_scenario(DEFAULT_SCENARIO))
+    leads = dut.phase_leads_s
+    z = [contact_stability["fixed_point"][k] for k in ("eta1_kgm2ps", "theta_rad")]
+    lam, unc = contact_stability["closed_loop_eigenvalues_abs"], contact_stability["uncertainty"]
+    for lead in (0.5 * (leads[2] + leads[3]), 0.5 * (leads[5] + leads[6])):
+        phi = central_jacobian(dut.at_lead(lead), np.array(z), FINE_STEP)
+        assert np.max(np.abs(np.linalg.eigvals(phi))) == pytest.approx(lam[0], abs=unc[0])
+
+
+def test_a_gait_whose_step_fails_is_marked_and_the_table_goes_on(capsys, monkeypatch):
+    """A falling gait (here a robot whose torques cannot hold it) is a row
+    with its reason; with the CLI, the other gaits are reported beside it."""
+    weak = _rigid("controller: {torque_limit_Nm: 0.2}")
+    (row,) = library_stability(weak, step_lengths=[0.15])
+    assert row["analysed"] is False and row["step_length_m"] == 0.15
+    assert "does not land" in row["reason"]
+
+    from saurian_drake.experiments import stability
+
+    real = stability.gait_stability
+
+    def failing_at_014(scenario, library=None):
+        if scenario.gait.step_length_m == 0.14:
+            raise StabilityError("one step from z⁻ = [1 1.4] does not land: fall")
+        return real(scenario, library)
+
+    monkeypatch.setattr(stability, "gait_stability", failing_at_014)
+    argv = ["stability", "--plant", "rigid", "--step-lengths", "0.14,0.15"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "   0.140  FAILS: one step from z⁻ = [1 1.4] does not land: fall" in out
+    assert "   0.150  rigid" in out and "1 of 2 gaits fail" in out
 
 
 def test_stability_json_per_gait(capsys, rigid_fixed_point):
@@ -160,9 +247,13 @@ def test_stability_json_per_gait(capsys, rigid_fixed_point):
         "closed_loop_jacobian",
         "closed_loop_eigenvalues_abs",
         "uncertainty",
+        "step_size_spread",
+        "phase_spread",
+        "phase_eigenvalues_abs",
         "fixed_point",
     ):
         assert key in dut
+    assert dut["analysed"] is True and len(dut["phase_spread"]) == 2
     _, analysis = rigid_fixed_point
     # Newton from elsewhere (the surfaces' guard) to the same fixed point.
     np.testing.assert_allclose(
@@ -213,8 +304,12 @@ def test_walk_writes_the_closed_loop_map_beside_the_papers(
     assert asked == [0.15]
     assert m["closed_loop_stability"] == {"analysed": True, **contact_stability}
     assert m["paper"]["closed_loop_eigenvalues_abs"] == list(PAPER_EIGENVALUES_ABS)
-    lam = contact_stability["closed_loop_eigenvalues_abs"]
-    assert f"closed-loop |λ(Φ)| {lam[0]:.3g}, {lam[1]:.3g}" in capsys.readouterr().out
+    stated = ", ".join(contact_stability["eigenvalues_stated"])
+    out = capsys.readouterr().out
+    assert f"closed-loop |λ(Φ)| {stated}" in out
+    # The command's wall time beside the simulation loop's (which it holds).
+    assert m["command_wall_time_s"] > m["wall_time_s"] > 0
+    assert f"command {m['command_wall_time_s']:.1f} s" in out
     asked.clear()
     assert main(["walk", "--output", str(tmp_path / "out"), "--no-stability"]) == 0
     assert not asked

@@ -96,10 +96,38 @@ def test_twenty_steps_on_flat_ground_within_the_constraints(contact_walk):
     assert m["closed_loop_stability"] is None  # `saurian walk` fills it in
     # The tracking error after the first step, as the ticks measured it.
     assert max(m["tracking_error_rms_rad"]) < 1e-3 and max(m["tracking_error_max_rad"]) < 5e-3
+    np.testing.assert_allclose(
+        m["tracking_error_max_mrad"], 1e3 * np.array(m["tracking_error_max_rad"])
+    )
+    np.testing.assert_allclose(
+        m["tracking_error_rms_mrad"], 1e3 * np.array(m["tracking_error_rms_rad"])
+    )
     # Walking forward, a step a leg.
     assert m["distance_m"] > 0.1 * 20
     stance = contact_walk.logs["stance"]
     assert set(np.unique(stance)) == {0.0, 1.0}
+
+
+def test_the_settled_speed_leaves_out_the_first_two_steps(contact_walk, tmp_path):
+    """The hip's speed from the second exchange to the last: the steps'
+    lengths over their durations there (a step a leg, the hip's advance a
+    step is its step length), beside the mean over the whole walk; both in
+    the summary, with the tracking error per joint in mrad and the
+    simulation's real-time factor beside the command's wall time."""
+    from saurian_drake.experiments.walk import summary_line
+
+    m = contact_walk.metrics
+    records = step_records(contact_walk.logs)
+    assert m["settled_steps"] == len(records) - 2 == 18
+    by_steps = records[2:, 3].sum() / records[2:, 4].sum()
+    assert m["settled_speed_mps"] == pytest.approx(by_steps, rel=5e-3)
+    line = summary_line({**m, "command_wall_time_s": 12.34}, tmp_path)
+    assert (
+        f"{m['mean_speed_mps']:.3f} m/s mean, {m['settled_speed_mps']:.3f} over steps 3-20" in line
+    )
+    rms = "/".join(f"{e:.2g}" for e in m["tracking_error_rms_mrad"])
+    assert f"tracking error [h_l, h_r, k_l, k_r] RMS {rms}, max " in line and " mrad" in line
+    assert f"simulation {m['realtime_factor']:.1f}x real time" in line and "command 12.3 s" in line
 
 
 def test_the_paper_library_walks_at_the_paper_speed_within_the_constraints():

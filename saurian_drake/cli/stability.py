@@ -39,10 +39,13 @@ def register(subparsers) -> None:
         "dynamics' restricted map, and the Jacobian Φ of the closed loop's "
         "Poincaré map in z⁻ = [η₁, Θ]⁻ (the station and the compound controller, "
         "one step from the guard to the next), with its eigenvalues, their "
-        "uncertainty (central differences with two step sizes) and the fixed "
-        "point. The scenario sets the plant, the controller and a constant hip "
-        "force; the ground must be level and there may be no impulses. About "
-        "3 s a gait on the rigid model, 5 s on the contact plant.",
+        "uncertainty (the spread between two finite-difference step sizes plus "
+        "the spread over the control tick's phase against the touchdown; an "
+        "eigenvalue not above it prints as '< bound') and the fixed point. A "
+        "gait whose step falls or has no fixed point is marked FAILS with the "
+        "reason and the others are reported (exit 0). The scenario sets the "
+        "plant, the controller and a constant hip force; the ground must be "
+        "level and there may be no impulses. About 5 s a gait.",
     )
     parser.add_argument(
         "scenario",
@@ -60,5 +63,10 @@ def register(subparsers) -> None:
         metavar="LIST",
         help="only these gaits: start:stop:step (inclusive) or a comma list, m",
     )
-    parser.add_argument("--json", action="store_true", help="print a JSON array, one object a gait")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print a JSON array, one object a gait (with `analysed`, and the "
+        "`step_size_spread`, `phase_spread` and `phase_eigenvalues_abs` of each)",
+    )
     parser.set_defaults(func=_run)

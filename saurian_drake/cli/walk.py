@@ -1,6 +1,9 @@
 """`saurian walk`: walk a scenario with the compound controller (the main job)."""
 
 import logging
+import time
+
+import psutil
 
 from saurian_drake.cli.arguments import non_negative_float, positive_int
 from saurian_drake.errors import SaurianError, ScenarioError
@@ -11,6 +14,7 @@ from saurian_drake.experiments.walk import (
     OUTPUT_FILES,
     summary_line,
     walk,
+    write_metrics,
     write_outputs,
     write_screenshots,
 )
@@ -41,6 +45,11 @@ def _warn_if_slow(rate: float, scenario, steps: int) -> None:
             wall_s,
             wall_s / 3600,
         )
+
+
+def command_wall_time_s() -> float:
+    """Seconds of wall time since this process started (imports included)."""
+    return time.time() - psutil.Process().create_time()
 
 
 def _run(args) -> int:
@@ -78,6 +87,9 @@ def _run(args) -> int:
         write_outputs(result, staging, scenario)
         if args.screenshots:
             write_screenshots(meshcat, record, staging)
+        # The whole command's wall time, beside the simulation loop's.
+        result.metrics["command_wall_time_s"] = command_wall_time_s()
+        write_metrics(result, staging)
     m = result.metrics
     if m["fell"]:
         log.error("fell after %d steps: %s", m["steps"], m["fall_reason"])

@@ -26,8 +26,15 @@ the first touch of the swing foot's sphere on the ground, interpolated
 at its static compression m g / k, the swing foot's sphere touching.
 
 The fixed point z⁻* comes from Newton's method, the Jacobian Φ from central
-differences with two step sizes; the eigenvalues' disagreement between them
-is their uncertainty.
+differences with two step sizes. Each eigenvalue's uncertainty is the sum of
+two spreads: the step-size spread (the two step sizes' disagreement) and the
+tick-phase spread, the largest distance from it of the same eigenvalue of Φ
+computed at z⁻* with the start taken at each of `PHASE_SAMPLES` leads spread
+over one control period (the tick grid's phase against the touchdown, which
+the map's own leads fix; a phase whose map jumps within the steps, its two
+step sizes disagreeing by more than `PHASE_STEP_TOLERANCE`, is left out and
+counted). An eigenvalue not larger than its uncertainty is below the
+method's resolution and is reported as "< bound" (`resolved`).
 
 What compares with the paper: its |λ(Φ)| = 0.7753, 0.2754 are of its closed
 loop in the same coordinates (eq. 36), with its gaits, surfaces and a lift it
@@ -44,6 +51,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
@@ -79,6 +87,12 @@ PAPER_EIGENVALUES_ABS = tuple(PAPER["closed_loop_eigenvalues_abs"])
 _STENCIL = 4
 # Phases of the tick grid on the contact plant (leads of 1/10 to 5/10 of a period).
 CONTACT_PHASES = 5
+# Phases of the tick grid against the touchdown sampled for the phase spread:
+# leads of (k + 1/2)/PHASE_SAMPLES of a control period, k = 0 .. PHASE_SAMPLES - 1.
+PHASE_SAMPLES = 8
+# A phase's Φ counts only where its coarse and fine steps give |λ| within this
+# (a jump of its map within the steps gives them apart by half the jump's error).
+PHASE_STEP_TOLERANCE = 1e-3
 
 
 class StabilityError(SaurianError):
@@ -124,9 +138,19 @@ class Analysis:
     jacobian: np.ndarray  # Φ at z⁻* with the fine steps (2 x 2)
     coarse_jacobian: np.ndarray  # ... with the coarse steps
     eigenvalues_abs: np.ndarray  # |λ(Φ)|, largest first
-    uncertainty: np.ndarray  # | |λ| fine - |λ| coarse |, per eigenvalue
+    uncertainty: np.ndarray  # step_size_spread + phase_spread, per eigenvalue
     residual: float  # |P(z⁻*) - z⁻*|, each coordinate scaled by its step
     evaluations: int
+    step_size_spread: np.ndarray = None  # | |λ| fine - |λ| coarse |
+    # max over the phase maps of | |λ| of the phase's Φ - |λ| | (zeros without them)
+    phase_spread: np.ndarray = None
+    phase_eigenvalues_abs: np.ndarray = None  # |λ| of each phase's Φ (phases x 2)
+    phases_discarded: int = 0  # phase maps whose two step sizes disagree (no slope)
+
+    @property
+    def resolved(self) -> np.ndarray:
+        """Per eigenvalue: larger than its uncertainty (told apart from 0)."""
+        return self.eigenvalues_abs > self.uncertainty
 
 
 def central_jacobian(step_map, z, steps) -> np.ndarray:
@@ -145,14 +169,17 @@ def _abs_eigenvalues(phi) -> np.ndarray:
 
 
 def analyse(step_map, z0, *, coarse=COARSE_STEP, fine=FINE_STEP, tolerance=1e-3,
-            max_iterations=10) -> Analysis:  # fmt: skip
+            max_iterations=10, phase_maps=()) -> Analysis:  # fmt: skip
     """Fixed point, Jacobian and eigenvalues of a return map z -> P(z).
 
     Newton's method from z0 with the coarse Jacobian at z0 (a chord method,
     renewed if it stalls), each step halved while it lands where the map
     fails (a fall) or the residual grows, until |P(z) - z| is below
     `tolerance` of the fine step in every coordinate; then Φ at z⁻* with
-    both steps. Raises StabilityError if no fixed point is found.
+    both steps, and with the fine steps of each of `phase_maps` (the same
+    map at other phases of its clock), whose eigenvalues' largest distance
+    from Φ's is the phase spread. Raises StabilityError if no fixed point
+    is found.
     """
     count = [0]
 
@@ -199,15 +226,46 @@ def analyse(step_map, z0, *, coarse=COARSE_STEP, fine=FINE_STEP, tolerance=1e-3,
     coarse_phi = central_jacobian(counted, z, coarse)
     fine_phi = central_jacobian(counted, z, fine)
     eig = _abs_eigenvalues(fine_phi)
+    step_spread = np.abs(eig - _abs_eigenvalues(coarse_phi))
+    phases, discarded = [], 0
+    for phase_map in phase_maps:
+        counted_phase = counted_by(phase_map, count)
+        phase_fine = _abs_eigenvalues(central_jacobian(counted_phase, z, fine))
+        phase_coarse = _abs_eigenvalues(central_jacobian(counted_phase, z, coarse))
+        # A phase whose map jumps within the steps (the contact solver's first
+        # contact step) has no slope there: its two steps disagree.
+        if np.max(np.abs(phase_fine - phase_coarse)) <= PHASE_STEP_TOLERANCE:
+            phases.append(phase_fine)
+        else:
+            discarded += 1
+    phases = np.array(phases).reshape(-1, len(z))
+    if len(phases):
+        phase_spread = np.max(np.abs(phases - eig), axis=0)
+    else:  # none sampled, or none resolved
+        phase_spread = np.full(len(z), np.nan if phase_maps else 0.0)
     return Analysis(
         fixed_point=z,
         jacobian=fine_phi,
         coarse_jacobian=coarse_phi,
         eigenvalues_abs=eig,
-        uncertainty=np.abs(eig - _abs_eigenvalues(coarse_phi)),
+        uncertainty=step_spread + phase_spread,
         residual=float(np.max(np.abs(residual) / scale)),
         evaluations=count[0],
+        step_size_spread=step_spread,
+        phase_spread=phase_spread,
+        phase_eigenvalues_abs=phases,
+        phases_discarded=discarded,
     )
+
+
+def counted_by(step_map, count):
+    """`step_map`, adding its calls to count[0]."""
+
+    def counted(z):
+        count[0] += 1
+        return np.asarray(step_map(z), float)
+
+    return counted
 
 
 class ClosedLoopMap:
@@ -333,6 +391,22 @@ class ClosedLoopMap:
         q_s, v_s = self._hzd(sl).lift(np.asarray(z, float))
         return q_s, v_s, sl
 
+    @property
+    def phase_leads_s(self) -> tuple[float, ...]:
+        """The leads before the guard (s) that sample the tick grid's phase
+        against the touchdown over one control period, for the phase spread."""
+        return tuple((k + 0.5) / PHASE_SAMPLES * self._period for k in range(PHASE_SAMPLES))
+
+    def at_lead(self, lead_s: float):
+        """P(z⁻) from the state taken `lead_s` before the guard alone: one
+        phase of the tick grid against the touchdown."""
+
+        def step(z):
+            q_s, v_s, sl = self.lift(z)
+            return self._step(z, q_s, v_s, sl, lead_s)
+
+        return step
+
     # ---- one step ------------------------------------------------------------
     def __call__(self, z) -> np.ndarray:
         q_s, v_s, sl = self.lift(z)
@@ -361,7 +435,13 @@ class ClosedLoopMap:
         self._result = None
         self._samples = []
         self._simulator.Initialize()
-        status = self._simulator.AdvanceTo(self._max_time)
+        try:
+            status = self._simulator.AdvanceTo(self._max_time)
+        except RuntimeError as e:  # the contact solver gave up: a violent fall
+            if "failed to converge" not in str(e):
+                raise
+            why = str(e).split(". ")[0]
+            raise StabilityError(f"one step from z⁻ = {np.round(z, 4)} does not land: {why}")
         if self._result is None:
             why = status.message() or f"it stalls (not there after {self._max_time:.1f} s)"
             raise StabilityError(f"one step from z⁻ = {np.round(z, 4)} does not land: {why}")
@@ -472,9 +552,13 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
     (the same for the generator's surfaces at this step length), the closed
     loop's `closed_loop_jacobian` Φ (2 x 2, fine steps; coordinates [η₁
     kg·m²/s, Θ rad]) and `closed_loop_jacobian_coarse`,
-    `closed_loop_eigenvalues_abs` (largest first), their `uncertainty`,
-    `fixed_point` z⁻*, the finite-difference steps and the paper's figures.
-    Raises StabilityError where the loop has no periodic orbit or falls.
+    `closed_loop_eigenvalues_abs` (largest first), their `uncertainty`
+    (`step_size_spread` + `phase_spread`, the latter from the
+    `phase_eigenvalues_abs` of Φ at each of the `phase_leads_s`), whether
+    each is `resolved` (larger than its uncertainty) and
+    `eigenvalues_stated` (`stated_eigenvalue`), `fixed_point` z⁻*, the
+    finite-difference steps and the paper's figures. Raises StabilityError
+    where the loop has no periodic orbit or falls.
     """
     library = library or load_library(scenario.gait.library, scenario.robot)
     sl = scenario.gait.step_length_m
@@ -482,7 +566,9 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
     # From the library gait's η₁⁻ at the surfaces' guard.
     theta_guard, surface_delta2 = surface_guard(library, sl, scenario.plant.model, scenario.robot)
     start = np.array([gait.fixed_point[0], theta_guard])
-    analysis = analyse(ClosedLoopMap(scenario, library), start)
+    step_map = ClosedLoopMap(scenario, library)
+    phase_maps = [step_map.at_lead(lead) for lead in step_map.phase_leads_s]
+    analysis = analyse(step_map, start, phase_maps=phase_maps)
     plant = "rigid" if isinstance(scenario.station, Rigid) else "contact"
     log.debug(
         "%.3f m on the %s plant: |λ| %s in %d steps of the loop",
@@ -500,6 +586,16 @@ def gait_stability(scenario: Scenario, library=None) -> dict:
         "closed_loop_jacobian_coarse": analysis.coarse_jacobian.tolist(),
         "closed_loop_eigenvalues_abs": analysis.eigenvalues_abs.tolist(),
         "uncertainty": analysis.uncertainty.tolist(),
+        "step_size_spread": analysis.step_size_spread.tolist(),
+        "phase_spread": analysis.phase_spread.tolist(),
+        "phase_leads_s": list(step_map.phase_leads_s),
+        "phase_eigenvalues_abs": analysis.phase_eigenvalues_abs.tolist(),
+        "phases_discarded": analysis.phases_discarded,
+        "resolved": analysis.resolved.tolist(),
+        "eigenvalues_stated": [
+            stated_eigenvalue(lam, unc)
+            for lam, unc in zip(analysis.eigenvalues_abs, analysis.uncertainty)
+        ],
         "fixed_point": {
             "eta1_kgm2ps": float(analysis.fixed_point[0]),
             "theta_rad": float(analysis.fixed_point[1]),
@@ -530,29 +626,69 @@ def scenario_stability(scenario: Scenario, library=None) -> dict | None:
 
 
 def library_stability(scenario: Scenario, library=None, step_lengths=None, progress=False):
-    """`gait_stability` for each gait of the library (or the step lengths given)."""
+    """`gait_stability` for each gait of the library (or the step lengths
+    given), each with `analysed` True; a gait whose step fails (a fall, no
+    fixed point) is {"step_length_m", "analysed": False, "reason"} and the
+    others go on."""
     library = library or load_library(scenario.gait.library, scenario.robot)
     lengths = step_lengths or [g.step_length_m for g in library.gaits]
-    return [
-        gait_stability(for_gait(scenario, sl), library)
-        for sl in tqdm(lengths, desc="closed-loop Poincaré maps", unit="gait", disable=not progress)
-    ]
+    rows = []
+    for sl in tqdm(lengths, desc="closed-loop Poincaré maps", unit="gait", disable=not progress):
+        try:
+            rows.append({"analysed": True, **gait_stability(for_gait(scenario, sl), library)})
+        except StabilityError as e:
+            log.warning("%.3f m: no closed-loop Poincaré map: %s", sl, e)
+            rows.append({"step_length_m": float(sl), "analysed": False, "reason": str(e)})
+    return rows
+
+
+def _round_up(x: float, digits: int = 2) -> float:
+    """x > 0 rounded up to `digits` significant digits."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.ceil(x / scale - 1e-9) * scale
+
+
+def stated_eigenvalue(lam: float, uncertainty: float) -> str:
+    """|λ| as the method resolves it: "0.6291 ± 2.6e-03" (its uncertainty
+    to two digits, |λ| to the uncertainty's first digit), or "< 1.5e-04"
+    (|λ| + uncertainty, rounded up) where |λ| is not larger than its
+    uncertainty: below the resolution, not told apart from 0."""
+    if not np.isfinite(uncertainty):
+        return f"{lam:.4f} (uncertainty unknown)"
+    if uncertainty <= 0:
+        return f"{lam:.6g}"
+    if lam <= uncertainty:
+        return f"< {_round_up(lam + uncertainty):.1e}"
+    decimals = max(0, -math.floor(math.log10(uncertainty)))
+    text = f"{lam:.{decimals}f}" if lam >= 1e-3 else f"{lam:.1e}"
+    return f"{text} ± {_round_up(uncertainty):.1e}"
 
 
 def format_table(rows, robot=None) -> str:
     """The table `saurian stability` prints (the paper's figures beside the
-    paper's robot's)."""
+    paper's robot's); a gait whose step failed is marked with the reason."""
     lines = [
-        "step (m)  plant    HZD δ²  surfaces δ²  closed loop |λ₁|, |λ₂| (± FD)"
-        "               z⁻* [η₁ kg·m²/s, Θ rad]"
+        "step (m)  plant    HZD δ²  surfaces δ²  closed loop |λ₁|, |λ₂| (± step size + tick phase)"
+        "   z⁻* [η₁ kg·m²/s, Θ rad]"
     ]
     for r in rows:
-        lam, unc = r["closed_loop_eigenvalues_abs"], r["uncertainty"]
+        if not r.get("analysed", True):
+            lines.append(f"{r['step_length_m']:8.3f}  FAILS: {r['reason']}")
+            continue
         fp = r["fixed_point"]
+        stated = r.get("eigenvalues_stated") or [
+            stated_eigenvalue(lam, unc)
+            for lam, unc in zip(r["closed_loop_eigenvalues_abs"], r["uncertainty"])
+        ]
         lines.append(
             f"{r['step_length_m']:8.3f}  {r['plant']:7s}  {r['hzd_eigenvalue']:6.4f}  "
-            f"{r['surface_hzd_eigenvalue']:11.4f}  {lam[0]:.5f} ± {unc[0]:.1e}, "
-            f"{lam[1]:.1e} ± {unc[1]:.1e}   [{fp['eta1_kgm2ps']:.5f}, {fp['theta_rad']:.5f}]"
+            f"{r['surface_hzd_eigenvalue']:11.4f}  {', '.join(stated):42s}"
+            f"   [{fp['eta1_kgm2ps']:.5f}, {fp['theta_rad']:.5f}]"
+        )
+    failed = [r for r in rows if not r.get("analysed", True)]
+    if failed:
+        lines.append(
+            f"{len(failed)} of {len(rows)} gaits fail: their step falls or has no fixed point"
         )
     if load_robot(robot).file.is_the_papers:
         paper = ", ".join(map(str, PAPER_EIGENVALUES_ABS))

@@ -475,7 +475,43 @@ def walk(
         settling(step_records(arrays), scenario.gait.step_length_m, schedule) if schedule else None
     )
     metrics["stopped_by_user"] = bool(stop_reason) and MeshcatControls.STOPPED in stop_reason
+    metrics.update(stated_figures(arrays, metrics))
     return WalkResult(logs=arrays, metrics=metrics)
+
+
+# The steps a walk's settled speed leaves out: the first starts on the
+# library gait's orbit, not the closed loop's, and the second still carries
+# that start.
+TRANSIENT_STEPS = 2
+
+
+def settled_speed(arrays, skip: int = TRANSIENT_STEPS) -> tuple[float, int]:
+    """(the hip's mean forward speed (m/s) over the steps after the first
+    `skip`, from the `skip`-th exchange to the last; how many steps that is).
+    NaN and 0 without such a step."""
+    records = step_records(arrays)
+    if len(records) <= skip or skip < 1:
+        return float("nan"), 0
+    t0, t1 = records[skip - 1, 0], records[-1, 0]
+    x0, x1 = np.interp([t0, t1], arrays["t"], arrays["hip_xz"][:, 0])
+    return float((x1 - x0) / (t1 - t0)), len(records) - skip
+
+
+def stated_figures(arrays, metrics: dict) -> dict:
+    """The figures the summary states beside the means: the settled speed
+    (`settled_speed_mps` over `settled_steps`, the first TRANSIENT_STEPS left
+    out), the tracking error q - q_d per joint [h_l, h_r, k_l, k_r] in mrad
+    (RMS and max, after the first step, as `tracking_error_*_rad`) and
+    `command_wall_time_s` (None here: the command fills it in; `wall_time_s`
+    and `realtime_factor` are of the simulation loop alone)."""
+    speed, settled = settled_speed(arrays)
+    return {
+        "settled_speed_mps": speed,
+        "settled_steps": settled,
+        "tracking_error_rms_mrad": [1e3 * e for e in metrics["tracking_error_rms_rad"]],
+        "tracking_error_max_mrad": [1e3 * e for e in metrics["tracking_error_max_rad"]],
+        "command_wall_time_s": None,
+    }
 
 
 def _arrays(t, data, targets, steps: int) -> dict:
@@ -526,9 +562,14 @@ def write_outputs(result: WalkResult, output_dir: Path, scenario: Scenario | Non
     """metrics.json (strict JSON: NaN is null), log.npz and the plots (PNG)
     into output_dir; the plots draw the scenario's limits (or the nominal)."""
     output_dir.mkdir(parents=True, exist_ok=True)
-    (output_dir / "metrics.json").write_text(strict_json(result.metrics, indent=2) + "\n")
+    write_metrics(result, output_dir)
     np.savez_compressed(output_dir / "log.npz", **result.logs)
     walk_plots(result, output_dir, scenario)
+
+
+def write_metrics(result: WalkResult, output_dir: Path) -> None:
+    """metrics.json (strict JSON: NaN is null) into output_dir."""
+    (output_dir / "metrics.json").write_text(strict_json(result.metrics, indent=2) + "\n")
 
 
 def summary_line(m: dict, output: Path) -> str:
@@ -539,11 +580,12 @@ def summary_line(m: dict, output: Path) -> str:
         return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
 
     stability = m.get("closed_loop_stability") or {}
-    eigenvalues = (
-        ", ".join(f"{x:.3g}" for x in stability["closed_loop_eigenvalues_abs"])
-        if stability.get("analysed")
-        else "n/a"
-    )
+    eigenvalues = "n/a"
+    if stability.get("analysed"):  # as the method resolves them, where it says
+        eigenvalues = ", ".join(
+            stability.get("eigenvalues_stated")
+            or [f"{x:.3g}" for x in stability["closed_loop_eigenvalues_abs"]]
+        )
     changes = m.get("step_length_settling") or []
     settled = (
         "; step-length changes "
@@ -564,16 +606,34 @@ def summary_line(m: dict, output: Path) -> str:
         if theirs
         else ""
     )
+    settled_steps = m.get("settled_steps") or 0
+    speed = f"{m['mean_speed_mps']:.3f} m/s mean"
+    if settled_steps:
+        first = m["steps"] - settled_steps + 1
+        speed += f", {number('settled_speed_mps', '.3f')} over steps {first}-{m['steps']}"
+    rms, top = m.get("tracking_error_rms_mrad") or [], m.get("tracking_error_max_mrad") or []
+    tracking = (
+        "; tracking error [h_l, h_r, k_l, k_r] RMS "
+        + "/".join(f"{e:.2g}" for e in rms)
+        + ", max "
+        + "/".join(f"{e:.2g}" for e in top)
+        + " mrad"
+        if rms
+        else ""
+    )
+    command = m.get("command_wall_time_s")
+    timing = f"simulation {m['realtime_factor']:.1f}x real time ({m['wall_time_s']:.2f} s)" + (
+        f", command {command:.1f} s" if command is not None else ""
+    )
     return (
         f"{m['steps']} steps, {m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s "
-        f"({m['mean_speed_mps']:.3f} m/s, step {m['mean_step_length_m']:.3f} m); "
+        f"({speed}, step {m['mean_step_length_m']:.3f} m); "
         f"max |u| {m['max_abs_torque_Nm']:.2f} N·m "
         f"({number('max_abs_torque_after_first_step_Nm', '.2f')} after the first step), "
         f"min F_v {number('min_normal_force_N', '.1f')} N, "
         f"max |F_h/F_v| {number('max_friction_ratio', '.2f')}, "
         f"C_T {number('cost_of_transport', '.3f')}, closed-loop |λ(Φ)| {eigenvalues}{paper}"
-        f"{settled}; "
-        f"{m['realtime_factor']:.1f}x real time. Results in {output}/"
+        f"{tracking}{settled}; {timing}. Results in {output}/"
     )
 
 

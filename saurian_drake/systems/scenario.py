@@ -38,6 +38,7 @@ is refused in one line that says what to write instead.
 
 import copyreg
 import dataclasses
+import logging
 import math
 import re
 import typing
@@ -172,6 +173,9 @@ def robot_problem(name: str) -> str | None:
     return None
 
 
+log = logging.getLogger(__name__)
+
+
 # The controller's ticks a step at least: the generator, the detector and
 # the GPI each act once a tick. Measured on walk.yaml (8 steps): at 5 ms a
 # tick (83 ticks in the library's shortest step) the walk holds but its
@@ -192,6 +196,37 @@ def check_controller_period(period_s: float, library: str, robot=None) -> None:
             f"shortest step of the gait library {library!r} ({shortest:.3f} s): the "
             "controller acts once a tick and cannot track a step in fewer ticks",
         )
+
+
+def transition_timing(scenario) -> tuple[float, float]:
+    """(5·τ_sl, t_avg/2) in s: the paper's condition 5·τ_sl ≤ t_avg/2 (Sec.
+    5.3.1, after eq. 56) that sl_r settles within half a step, τ_sl the
+    scenario's `gait.trajectory.tau_sl_s` and t_avg the mean step duration
+    of its gait library's gaits."""
+    gaits = load_library(scenario.gait.library, scenario.robot).gaits
+    t_avg = sum(g.period_s for g in gaits) / len(gaits)
+    return 5.0 * scenario.gait.trajectory.tau_sl_s, t_avg / 2.0
+
+
+def warn_transition_timing(scenario, source: str) -> bool:
+    """Logs a warning naming `source` (the scenario's file) and both figures
+    where the scenario breaks 5·τ_sl ≤ t_avg/2 (`transition_timing`);
+    returns whether it does."""
+    five_tau, half_step = transition_timing(scenario)
+    if five_tau <= half_step:
+        return False
+    log.warning(
+        "%s: 5·τ_sl = %.3f s > t_avg/2 = %.3f s (gait.trajectory.tau_sl_s %g s, the mean step "
+        "of library %r %.3f s): against the paper's 5·τ_sl ≤ t_avg/2, sl_r settling within "
+        "half a step",
+        source,
+        five_tau,
+        half_step,
+        scenario.gait.trajectory.tau_sl_s,
+        scenario.gait.library,
+        2 * half_step,
+    )
+    return True
 
 
 def standing_hip_height_m(parameters: ModelParameters | None = None, robot=None) -> float:
@@ -622,8 +657,11 @@ def load_scenario(filename=None, *, data=None, schema=Scenario):
         if not names_drives and robot.can_map_path is not None:
             # The robot's CAN map, unless the station names its drives.
             result.station.drives = robot_drives(robot)
+    source = " with ".join(n for n, _ in sources)
     try:
         check_rules(result)
     except ScenarioError as e:
-        raise ScenarioError(f"{' with '.join(n for n, _ in sources)}: {e}") from None
+        raise ScenarioError(f"{source}: {e}") from None
+    if isinstance(result, Scenario):
+        warn_transition_timing(result, source or "<defaults>")
     return result
