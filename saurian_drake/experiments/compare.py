@@ -157,7 +157,7 @@ def _series(run: RunFolder) -> dict:
         "tracking_errors": logs["tracking_error"],
         "torques": logs["torques"],
         "hip_height": logs["hip_xz"][:, 1:2],
-        "torso_pitch": logs["q_T"][:, None],
+        "q_T": logs["q_T"][:, None],
     }
 
 
@@ -167,7 +167,7 @@ _QUANTITIES = (
     ("tracking_errors", "tracking error q − q_d", "rad", True),
     ("torques", "torque u", "N·m", True),
     ("hip_height", "hip height z_hip (boom)", "m", False),
-    ("torso_pitch", "torso pitch q_T", "rad", False),
+    ("q_T", "torso pitch q_T", "rad", False),
 )
 _JOINTS = ("h_l", "h_r", "k_l", "k_r")
 
