@@ -10,7 +10,7 @@ gait:
   step_length_m: 0.15
   initial_step_length_m: 0.15
   trajectory:
-    tau_sl_s: 0.05
+    tau_sl_s: 0.045
     k_tau_per_s: 5.0
   detector:
     # No foot sensors on the hardware branch: the exchange is found from

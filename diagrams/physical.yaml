@@ -51,7 +51,7 @@ gait:
   # 0.47-0.49 (seeds 0-3).
   library: paper
   trajectory:
-    tau_sl_s: 0.05
+    tau_sl_s: 0.035
     k_tau_per_s: 5.0
 controller:
   # The paper's roots (-40 to -75) times 0.3. Within the play the GPI's

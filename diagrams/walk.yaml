@@ -7,7 +7,7 @@ gait:
   step_length_m: 0.15
   initial_step_length_m: 0.15
   trajectory:
-    tau_sl_s: 0.05
+    tau_sl_s: 0.045
     k_tau_per_s: 5.0
 controller:
   roots: [-40, -50, -60, -65, -70, -75]

@@ -46,8 +46,11 @@ class TrajectoryConfig:
     """Parameters of the adaptive trajectory generator (s, 1/s, rad), under a
     scenario's `gait.trajectory`."""
 
-    # Time constant of the step-length transition (56) (s).
-    tau_sl_s: float = 0.05
+    # Time constant of the step-length transition (56) (s). The paper's
+    # condition 5·τ_sl ≤ t_avg/2 (Sec. 5.3.1; checked when a scenario loads)
+    # on Saurian's efficient gaits (mean step 0.478 s): its own 0.05 s breaks
+    # it by 5 %, 0.045 s meets it.
+    tau_sl_s: float = 0.045
     # Rate of the blend from the passive trend (65); it lasts 1/k_tau (s).
     # 5 (0.2 s, under half a step): B_z's second derivative at the exchange
     # is -6 k_tau² times the gap between the trend and the surfaces, a
