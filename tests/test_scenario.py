@@ -167,8 +167,8 @@ def test_rules_between_fields_hold_for_configs_made_in_python():
 
 def test_loading_warns_where_the_transition_breaks_the_papers_timing(caplog):
     """5·τ_sl ≤ t_avg/2 (Sec. 5.3.1) for the gait library's mean step: a
-    breach is named with its file and both figures, a scenario within it is
-    loaded quietly."""
+    breach is named with its file and both figures; every shipped scenario
+    meets it and loads quietly."""
     import logging
 
     from saurian_drake.gaits.library import load_library
@@ -179,8 +179,10 @@ def test_loading_warns_where_the_transition_breaks_the_papers_timing(caplog):
             r.getMessage() for r in caplog.records if r.name == "saurian_drake.systems.scenario"
         ]
 
-    with caplog.at_level(logging.WARNING):
-        paper = load_scenario(DIAGRAMS / "walk_paper.yaml")
+    with caplog.at_level(logging.WARNING):  # the paper's own τ_sl on its gaits
+        paper = load_scenario(
+            DIAGRAMS / "walk_paper.yaml", data="gait: {trajectory: {tau_sl_s: 0.05}}"
+        )
     steps = [g.period_s for g in load_library("paper").gaits]
     five_tau, half_step = transition_timing(paper)
     assert five_tau == pytest.approx(5 * paper.gait.trajectory.tau_sl_s)
@@ -188,11 +190,8 @@ def test_loading_warns_where_the_transition_breaks_the_papers_timing(caplog):
     (warning,) = warnings()
     assert "walk_paper.yaml" in warning
     assert f"{five_tau:.3f} s" in warning and f"{half_step:.3f} s" in warning
-    for path, data in [
-        (DIAGRAMS / "walk.yaml", "gait: {trajectory: {tau_sl_s: 0.045}}"),
-        (DIAGRAMS / "walk_paper.yaml", "gait: {trajectory: {tau_sl_s: 0.035}}"),
-        (DIAGRAMS / "rabbit" / "walk.yaml", None),
-    ]:
+    shipped = sorted(DIAGRAMS.glob("*.yaml")) + sorted((DIAGRAMS / "rabbit").glob("*.yaml"))
+    for path, data in [(path, None) for path in shipped]:
         caplog.clear()
         with caplog.at_level(logging.WARNING):
             within = load_scenario(path, data=data)
