@@ -24,15 +24,12 @@ gait:
     # kinematics (see hil_virtual_can.yaml).
     height_tolerance_m: 0.0001
 controller:
-  # Half the paper's roots. Real drives answer a command with the state at
-  # its arrival, so the measurement a command is computed from is a period
-  # older than in the simulation or the lockstep emulator (whose plant
-  # steps before it answers), and a busy machine adds another now and then.
-  # With the paper's roots this walk, simulated with a sensing delay of one
-  # period, walks (0.321 m/s, max |u| 4.48 N·m) but with two is at the
-  # limits (0.247 m/s, |u| at 5 N·m, |F_h/F_v| 0.61), and it fell in 1 of
-  # 10 real-time runs; with half of them it takes three (max |u| 3.61 N·m).
-  roots: [-20, -25, -30, -32.5, -35, -37.5]
+  # The paper's roots. Real drives answer a command with the state at its
+  # arrival, so the loop's delay is two periods here against one in the
+  # simulation (`saurian walk` on this file) or the lockstep emulator; the
+  # sampled GPI is designed for each station's own (`saurian poles` on
+  # this file), and so has the paper's roots as its poles on both.
+  roots: [-40, -50, -60, -65, -70, -75]
   period_s: 0.001
 # The robot over CAN; `plant` (the defaults here) is the robot its
 # emulator steps, and what `saurian walk` on this file simulates.

@@ -3,9 +3,10 @@
 # disturbances of the central bar"): walk.yaml's 0.15 m steps on drives of
 # the class the CAN interface speaks to (CubeMars AK80-9: MIT mode, ±18 N·m
 # peak, 9 N·m rated, 9:1 single-stage planetary, the same class as the MIT
-# Mini Cheetah actuator, 6:1), backlash included, with the controller and
-# the gaits set for backlashed drives (below: the paper's gaits, the GPI's
-# roots at 0.3 of the paper's, each torque reversal shaped).
+# Mini Cheetah actuator, 6:1), backlash included, links whose masses and
+# inertias are off the controller's model, with the controller and the gaits
+# set for backlashed drives (below: the paper's gaits, the GPI's roots at 0.3
+# of the paper's).
 # Pass: 20 steps at 0.15 m, no fall, the contact constraints (F_v > 0,
 # |F_h/F_v| ≤ 0.6, |u| ≤ 5 N·m). `saurian walk diagrams/physical.yaml`;
 # how much of each the controller takes: diagrams/campaigns/physical.yaml.
@@ -43,40 +44,36 @@ gait:
   step_length_m: 0.15
   initial_step_length_m: 0.15
   # The paper's gaits (0.42 m/s on the ideal robot), not walk.yaml's least
-  # effort ones: on those, with everything below, the stance foot still
-  # slides at the friction cone (|F_h/F_v| 0.60) in 1-4 samples of a 20-step
-  # walk, where the stance knee's torque reverses (about 0.16 s after an
-  # exchange, and just after touchdown), whatever the reversals' shaping
-  # (noise seeds 0-2); on the paper's gaits the walk keeps |F_h/F_v| at
-  # 0.47-0.49 (seeds 0-3).
+  # effort ones: on those, with everything below, the stance foot slides at
+  # the friction cone (|F_h/F_v| 0.60, 20 steps at 0.24 m/s); on the paper's
+  # the walk keeps |F_h/F_v| at 0.53-0.56 (noise seeds 0-2).
   library: paper
   trajectory:
     tau_sl_s: 0.035
     k_tau_per_s: 5.0
 controller:
-  # The paper's roots (-40 to -75) times 0.3. Within the play the GPI's
-  # loop (five integrators: the plant's two, the compensator's three net)
-  # is conditionally stable: the dead band lowers its gain, and at the
-  # paper's roots the torques chatter at 15-80 Hz between the limits (a
-  # few mrad of error is the whole 5 N·m at that bandwidth) and the walk
-  # falls; the GPI's stiffness goes with the roots squared, so at 0.3 the
-  # same play costs about a tenth of the torque. At 0.5 the stance foot
-  # slides (0.60).
+  # The paper's roots (-40 to -75) times 0.3; the sampled GPI is designed
+  # for this station's loop delay, 1.125 ms (a plant step and the bus's
+  # period; `saurian poles` on this file). The backlash is what limits them:
+  # within the play the GPI's loop (five integrators: the plant's two, the
+  # compensator's three net) is conditionally stable, the dead band lowers
+  # its gain and the torques chatter between the limits, and the GPI's
+  # stiffness goes with the roots squared. With the links off the model
+  # below (`saurian walk`, 20 steps; max |F_h/F_v|, the cone at 0.6):
+  # without backlash this robot walks at the paper's roots (0.41) and at
+  # 0.6 of them (0.29); with 3.5 mrad at 0.3 of them (0.53, 0.55, 0.56 for
+  # the noise's seeds 0-2), 0.35 (0.60), 0.4 (0.58), 0.5 and 0.6 (0.62).
   roots: [-12.0, -15.0, -18.0, -19.5, -21.0, -22.5]
   period_s: 0.001
-  # Each reversal of a joint's command is held at most 0.2 N·m for 20 ms,
-  # about the time that torque takes to carry the rotor (with the drive
-  # loop's inertia, 0.0122 kg·m²) across the 3.5 mrad play,
-  # sqrt(2·b·J/τ) = 21 ms: the rotor then meets the other flank softly.
-  # Without it the walk below keeps |F_h/F_v| at 0.53-0.57 (seeds 0-2).
-  reversal_torque_Nm: 0.2
-  reversal_dwell_s: 0.02
+  # No shaping of torque reversals (`reversal_torque_Nm`): at 0.2 N·m for
+  # 20 ms, the time that torque takes to carry the rotor across the play,
+  # it raises |F_h/F_v| to 0.58 on this walk.
   # The drives close their own rate loop (the MIT command's kd, at the
   # top of the AK80-9's kd field, 5 N·m·s/rad): each applies the GPI's
   # torque at the state the controller measured and resists any departure
   # from that rate within the period, at every plant step. Without it the
-  # stance foot slips on the compliant drive below (|F_h/F_v| 0.607 even
-  # at a series damping of 4 N·m·s/rad).
+  # stance foot slides on the compliant, backlashed drive below (|F_h/F_v|
+  # 0.61) and the walk falls at its 9th step.
   drive_damping_Nms_per_rad: 5.0
   # The controller's model knows its drives: their reflected inertia
   # (81 × 5.79e-5 kg·m², the datasheet's) and what the drive loop adds,
@@ -91,6 +88,16 @@ plant_config:
   # the drives' own loop also runs at 8 kHz (real drives run it faster).
   time_step: 0.000125
 plant:
+  # Parameter uncertainty (Sec. 6.5): the links as built against the
+  # controller's model (which stays nominal, `controller.internal_model`),
+  # assumed: the torso 10 % heavier and 20 % more inertia (its electronics
+  # and cables), the thighs 5 % lighter and 10 % less, the shins 5 %
+  # heavier and 15 % more (the knee drives' housings). How far each part
+  # may be off, alone on the nominal walk: diagrams/campaigns/physical.yaml.
+  model:
+    torso: {mass: 1.1, inertia: 1.2}
+    thigh: {mass: 0.95, inertia: 0.9}
+    shin: {mass: 1.05, inertia: 1.15}
   actuators:
     rotor_inertia_kg_m2: 5.79e-5
     gear_ratio: 9.0
@@ -101,8 +108,8 @@ plant:
     damping_Nms_per_rad: 3.0
     # Backlash (0.2°, 3.5 mrad) is what this drive class has. The paper's
     # controller on walk.yaml's gaits takes 0.56 mrad of it with the drive
-    # loop (0.25 without; the campaign's table); this one takes 3.5 (not
-    # 5: at 5 mrad the stance foot slides, 0.60).
+    # loop (0.25 without; the campaign's table); this one takes 3.5, and how
+    # much more: diagrams/campaigns/backlash.yaml.
     backlash_rad: 0.0035
     sensing:
       quantize_encoders: true

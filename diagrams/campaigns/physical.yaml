@@ -61,6 +61,38 @@ bisections:
     start: 0.0
     limit: 10.0
     tolerance: 0.05
+# Parameter uncertainty (Sec. 6.5): one part's mass and rotational inertia
+# off the controller's model, which stays nominal (both legs alike).
+  - label: "torso mass and inertia, off the model (scale)"
+    fields: [plant.model.torso.mass, plant.model.torso.inertia]
+    start: 1.0
+    limit: 4.0
+    tolerance: 0.05
+  - label: "torso mass and inertia, off the model, down (scale)"
+    fields: [plant.model.torso.mass, plant.model.torso.inertia]
+    start: 1.0
+    limit: 0.1
+    tolerance: 0.05
+  - label: "thigh mass and inertia, off the model (scale)"
+    fields: [plant.model.thigh.mass, plant.model.thigh.inertia]
+    start: 1.0
+    limit: 4.0
+    tolerance: 0.05
+  - label: "thigh mass and inertia, off the model, down (scale)"
+    fields: [plant.model.thigh.mass, plant.model.thigh.inertia]
+    start: 1.0
+    limit: 0.1
+    tolerance: 0.05
+  - label: "shin mass and inertia, off the model (scale)"
+    fields: [plant.model.shin.mass, plant.model.shin.inertia]
+    start: 1.0
+    limit: 4.0
+    tolerance: 0.05
+  - label: "shin mass and inertia, off the model, down (scale)"
+    fields: [plant.model.shin.mass, plant.model.shin.inertia]
+    start: 1.0
+    limit: 0.1
+    tolerance: 0.05
 # A stiff drive (20000 N·m/rad, the class of precision planetaries of
 # 80 mm) rings at about 510 Hz, which the plant resolves only at a finer
 # step (0.125 ms; the walk itself is unchanged there): how little series
