@@ -207,7 +207,7 @@ def test_a_drive_answering_late_every_tick_is_a_fault_that_names_it(tmp_path):
     result, session, emulator = run_hil(scenario, tmp_path)
     assert re.fullmatch(
         r"drive k_r \(id 4, bus 1\): answers late, 4 replies in a row after their tick's "
-        r"10 ms reply deadline \(at most 3; the last \d\.\d ms after it\).*",
+        r"10 ms reply deadline \(at most 3; the last \d+\.\d ms after it\).*",
         session.fault,
     ), session.fault
     # Three ticks of late replies pass; the fourth stops (a tick or two of

@@ -313,15 +313,17 @@ def loop_delay_s(scenario: "Scenario") -> float:
     one plant step (`plant_config.time_step`, at most the period); the rigid
     model's continuous integration takes the new command at once; a sensing
     delay adds its periods. On CAN hardware the command goes out at the tick
-    after the one that computed it, from the replies of the tick before:
-    two periods, as real drives answer with the state at a command's arrival;
-    one in lockstep (`realtime_rate: 0`), where the emulator steps its plant
-    with a command before it answers.
+    after the one that computed it, from the replies of the tick before, and
+    real drives answer with the state at a command's arrival: a period more
+    than the simulation of the scenario's `plant` (two periods for the
+    default plant). In lockstep (`realtime_rate: 0`) the emulator steps that
+    plant with a command before it answers: the simulation's delay.
     """
     period = scenario.controller.period_s
     world = scenario.station
     if isinstance(world, CanHardware):
-        return period if world.realtime_rate == 0 else 2.0 * period
+        simulated = loop_delay_s(scenario.simulated())
+        return simulated if world.realtime_rate == 0 else period + simulated
     sensing = scenario.plant.actuators.sensing.delay_periods * period
     if isinstance(world, Rigid):
         return sensing

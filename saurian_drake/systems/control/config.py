@@ -38,8 +38,8 @@ class ControllerConfig:
     )
     # How long after its measurement a command starts to act (s), which the
     # sampled design compensates; unset: the station's (one plant step in
-    # simulation, plus the sensing's delay; on CAN hardware two periods, one
-    # in lockstep with the emulator). Less than `gpi.HELD` (8) periods.
+    # simulation, plus the sensing's delay; on CAN hardware a period more,
+    # but in lockstep with the emulator). Less than `gpi.HELD` (8) periods.
     loop_delay_s: typing.Optional[float] = None
     # Torque saturation of every joint (N·m), eq. (52); the robot file's
     # torque_limit_Nm unless set.
