@@ -1,6 +1,7 @@
 """`saurian hardware` (walk the robot over CAN) and `saurian emulate`."""
 
 import logging
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -15,6 +16,7 @@ from saurian_drake.experiments.hardware_run import (
 from saurian_drake.systems.hardware import inline
 from saurian_drake.systems.hardware.budget import bus_loads, overloaded
 from saurian_drake.systems.hardware.config import check_hardware
+from saurian_drake.systems.hardware.interface import STOPPED_FROM_PAGE
 from saurian_drake.systems.hardware.signals import Interrupted
 from saurian_drake.systems.hardware.transport import CanFault
 from saurian_drake.systems.scenario import load_scenario
@@ -64,7 +66,7 @@ def _us(value: float | None) -> str:
 
 def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
     """The run; every way it ends is one line on stderr and an exit code."""
-    run = HardwareRun(scenario, output, emulate=args.emulate)
+    run = HardwareRun(scenario, output, emulate=args.emulate, meshcat=args.meshcat)
     try:
         result = run.walk(steps=args.steps)
     except Interrupted as e:
@@ -121,6 +123,8 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         log.error("the emulated plant had stopped: %s", run.emulator.plant_failure)
     if fault:
         print(f"saurian hardware: safe stop: {fault}", file=sys.stderr)
+    if run.stopped_from_page:  # a person's stop, as Ctrl-C is
+        return 128 + signal.SIGINT
     return 1 if fault or m["fell"] else 0
 
 
@@ -191,6 +195,14 @@ def register(subparsers) -> None:
         "in this process on the virtual interface, in a process of its own on "
         "saurian_loopback buses (the whole robot over CAN without hardware); free "
         "running on its own wall clock in real time, in lockstep at realtime_rate 0",
+    )
+    hardware.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the run live in Meshcat (localhost; the URL is logged): the measured "
+        "robot, each joint's commanded torque against the limit, the steps taken, and a "
+        f"Stop button that is a safe stop (reason '{STOPPED_FROM_PAGE}', exit code 130, "
+        "as for Ctrl-C); drawn by a process of its own",
     )
     hardware.set_defaults(func=_run_hardware)
 

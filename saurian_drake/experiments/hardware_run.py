@@ -4,8 +4,10 @@ What `saurian hardware` and `saurian emulate` run: `HardwareRun` walks the
 unchanged controller on the CAN branch of the station inside a hardware
 session (with the emulated drives and boom node if asked), then records the
 loop's timing, the safe stop and the capture into the walk's metrics and
-outputs; `emulate` answers on a scenario's buses as the robot until a
-duration or Ctrl-C; `plan_lines` says what a run would do.
+outputs (with `meshcat`, the live view of `experiments.live_view` watches
+it, and its Stop button is a safe stop); `emulate` answers on a scenario's
+buses as the robot until a duration or Ctrl-C; `plan_lines` says what a
+run would do.
 """
 
 import contextlib
@@ -17,12 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from saurian_drake.errors import SaurianError, ScenarioError
+from saurian_drake.experiments.live_view import LiveView
 from saurian_drake.experiments.walk import WalkResult, walk, write_outputs
 from saurian_drake.systems.emulator.robot import CanRobotEmulator, EmulatorProcess
 from saurian_drake.systems.hardware import inline, loopback
 from saurian_drake.systems.hardware.budget import bus_loads
 from saurian_drake.systems.hardware.capture import command_intervals
 from saurian_drake.systems.hardware.config import JOINTS, bus_of, check_hardware, drive_of
+from saurian_drake.systems.hardware.interface import STOPPED_FROM_PAGE
 from saurian_drake.systems.hardware.signals import Interrupted, last_scope_signal
 from saurian_drake.systems.hardware.station import hardware_session
 from saurian_drake.systems.hardware.timing import us_stats
@@ -97,16 +101,22 @@ class HardwareRun:
     `walk` runs it inside a hardware session (every way it ends is the safe
     stop), with the emulated robot on the scenario's buses if `emulate`:
     in a process of its own on saurian_loopback buses, in this one otherwise.
-    `session` and `emulator` are kept as they start, so that the reason of a
-    safe stop (`fault`) is known however the walk ended.
+    With `meshcat` a live view (`experiments.live_view.LiveView`, a process
+    of its own) shows the run from before the drives start until after
+    their stop; its Stop button is the safe stop with the reason
+    `STOPPED_FROM_PAGE` (`stopped_from_page`).
+    `session`, `emulator` and `view` are kept as they start, so that the
+    reason of a safe stop (`fault`) is known however the walk ended.
     """
 
-    def __init__(self, scenario, output: Path, *, emulate: bool = False):
+    def __init__(self, scenario, output: Path, *, emulate: bool = False, meshcat: bool = False):
         self.scenario = scenario
         self.output = output
         self.emulate = emulate
+        self.meshcat = meshcat
         self.session = None
         self.emulator = None
+        self.view: LiveView | None = None
 
     @property
     def fault(self) -> str | None:
@@ -118,10 +128,17 @@ class HardwareRun:
         """The bus capture the session wrote, if any."""
         return next((t.capture_path for t in self.session.transports if t.capture_path), None)
 
+    @property
+    def stopped_from_page(self) -> bool:
+        """Whether the live view's Stop button ended the run."""
+        return self.fault == STOPPED_FROM_PAGE
+
     def walk(self, steps: int | None = None) -> WalkResult:
         """The walk; a signal that ended it is raised as its Interrupted."""
         try:
             with contextlib.ExitStack() as stack:
+                if self.meshcat:  # up first, down last: it shows the start and the stop
+                    self.view = stack.enter_context(LiveView(self.scenario))
                 if self.emulate:
                     # Buses between processes: the emulator gets a process of its own
                     # (on inline buses it answers in this one, its plant in its own).
@@ -131,7 +148,11 @@ class HardwareRun:
                     self.emulator = stack.enter_context(
                         (EmulatorProcess if between else CanRobotEmulator)(self.scenario)
                     )
-                self.session = stack.enter_context(hardware_session(self.output))
+                self.session = stack.enter_context(
+                    hardware_session(
+                        self.output, snapshot=self.view.snapshot if self.view else None
+                    )
+                )
                 # Paced by the interface's own schedule, not by the simulator.
                 return walk(scenario=self.scenario, steps=steps)
         except (SaurianError, Interrupted):
@@ -166,9 +187,29 @@ class HardwareRun:
             # then report a robot frozen, and the watchdog stops the run).
             "emulator_plant_failure": self.emulator.plant_failure if self.emulator else None,
         }
+        if self.view is not None:
+            result.metrics["hardware"].update(live_view_metrics(self.view.summary, stop))
+            result.metrics["stopped_by_user"] = self.stopped_from_page
         write_outputs(result, self.output)
         timing.plot(self.output / "tick_times.png")
         np.savez_compressed(self.output / "tick_times.npz", **timing.arrays())
+
+
+def live_view_metrics(summary, stop) -> dict:
+    """metrics.json's `hardware.viewer_fps` and `hardware.live_view`: the
+    viewer's frame rate and frames, the ticks it saw and missed, the steps it
+    counted and, after a click on Stop, the times from the click (as the
+    viewer saw it) to the stop's start and to its last exit frame (ms)."""
+    clicked = summary.stop_clicked_at if summary else None
+
+    def after_click(at):
+        return (at - clicked) * 1e3 if clicked is not None and at is not None else None
+
+    view = dataclasses.asdict(summary) if summary else {}
+    view.pop("viewer_fps", None)
+    view["click_to_stop_ms"] = after_click(stop.began_at if stop else None)
+    view["click_to_last_exit_ms"] = after_click(stop.last_exit_at if stop else None)
+    return {"viewer_fps": summary.viewer_fps if summary else None, "live_view": view}
 
 
 def capture_periods(capture: Path | None, scenario) -> dict | None:

@@ -24,6 +24,9 @@ from saurian_drake.systems.hardware.transport import CanFault, CanTransport
 
 log = logging.getLogger(__name__)
 
+# The safe stop's reason when the live view's Stop button asked for it.
+STOPPED_FROM_PAGE = "stopped from the page"
+
 # Layout of the bookkeeping state. Wall clock (time.monotonic): when each
 # drive's reply last arrived, when the boom's frame last arrived, when its
 # content last changed. Tick clock: when the boom frame the rates use came.
@@ -95,10 +98,16 @@ class CanHardwareInterface(LeafSystem):
         drive_damping_Nms_per_rad: float = 0.0,
         fall_limits=None,
         terrain_segments=None,
+        snapshot=None,
     ):
         """`fall_limits` (a `model.falls.FallLimits`; None: no fall check) and
-        `terrain_segments` ([x0, z0, x1, z1] rows, m) say what a fall is."""
+        `terrain_segments` ([x0, z0, x1, z1] rows, m) say what a fall is.
+        With a `snapshot` (a `hardware.snapshot.LiveSnapshot`) each tick
+        first polls its stop flag (set: the safe stop, reason
+        `STOPPED_FROM_PAGE`) and, after the tick, writes its record there;
+        without one the tick is exactly the plain one."""
         super().__init__()
+        self._snapshot = snapshot
         self._fall = None
         if fall_limits is not None:
             self._fall = (
@@ -139,7 +148,9 @@ class CanHardwareInterface(LeafSystem):
         self.DeclareStateOutputPort("measured_state", self._measured)
         self.DeclareInitializationDiscreteUpdateEvent(self._start)
         self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=period_s, offset_sec=0.0, update=self._tick
+            period_sec=period_s,
+            offset_sec=0.0,
+            update=self._tick if snapshot is None else self._watched_tick,
         )
 
     def stop(self, reason: str | None = None) -> None:
@@ -247,6 +258,19 @@ class CanHardwareInterface(LeafSystem):
         discrete_state.set_value(self._measured, measured)
         discrete_state.set_value(self._book, book)
         return EventStatus.Succeeded()
+
+    def _watched_tick(self, context, discrete_state):
+        """The tick with a viewer: its Stop first, then the tick, then its record."""
+        snapshot = self._snapshot
+        if snapshot.stop_requested():
+            return self._stop(STOPPED_FROM_PAGE)
+        status = self._tick(context, discrete_state)
+        snapshot.write(
+            context.get_time(),
+            discrete_state.get_value(self._measured),
+            self._actuation.Eval(context),
+        )
+        return status
 
     def _stop(self, reason: str):
         self._transport.safe_stop(reason)

@@ -56,9 +56,11 @@ _SESSION = contextvars.ContextVar("saurian_hardware_session", default=None)
 class HardwareSession:
     """The transports of the CAN stations built during one run."""
 
-    def __init__(self, stack: contextlib.ExitStack, capture_dir: Path | None):
+    def __init__(self, stack: contextlib.ExitStack, capture_dir: Path | None, snapshot=None):
         self._stack = stack
         self.capture_dir = capture_dir
+        # Where the stations' ticks go for a live view (None: no view).
+        self.snapshot = snapshot
         self.transports: list[CanTransport] = []
         self.interfaces: list[CanHardwareInterface] = []
 
@@ -108,13 +110,17 @@ def queued_logging():
 
 
 @contextlib.contextmanager
-def hardware_session(capture_dir: Path | None = None):
-    """The scope of a run on hardware (see the module docstring); yields it."""
+def hardware_session(capture_dir: Path | None = None, snapshot=None):
+    """The scope of a run on hardware (see the module docstring); yields it.
+
+    With a `snapshot` (a `hardware.snapshot.LiveSnapshot`) the stations
+    built in the session write their ticks there and obey its stop flag.
+    """
     with contextlib.ExitStack() as stack:
         stack.callback(gc.unfreeze)
         stack.enter_context(raise_on_signals())
         stack.enter_context(queued_logging())
-        session = HardwareSession(stack, capture_dir)
+        session = HardwareSession(stack, capture_dir, snapshot)
         # After the buses' stop and close (an exit stack unwinds backwards).
         stack.callback(lambda: [i.release_loop() for i in session.interfaces])
         token = _SESSION.set(session)
@@ -152,6 +158,7 @@ def MakeCanHardwareStation(scenario, meshcat: Meshcat | None = None):
             # Checked every tick: a fall stops the drives within the tick.
             fall_limits=scenario.fall,
             terrain_segments=make_profile(scenario.terrain).segments,
+            snapshot=session.snapshot if session is not None else None,
         ),
     )
     if session is not None:
