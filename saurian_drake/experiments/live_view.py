@@ -63,7 +63,7 @@ _START_S = 120.0
 _END_S = 10.0
 
 STOP = "stop"
-STEPS = "steps taken (read-out)"
+STEPS = "steps taken"
 
 __all__ = ["FRAME_RATE_HZ", "STOP", "STEPS", "STOPPED_FROM_PAGE", "LiveView", "StepCounter"]
 
@@ -88,6 +88,8 @@ class StepCounter:
         fill_record(self._detector[0], scenario.gait.detector)
         self._no_forces = np.full(4, np.nan)
         self.steps = 0
+        # The controller's tick-clock time of each exchange (s).
+        self.exchanges: list[float] = []
         self.stance = 0
         self._t_last = 0.0
         self._first = True
@@ -108,6 +110,7 @@ class StepCounter:
                 self.stance = 1 - self.stance
                 self._t_last = t
                 self.steps += 1
+                self.exchanges.append(t)
         return self.steps
 
 
@@ -142,8 +145,10 @@ class HardwarePage:
 
     def _bars(self, leg: float) -> None:
         """Four bars above the robot: [h_l, h_r, k_l, k_r], full width = the limit."""
-        self._half_width = 0.6 * leg
-        self._bar_z = [1.85 * leg - i * 0.07 * leg for i in range(4)]
+        # Top left of the side view, clear of the torso (it leans forward).
+        self._half_width = 0.42 * leg
+        self._bar_x = -0.85 * leg
+        self._bar_z = [1.9 * leg - i * 0.07 * leg for i in range(4)]
         self._bar_height = 0.05 * leg
         left, right = Rgba(0.85, 0.35, 0.2, 1), Rgba(0.3, 0.7, 0.3, 1)
         for i, joint in enumerate(JOINTS):
@@ -153,7 +158,7 @@ class HardwarePage:
                 Box(2 * self._half_width, 0.001, self._bar_height),
                 Rgba(0.5, 0.5, 0.5, 0.25),
             )
-            self._meshcat.SetTransform(frame, RigidTransform([0.0, 0.0, self._bar_z[i]]))
+            self._meshcat.SetTransform(frame, RigidTransform([self._bar_x, 0.0, self._bar_z[i]]))
             # A unit box, stretched to the torque each frame.
             color = left if i % 2 == 0 else right
             self._meshcat.SetObject(
@@ -163,7 +168,8 @@ class HardwarePage:
             "/torques/zero", Box(0.004, 0.003, 4 * 0.07 * leg), Rgba(0.2, 0.2, 0.2, 1)
         )
         self._meshcat.SetTransform(
-            "/torques/zero", RigidTransform([0.0, 0.0, self._bar_z[0] - 1.5 * 0.07 * leg])
+            "/torques/zero",
+            RigidTransform([self._bar_x, 0.0, self._bar_z[0] - 1.5 * 0.07 * leg]),
         )
 
     def draw(self, record: np.ndarray, steps: int) -> None:
@@ -178,7 +184,7 @@ class HardwarePage:
             length = max(abs(share) * self._half_width, 1e-4)
             X = np.eye(4)
             X[0, 0] = length
-            X[0, 3] = 0.5 * length * np.sign(share)
+            X[0, 3] = self._bar_x + 0.5 * length * np.sign(share)
             X[2, 3] = self._bar_z[i]
             self._meshcat.SetTransform(f"/torques/{joint}/bar", X)
         self._meshcat.SetSliderValue(STEPS, steps)
