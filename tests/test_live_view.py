@@ -183,7 +183,7 @@ def test_the_page_draws_the_robot_and_its_stop_ends_the_run(tmp_path):
             page.wait_for_timeout(2500)
             page.screenshot(path=str(tmp_path / "walking.png"))
             page.get_by_text("Open Controls").click()
-            readout = page.locator(".lil-controller", has_text=STEPS).locator("input").first
+            readout = page.locator("li.cr", has_text=STEPS).locator("input").first
             seen_steps = float(readout.input_value())
             page.get_by_text(STOP, exact=True).click()
             out = run.communicate(timeout=120)[0]
