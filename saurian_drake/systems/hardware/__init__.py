@@ -10,7 +10,9 @@
 - `loopback`: buses between two processes of this machine (UDP, 127.0.0.1);
 - `inline`: buses whose robot end answers in the host's process, at once;
 - `station`: `MakeCanHardwareStation` and `hardware_session`;
-- `budget`: the bus load of a configuration.
+- `budget`: the bus load of a configuration;
+- `snapshot`: the loop's ticks in shared memory, and the stop flag, for a
+  live view in another process (`saurian_drake.experiments.live_view`).
 
 The robot's far end, for runs without one, is `saurian_drake.systems.emulator`;
 the commands are `saurian_drake.cli.hardware`.

@@ -25,6 +25,9 @@ collection of the ~200,000 objects of Drake, numpy and the diagram takes
 about 65 ms: many periods, and beyond a reply deadline even in lockstep)
 and, in real time, puts the loop's thread where `hardware.scheduling` says
 (`hardware.scheduling`: SCHED_FIFO, CPUs); the session's end undoes both.
+A session given a `hardware.snapshot.LiveSnapshot` hands it to its
+stations: each tick then obeys its stop flag and writes its record there
+(the live view, `saurian_drake.experiments.live_view`).
 """
 
 import contextlib
