@@ -193,8 +193,9 @@ class HardwarePage:
         return self._meshcat.GetButtonClicks(STOP) > 0
 
 
-def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float) -> None:
-    """The viewer's process: draws the run until it ends, then reports."""
+def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float, parent: int) -> None:
+    """The viewer's process: draws the run until it ends (or its process
+    `parent` is gone, even killed outright), then reports."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run ends it, after its stop
     os.nice(_NICE)
     try:
@@ -209,15 +210,13 @@ def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float) -> None
     frame_s = 1.0 / frame_rate_Hz
     seen, lost, frames = 0, 0, []
     clicked_at = None
-    latest = None
     next_frame = time.monotonic()
-    while not snapshot.ended:
+    while not snapshot.ended and os.getppid() == parent:
         seen, records, missed = snapshot.read_new(seen)
         lost += missed
         if len(records):
             counter.add(records)
-            latest = records[-1]
-            page.draw(latest, counter.steps)
+            page.draw(records[-1], counter.steps)
             frames.append(time.monotonic())
         next_frame += frame_s
         # Between frames: the Stop button, every _POLL_S.
@@ -233,6 +232,9 @@ def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float) -> None
     if len(records):
         page.draw(records[-1], counter.steps)
     span = frames[-1] - frames[0] if len(frames) > 1 else 0.0
+    if os.getppid() != parent:  # nobody to report to
+        snapshot.close()
+        return
     connection.send(
         (
             "summary",
@@ -247,7 +249,10 @@ def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float) -> None
         )
     )
     snapshot.close()
-    connection.recv()  # the page stays up until the run lets it go
+    try:
+        connection.recv()  # the page stays up until the run lets it go
+    except (EOFError, OSError):
+        pass  # the run is gone
 
 
 @dataclasses.dataclass
@@ -285,7 +290,7 @@ class LiveView:
         self._connection, child = context.Pipe()
         self._process = context.Process(
             target=_serve,
-            args=(child, self.snapshot.name, *self._arguments),
+            args=(child, self.snapshot.name, *self._arguments, os.getpid()),
             name="saurian-live-view",
             daemon=True,
         )
