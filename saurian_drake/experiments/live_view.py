@@ -4,7 +4,8 @@
 loop's `hardware.snapshot.LiveSnapshot` and starts the viewer, a process of
 its own (spawned): the loop's only cost is the snapshot's write and the
 stop flag's poll in each tick, and the page is drawn by another interpreter,
-niced below the loop. The viewer owns the Meshcat server (localhost only,
+niced below the loop and, in real time, off the loop's CPUs
+(`hardware.scheduling.cpus`) if others are left. The viewer owns the Meshcat server (localhost only,
 `visualization.make_meshcat`) and, `FRAME_RATE_HZ` times a second, draws
 
 - the robot as measured (the boom's hip travel, height and pitch, the
@@ -198,6 +199,12 @@ def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float, parent:
     `parent` is gone, even killed outright), then reports."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run ends it, after its stop
     os.nice(_NICE)
+    # Off the loop's own CPUs, if it has some and others are left.
+    config = scenario.hardware
+    if config.realtime_rate > 0 and config.scheduling.cpus:
+        others = set(os.sched_getaffinity(0)) - set(config.scheduling.cpus)
+        if others:
+            os.sched_setaffinity(0, others)
     try:
         meshcat = make_meshcat(announce=False)
         page = HardwarePage(meshcat, scenario)
