@@ -91,9 +91,18 @@ def test_replay_of_a_walk_folder_by_default_into_it(walk_folder, tmp_path, caplo
     shutil.copytree(walk_folder, run)
     assert main(["replay", str(run)]) == 0
     assert (run / "replay.html").is_file()
-    # A walk's folder has no run record: the default robot, and it says so.
+    # A folder without a run record (the walk's outputs alone): the default
+    # robot, and it says so.
     assert "no run.json" in caplog.text
     assert main(["replay", str(run), "--scenario", str(DEFAULT_SCENARIO)]) == 0
+
+
+def test_saurian_walk_records_its_robot_and_terrain(tmp_path):
+    out = tmp_path / "walk"
+    args = ["walk", str(DIAGRAMS / "rabbit" / "walk.yaml"), "--steps", "1", "--no-stability"]
+    assert main([*args, "--output", str(out)]) == 0
+    record = json.loads((out / RUN_RECORD).read_text())
+    assert record["kind"] == "walk" and record["robot"] == "rabbit"
 
 
 def test_a_bad_record_is_refused_before_the_run(tmp_path, capsys):

@@ -34,7 +34,7 @@ def register(subparsers) -> None:
             "--output folder) back from its log: the measured states at every "
             "controller sample, drawn as `saurian walk --record` draws a walk, into "
             "a standalone page that plays offline. The robot and terrain are the "
-            "run's run.json (a hardware run writes it), the --scenario's, or else "
+            "run's run.json (every run writes it), the --scenario's, or else "
             "the default robot on level ground. A folder that is not a run is "
             "refused in one line (exit 2)."
         ),
@@ -53,6 +53,6 @@ def register(subparsers) -> None:
         metavar="FILE.yaml",
         default=None,
         help="the run's scenario, for its robot and terrain (default: the run's "
-        "run.json; a walk's folder has none)",
+        "run.json)",
     )
     parser.set_defaults(func=_run)

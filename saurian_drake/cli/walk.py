@@ -8,6 +8,7 @@ import psutil
 from saurian_drake.cli.arguments import non_negative_float, positive_int
 from saurian_drake.errors import SaurianError, ScenarioError
 from saurian_drake.experiments.outputs import check_output_file, check_output_folder, staged_folder
+from saurian_drake.experiments.runs import write_run_record
 from saurian_drake.experiments.stability import scenario_stability
 from saurian_drake.experiments.walk import (
     DEFAULT_SCENARIO,
@@ -85,6 +86,7 @@ def _run(args) -> int:
     result.metrics["closed_loop_stability"] = scenario_stability(scenario) if analysed else None
     with staged_folder(output, OUTPUT_FILES) as staging:
         write_outputs(result, staging, scenario)
+        write_run_record(staging, scenario, kind="walk")
         if args.screenshots:
             write_screenshots(meshcat, record, staging)
         # The whole command's wall time, beside the simulation loop's.

@@ -53,7 +53,7 @@ def replay_scene(run: RunFolder, scenario=None) -> tuple[str | None, np.ndarray]
             segments = make_profile(Flat()).segments
         return run.robot, segments
     log.warning(
-        "%s has no run.json (a walk's folder): drawing the default robot on level "
+        "%s has no run.json: drawing the default robot on level "
         "ground (name the run's scenario with --scenario to draw its own)",
         run.path,
     )

@@ -2,8 +2,8 @@
 
 A run folder is what `saurian walk` or `saurian hardware` writes: `log.npz`
 (the walk's logs, one row per controller sample, `walk.WalkResult.logs`) and
-`metrics.json`. A hardware run also writes `run.json` (`write_run_record`,
-after the run): the robot and the terrain it walked, which the log alone does
+`metrics.json`. Each also writes `run.json` (`write_run_record`, after the
+run): the robot and the terrain it walked, which the log alone does
 not name and a replay draws. `load_run` reads a folder and raises
 NotARunError, naming the folder and what is missing, for one that is none.
 """
