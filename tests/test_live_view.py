@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from saurian_drake.experiments.browser import browser_page
-from saurian_drake.experiments.live_view import STEPS, STOP, StepCounter
+from saurian_drake.experiments.live_view import SETTLE_S, STEPS, STOP, StepCounter
 from saurian_drake.experiments.walk import walk
 from saurian_drake.systems.emulator.robot import CanRobotEmulator
 from saurian_drake.systems.hardware.config import JOINTS, drive_of
@@ -180,7 +180,7 @@ def test_the_page_draws_the_robot_and_its_stop_ends_the_run(tmp_path):
         rest = threading.Thread(target=lambda: err.extend(run.stderr), daemon=True)
         rest.start()
         with browser_page(found.group(1)) as (page, errors):
-            page.wait_for_timeout(2500)
+            page.wait_for_timeout(1000 * SETTLE_S + 2500)  # the run starts SETTLE_S after
             page.screenshot(path=str(tmp_path / "walking.png"))
             page.get_by_text("Open Controls").click()
             readout = page.locator("li.cr", has_text=STEPS).locator("input").first

@@ -19,7 +19,11 @@ niced below the loop and, in real time, off the loop's CPUs
   hardware branch uses) over every tick's measured state, so that it counts
   what the controller counted;
 
-and it polls its Stop button every `_POLL_S` between frames. A click sets
+and it polls its Stop button every `_POLL_S` between frames. The run waits
+for the page: it starts `SETTLE_S` after a browser has opened it, so that
+the browser's start and the page's loading (which on the 2-vCPU machine of
+docs/hardware.md held the loop's tick up to 9.6 ms) come before the drives
+enter motor mode. A click sets
 the snapshot's stop flag; the loop's next tick makes the safe stop with the
 reason `STOPPED_FROM_PAGE` (frames first, logging after), as for Ctrl-C.
 When the run is over the viewer reports its frame rate (`summary`:
@@ -61,6 +65,9 @@ _POLL_S = 0.002
 _NICE = 5
 # It gets this long to start, and to report after the run (s).
 _START_S = 120.0
+# How long after a browser opened the page the run starts (s): its scripts
+# and the scene load in that time.
+SETTLE_S = 3.0
 _END_S = 10.0
 
 STOP = "stop"
@@ -214,6 +221,13 @@ def _serve(connection, memory_name: str, scenario, frame_rate_Hz: float, parent:
         connection.send(("error", f"{type(e).__name__}: {e}"))
         return
     connection.send(("ready", meshcat.web_url()))
+    while meshcat.GetNumActiveConnections() == 0:  # the run waits for its page
+        if os.getppid() != parent or connection.poll():
+            snapshot.close()
+            return
+        time.sleep(0.05)
+    time.sleep(SETTLE_S)
+    connection.send(("open", None))
     frame_s = 1.0 / frame_rate_Hz
     seen, lost, frames = 0, 0, []
     clicked_at = None
@@ -314,6 +328,15 @@ class LiveView:
             raise
         self.url = detail
         log.info("live view at %s (its Stop button is a safe stop)", self.url)
+        log.info("the run starts %g s after the page is open in a browser", SETTLE_S)
+        try:
+            while not self._connection.poll(0.2):  # Ctrl-C ends the wait
+                if not self._process.is_alive():
+                    raise RuntimeError("the live view ended before its page was opened")
+            self._connection.recv()
+        except BaseException:
+            self._end()
+            raise
         return self
 
     def __exit__(self, *exc) -> None:

@@ -7,12 +7,17 @@ times with `--meshcat` and its page open in a real headless browser
 without, ...), each in a fresh process, and returns each run's figures from
 its metrics.json: the deadline misses, the command period's p99 (the
 capture's, worst joint, and the loop's own record) and, with the page, the
-viewer's frame rate. `table_lines` prints them with each group's median and
+viewer's frame rate. The browser runs off the loop's CPUs
+(`hardware.scheduling.cpus`), as a lab machine keeps everything else off
+them (`isolcpus`); `browser_anywhere` lets it run on them too.
+`table_lines` prints them with each group's median and
 range. `snapshot_cost()` measures, in isolation, what the live view adds to
-each tick. `tools/live_view_bench.py` is their command line.
+each tick. `saurian bench SCENARIO --live-view` is their command line.
 """
 
+import contextlib
 import json
+import os
 import re
 import subprocess
 import sys
@@ -26,6 +31,7 @@ from pydrake.systems.framework import LeafSystem
 
 from saurian_drake.experiments.browser import browser_page
 from saurian_drake.systems.hardware.snapshot import LiveSnapshot
+from saurian_drake.systems.scenario import load_scenario
 
 # The page is given this long to load before the run is waited for (ms).
 _LOAD_MS = 500
@@ -88,12 +94,28 @@ def _figures(output: Path, returncode: int, page: bool) -> dict:
         "capture_command_period_p99_us": max(periods) if periods else None,
         "loop_command_period_p99_us": timing["command_period_us"]["p99"],
         "viewer_fps": hardware.get("viewer_fps"),
+        "stop_reason": hardware.get("safe_stop_reason"),
     }
 
 
-def one_run(scenario: str, steps: int, output: Path, *, page: bool) -> dict:
+@contextlib.contextmanager
+def _off_cpus(cpus):
+    """This process (and what it starts meanwhile: the browser) off `cpus`."""
+    before = os.sched_getaffinity(0)
+    others = before - set(cpus)
+    if others and cpus:
+        os.sched_setaffinity(0, others)
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def one_run(scenario: str, steps: int, output: Path, *, page: bool,
+            browser_anywhere: bool = False) -> dict:  # fmt: skip
     """One `saurian hardware SCENARIO --emulate` run (with the page open in a
-    browser if `page`); its figures."""
+    browser if `page`, off the loop's CPUs unless `browser_anywhere`); its
+    figures."""
     command = [sys.executable, "-m", "saurian_drake.cli", "hardware", str(scenario)]
     command += ["--emulate", "--steps", str(steps), "--output", str(output)]
     if not page:
@@ -117,7 +139,8 @@ def one_run(scenario: str, steps: int, output: Path, *, page: bool) -> dict:
     # The rest of its stderr, read so that the run never blocks on the pipe.
     rest = threading.Thread(target=lambda: lines.extend(run.stderr), daemon=True)
     rest.start()
-    with browser_page(url) as (view, _errors):
+    loop_cpus = () if browser_anywhere else load_scenario(scenario).hardware.scheduling.cpus
+    with _off_cpus(loop_cpus), browser_page(url) as (view, _errors):
         view.wait_for_timeout(_LOAD_MS)
         returncode = run.wait(timeout=_RUN_S)
     rest.join(timeout=5)
@@ -126,14 +149,16 @@ def one_run(scenario: str, steps: int, output: Path, *, page: bool) -> dict:
     return _figures(output, returncode, page)
 
 
-def live_view_bench(scenario: str, repeats: int = 5, steps: int = 20, progress=None) -> list:
+def live_view_bench(scenario: str, repeats: int = 5, steps: int = 20, progress=None,
+                    browser_anywhere: bool = False) -> list:  # fmt: skip
     """`repeats` runs without the page and `repeats` with it, in turn; their figures."""
     runs = []
     with tempfile.TemporaryDirectory() as folder:
         for i in range(repeats):
             for page in (False, True):
                 figures = one_run(
-                    scenario, steps, Path(folder) / f"run{i}{'_page' * page}", page=page
+                    scenario, steps, Path(folder) / f"run{i}{'_page' * page}", page=page,
+                    browser_anywhere=browser_anywhere,
                 )
                 runs.append(figures)
                 if progress is not None:
@@ -151,8 +176,8 @@ def table_lines(runs: list, command: str) -> list[str]:
         f"`{command}`",
         "",
         "| run | page | exit | steps | deadline misses | command period p99, capture (µs) "
-        "| command period p99, loop (µs) | viewer fps |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| command period p99, loop (µs) | viewer fps | safe stop |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for i, r in enumerate(runs):
         lines.append(
@@ -160,7 +185,7 @@ def table_lines(runs: list, command: str) -> list[str]:
             f"| {_number(r['deadline_misses'], 'd')} "
             f"| {_number(r['capture_command_period_p99_us'], '.0f')} "
             f"| {_number(r['loop_command_period_p99_us'], '.0f')} "
-            f"| {_number(r['viewer_fps'], '.1f')} |"
+            f"| {_number(r['viewer_fps'], '.1f')} | {r.get('stop_reason') or '-'} |"
         )
     lines += [
         "",
