@@ -231,26 +231,26 @@ def test_the_command_period_is_read_from_the_captures_timestamps(tmp_path):
 
 @pytest.fixture(scope="module")
 def delayed_walks():
-    """hil_realtime.yaml's walk simulated with two periods of sensing delay
-    (one more than a real drive's answer adds), its own roots and the
-    paper's, 6 steps each."""
+    """hil_realtime.yaml's walk simulated with the real drives' delay (a
+    period of sensing on the simulated station's one: two periods, which the
+    CAN station's sampled GPI is designed for), and with a period more than
+    that design (a busy machine's late reply at every tick), 6 steps each."""
     results = {}
-    for roots in ("file", "paper"):
+    for case, periods in (("designed", 1), ("a period more", 2)):
         scenario = load_scenario(DIAGRAMS / "hil_realtime.yaml").simulated()
-        scenario.plant.actuators.sensing.delay_periods = 2
-        if roots == "paper":
-            scenario.controller.roots = [-40.0, -50.0, -60.0, -65.0, -70.0, -75.0]
-        results[roots] = walk(scenario=scenario, steps=6).metrics
+        scenario.plant.actuators.sensing.delay_periods = periods
+        scenario.controller.loop_delay_s = 2 * scenario.controller.period_s
+        results[case] = walk(scenario=scenario, steps=6).metrics
     return results
 
 
 def test_the_real_time_controller_has_margin_for_the_loops_delay(delayed_walks):
-    """Half the paper's roots: with two periods of delay the walk keeps well
-    inside the torque limit; the paper's roots reach it."""
-    ours, paper = delayed_walks["file"], delayed_walks["paper"]
-    assert not ours["fell"] and ours["steps"] == 6
-    assert ours["max_abs_torque_Nm"] < 4.0 and ours["max_friction_ratio"] < 0.5
-    assert paper["max_abs_torque_Nm"] > 4.99
+    """The paper's roots on the drives' delay: well inside the torque limit
+    and the friction cone; with a period more than designed it still walks."""
+    designed, late = delayed_walks["designed"], delayed_walks["a period more"]
+    assert not designed["fell"] and designed["steps"] == 6
+    assert designed["max_abs_torque_Nm"] < 4.9 and designed["max_friction_ratio"] < 0.5
+    assert not late["fell"] and late["steps"] == 6
 
 
 HOST_SCRIPT = """

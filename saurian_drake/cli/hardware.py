@@ -118,10 +118,19 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
             f"; command period in the capture: median {' to '.join(medians)}, "
             f"p99 up to {_us(max(p['p99'] for p in periods))}"
         )
+    speed = f"{m['mean_speed_mps']:.3f} m/s mean"
+    if m.get("settled_steps") and m.get("settled_speed_mps") is not None:
+        first = m["steps"] - m["settled_steps"] + 1
+        speed += f", {m['settled_speed_mps']:.3f} over steps {first}-{m['steps']}"
+    rms = m.get("tracking_error_rms_mrad") or []
+    tracking = (
+        f"tracking error RMS {'/'.join(f'{e:.2g}' for e in rms)} mrad; " if rms else ""
+    )
     print(
         f"{m['steps']} steps over CAN{' (emulated)' if args.emulate else ''}, "
-        f"{m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s ({m['mean_speed_mps']:.3f} m/s, "
+        f"{m['distance_m']:.2f} m in {m['sim_time_s']:.2f} s ({speed}, "
         f"step {m['mean_step_length_m']:.3f} m), {m['realtime_factor']:.1f}x real time; "
+        f"{tracking}"
         f"ticks median {_us(t['tick_us']['median'])}, p99 {_us(t['tick_us']['p99'])}{misses}; "
         + (f"safe stop: {fault}" if fault else "stopped cleanly")
         + f". Results in {output}/"
