@@ -30,11 +30,11 @@ bisections:
     limit: 2.0
     tolerance: 0.01
   # The sampled GPI is designed for the loop's delay (one plant step and
-  # these periods), up to 6 of them (it holds 8 periods of its commands).
+  # these whole periods; it holds 8 periods of its commands).
   - label: "measurement delay (control periods of 1 ms)"
     fields: [plant.actuators.sensing.delay_periods]
     start: 0
-    limit: 6
+    limit: 4
     tolerance: 1
   - label: "position noise, joints and torso (rad)"
     fields: [plant.actuators.sensing.position_noise_rad]

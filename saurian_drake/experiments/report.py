@@ -193,10 +193,12 @@ def _ours(exp: Experiment, run: dict) -> str:
     )
     stability = m.get("closed_loop_stability")  # where the loop has a periodic orbit
     if stability and stability["analysed"]:
-        lam, unc = stability["closed_loop_eigenvalues_abs"], stability["uncertainty"]
+        # As the method resolves them: "λ ± its uncertainty", or "< bound".
+        stated = stability.get("eigenvalues_stated") or [
+            f"{lam:.4f}" for lam in stability["closed_loop_eigenvalues_abs"]
+        ]
         text += (
-            f", closed-loop |λ| {lam[0]:.4f} ± {unc[0]:.0e}, {lam[1]:.1e} "
-            f"(HZD δ² {stability['hzd_eigenvalue']:.3f})"
+            f", closed-loop |λ| {', '.join(stated)} (HZD δ² {stability['hzd_eigenvalue']:.3f})"
         )
     elif stability:
         text += f", closed-loop map not found ({stability['reason']})"
