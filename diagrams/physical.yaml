@@ -79,8 +79,8 @@ controller:
   # (81 × 5.79e-5 kg·m², the datasheet's) and what the drive loop adds,
   # kd·(delay + T/2) = 5 × 1.5e-3 kg·m² (the loop holds the rate measured
   # one bus delay and half a period before, on average). Without the
-  # rotors the walk falls after 2 steps; the unchanged GPI takes up to
-  # about 2.8e-3 kg·m² unmodelled (the campaign's table).
+  # rotors (0.0075) the stance foot slides (|F_h/F_v| 0.60); the unchanged
+  # GPI takes up to about 3.0e-3 kg·m² unmodelled (the campaign's table).
   reflected_inertia_kg_m2: 0.01219
 plant_config:
   # The transmission's resonance (about 320-510 Hz with the 20000 N·m/rad
