@@ -336,7 +336,7 @@ def test_metrics_json_is_strict_and_the_summary_says_n_a(tmp_path, capsys, repla
     assert dut["ultimate_bound_rho"] is None
     assert dut["poincare_least_squares"] is None and dut["closed_loop_stability"] is None
     assert "|λ(Φ)| n/a" in capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES[:6])
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES[:7])  # no screenshots
 
 
 def test_max_torque_after_the_first_step_is_the_walk_without_its_start(short_walk):

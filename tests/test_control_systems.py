@@ -12,6 +12,7 @@ from saurian_drake.model.robot import load_robot
 from saurian_drake.systems.contact import ContactSensing
 from saurian_drake.systems.control import compound
 from saurian_drake.systems.control.compound import CompoundController
+from saurian_drake.systems.control.gpi import gpi_design
 from saurian_drake.systems.control.impact import ImpactDetectorConfig, landed
 from saurian_drake.systems.control.trajectory import (
     SurfaceArrays,
@@ -330,7 +331,11 @@ def test_the_ticks_parameters_are_the_configs_by_name():
     assert parameters["contact"]["center_m"] == 0.02 and parameters["contact"]["lagged"]
     assert parameters["has_forces"]
     assert parameters["period_s"] == 2e-3 and parameters["reversal_torque_Nm"] == 1.5
-    assert parameters["step_length_decay"] == np.exp(-2e-3 / 0.05)
+    assert parameters["step_length_decay"] == np.exp(-2e-3 / trajectory.tau_sl_s)
+    design = gpi_design(controller.roots, 2e-3, 2e-3)  # the default delay: one period
+    np.testing.assert_array_equal(parameters["gains"], design.gains)
+    np.testing.assert_array_equal(parameters["reconstructor"], design.reconstructor)
+    assert parameters["held"] == design.held == 1
     assert not CompoundController(load_library()).GetSubsystemByName(
         "detector_generator_gpi"
     )._workspace[0]["parameters"]["has_forces"]

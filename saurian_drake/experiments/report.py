@@ -135,8 +135,17 @@ def run_experiment(scenario_path: str, library: str | None = None) -> dict:
     With `library` (a gait library's name or file) the scenario walks on that
     library, with the trajectory generator of the library's nominal walk
     (`NOMINAL_SCENARIOS`; the experiments' files leave both at the defaults).
+    Its warnings are left out, and the logging is as it was afterwards.
     """
+    before = logging.root.manager.disable
     logging.disable(logging.WARNING)
+    try:
+        return _run_experiment(scenario_path, library)
+    finally:
+        logging.disable(before)
+
+
+def _run_experiment(scenario_path: str, library: str | None) -> dict:
     scenario = load_scenario(scenario_path)
     if library is not None:
         nominal = load_scenario(DIAGRAMS / NOMINAL_SCENARIOS.get(library, "walk.yaml"))

@@ -563,11 +563,11 @@ def _arrays(t, data, targets, steps: int) -> dict:
 OUTPUT_FILES = (
     "metrics.json",
     "log.npz",
-    "run.json",  # the robot and the terrain, for `saurian replay` (`runs.write_run_record`)
     "tracking_and_torques.png",
     "reaction_forces.png",
     "phase_portrait.png",
     "step_lengths.png",
+    "run.json",  # the robot and the terrain, for `saurian replay` (`runs.write_run_record`)
     "live_view.png",
     "recording_start.png",
     "recording_later.png",
