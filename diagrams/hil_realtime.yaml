@@ -28,7 +28,11 @@ controller:
   # arrival, so the loop's delay is two periods here against one in the
   # simulation (`saurian walk` on this file) or the lockstep emulator; the
   # sampled GPI is designed for each station's own (`saurian poles` on
-  # this file), and so has the paper's roots as its poles on both.
+  # this file), and so has the paper's roots as its poles on both. Five runs
+  # of `saurian hardware diagrams/hil_realtime.yaml --emulate --steps 20`
+  # on the 2-vCPU machine of docs/hardware.md, idle: 20 steps each, 0-2
+  # deadline misses in about 9800 ticks (docs/hardware.md, the live view's
+  # table).
   roots: [-40, -50, -60, -65, -70, -75]
   period_s: 0.001
 # The robot over CAN; `plant` (the defaults here) is the robot its

@@ -203,8 +203,18 @@ def passed(metrics: dict, friction: float) -> bool:
 
 
 def run_job(job: Job) -> dict:
-    """Walks one job; returns its figures (plain data, picklable)."""
-    logging.disable(logging.WARNING)  # workers are quiet; results speak
+    """Walks one job; returns its figures (plain data, picklable). Its
+    warnings are left out (the results speak), and the logging is as it was
+    afterwards (a campaign in the caller's process)."""
+    before = logging.root.manager.disable
+    logging.disable(logging.WARNING)
+    try:
+        return _run_job(job)
+    finally:
+        logging.disable(before)
+
+
+def _run_job(job: Job) -> dict:
     scenario = load_scenario(job.scenario_path)
     for field, value in job.overrides:
         set_field(scenario, field, value)
