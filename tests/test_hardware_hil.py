@@ -324,6 +324,28 @@ def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_
     ), captured.err
 
 
+def test_the_host_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_path, capsys):
+    """`saurian hardware` whose second bus is a serial port that does not
+    exist: nothing is sent, one line names the file and the field, exit 2."""
+    pytest.importorskip("serial")
+    scenario = tmp_path / "no_port.yaml"
+    scenario.write_text(
+        HIL.read_text().replace(
+            "interface: virtual\n    channel: saurian_right",
+            "interface: serial\n    channel: /dev/saurian-no-such-port",
+        )
+    )
+    arguments = ["hardware", str(scenario), "--steps", "1", "--output", str(tmp_path / "run")]
+    assert main(arguments) == 2
+    captured = capsys.readouterr()
+    assert re.fullmatch(
+        rf"saurian hardware: error: {re.escape(str(scenario))}: field 'station\.buses\[1\]': "
+        r"serial:/dev/saurian-no-such-port cannot be opened: .*No such file or directory.*\n",
+        captured.err.splitlines(keepends=True)[-1],
+    ), captured.err
+    assert "safe stop" not in captured.err
+
+
 def test_a_fall_on_hardware_is_a_safe_stop_that_says_so(tmp_path, capsys):
     """The fall limit just below the standing hip height, above the walking
     hip's (the legs are bent): a fall at the first check."""

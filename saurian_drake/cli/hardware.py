@@ -21,7 +21,7 @@ from saurian_drake.systems.hardware.budget import bus_loads, overloaded
 from saurian_drake.systems.hardware.config import check_hardware
 from saurian_drake.systems.hardware.interface import STOPPED_FROM_PAGE
 from saurian_drake.systems.hardware.signals import Interrupted
-from saurian_drake.systems.hardware.transport import CanFault
+from saurian_drake.systems.hardware.transport import BusUnavailable, CanFault
 from saurian_drake.systems.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -84,6 +84,8 @@ def _walk_on_hardware(args, scenario, output: Path, loads) -> int:
         return 130
     except SaurianError:
         raise
+    except BusUnavailable as e:  # nothing was sent: the scenario names a bus not there
+        raise ScenarioError(f"{args.scenario}: {e}") from None
     except (RuntimeError, CanFault) as e:  # the start failed
         print(f"saurian hardware: safe stop: {run.fault or e}", file=sys.stderr)
         return 1

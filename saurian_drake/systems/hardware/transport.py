@@ -84,6 +84,11 @@ class CanFault(Exception):
     """A bus or drive fault that ends the run in the safe stop."""
 
 
+class BusUnavailable(CanFault):
+    """A bus that cannot be opened: nothing was sent (the message names the
+    scenario's field)."""
+
+
 @dataclasses.dataclass
 class Received:
     """What arrived on the buses during one exchange."""
@@ -244,9 +249,11 @@ class CanTransport:
                     can.Bus(interface=bus.interface, channel=bus.channel, bitrate=bus.bitrate)
                 )
         except (can.CanError, OSError, ValueError, ImportError) as e:
-            name = self._names[len(self._buses)]
+            i = len(self._buses)
             self._shutdown()
-            raise CanFault(f"bus {len(self._buses)} ({name}) cannot be opened: {e}") from e
+            raise BusUnavailable(
+                f"field 'station.buses[{i}]': {self._names[i]} cannot be opened: {e}"
+            ) from e
         if self._capture_path is not None:
             self._capture = BusCapture(self._capture_path, [b.channel for b in self._config.buses])
         descriptors = [
