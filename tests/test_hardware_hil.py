@@ -303,9 +303,8 @@ def test_an_interface_python_can_does_not_know_is_refused_in_one_line(command, t
     assert captured.out == ""
 
 
-def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_path, capsys):
-    """The second bus is a serial port that does not exist: the emulator
-    closes the first and names the second."""
+def _no_port_scenario(tmp_path):
+    """The HIL scenario whose second bus is a serial port that does not exist."""
     pytest.importorskip("serial")
     scenario = tmp_path / "no_port.yaml"
     scenario.write_text(
@@ -314,6 +313,13 @@ def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_
             "interface: serial\n    channel: /dev/saurian-no-such-port",
         )
     )
+    return scenario
+
+
+def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_path, capsys):
+    """The second bus is a serial port that does not exist: the emulator
+    closes the first and names the second."""
+    scenario = _no_port_scenario(tmp_path)
     arguments = ["emulate", str(scenario), "--duration", "0.1", "--output", str(tmp_path)]
     assert main(arguments) == 2
     captured = capsys.readouterr()
@@ -327,14 +333,7 @@ def test_the_emulator_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_
 def test_the_host_on_a_bus_that_cannot_be_opened_says_which_in_one_line(tmp_path, capsys):
     """`saurian hardware` whose second bus is a serial port that does not
     exist: nothing is sent, one line names the file and the field, exit 2."""
-    pytest.importorskip("serial")
-    scenario = tmp_path / "no_port.yaml"
-    scenario.write_text(
-        HIL.read_text().replace(
-            "interface: virtual\n    channel: saurian_right",
-            "interface: serial\n    channel: /dev/saurian-no-such-port",
-        )
-    )
+    scenario = _no_port_scenario(tmp_path)
     arguments = ["hardware", str(scenario), "--steps", "1", "--output", str(tmp_path / "run")]
     assert main(arguments) == 2
     captured = capsys.readouterr()

@@ -17,6 +17,7 @@ a Dask distributed cluster (`--scheduler tcp://host:port`).
 """
 
 import concurrent.futures
+import contextlib
 import csv
 import dataclasses
 import json
@@ -202,19 +203,22 @@ def passed(metrics: dict, friction: float) -> bool:
     )
 
 
-def run_job(job: Job) -> dict:
-    """Walks one job; returns its figures (plain data, picklable). Its
-    warnings are left out (the results speak), and the logging is as it was
-    afterwards (a campaign in the caller's process)."""
+@contextlib.contextmanager
+def warnings_left_out():
+    """Logging up to warnings off while it lasts (a run whose results speak),
+    as it was afterwards (in the caller's own process too)."""
     before = logging.root.manager.disable
     logging.disable(logging.WARNING)
     try:
-        return _run_job(job)
+        yield
     finally:
         logging.disable(before)
 
 
-def _run_job(job: Job) -> dict:
+@warnings_left_out()
+def run_job(job: Job) -> dict:
+    """Walks one job; returns its figures (plain data, picklable), its
+    warnings left out."""
     scenario = load_scenario(job.scenario_path)
     for field, value in job.overrides:
         set_field(scenario, field, value)

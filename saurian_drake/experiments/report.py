@@ -28,7 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from saurian_drake.experiments.analysis import station_states, step_records, theta_series
-from saurian_drake.experiments.campaign import Engine, pass_criterion, passed
+from saurian_drake.experiments.campaign import (
+    Engine,
+    pass_criterion,
+    passed,
+    warnings_left_out,
+)
 from saurian_drake.experiments.plots import report_figures
 from saurian_drake.experiments.stability import scenario_stability
 from saurian_drake.experiments.walk import walk
@@ -129,23 +134,15 @@ def robot_experiments(robot: str | None = None) -> tuple:
     return tuple(e for e in EXPERIMENTS if (folder / e.scenario).is_file())
 
 
+@warnings_left_out()
 def run_experiment(scenario_path: str, library: str | None = None) -> dict:
     """Walks one scenario; returns its metrics, pass and thinned logs.
 
     With `library` (a gait library's name or file) the scenario walks on that
     library, with the trajectory generator of the library's nominal walk
     (`NOMINAL_SCENARIOS`; the experiments' files leave both at the defaults).
-    Its warnings are left out, and the logging is as it was afterwards.
+    Its warnings are left out.
     """
-    before = logging.root.manager.disable
-    logging.disable(logging.WARNING)
-    try:
-        return _run_experiment(scenario_path, library)
-    finally:
-        logging.disable(before)
-
-
-def _run_experiment(scenario_path: str, library: str | None) -> dict:
     scenario = load_scenario(scenario_path)
     if library is not None:
         nominal = load_scenario(DIAGRAMS / NOMINAL_SCENARIOS.get(library, "walk.yaml"))

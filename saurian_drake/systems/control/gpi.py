@@ -90,6 +90,15 @@ class GpiDesign(typing.NamedTuple):
     held: int  # the latest commands the compensator holds (≤ HELD)
 
 
+def delay_parts(period_s: float, delay_s: float):
+    """(n, f) of a loop delay τ = n T + f, 0 ≤ f < T (f an mpmath number;
+    a part below 1e-9 T is none); the commands in flight are n + (f > 0)."""
+    T, tau = mpmath.mpf(period_s), mpmath.mpf(delay_s)
+    n = int(mpmath.floor(tau / T + mpmath.mpf("1e-9")))
+    f = max(tau - n * T, mpmath.mpf(0))
+    return n, (f if f >= T * mpmath.mpf("1e-9") else mpmath.mpf(0))
+
+
 def error_chain(period_s: float, delay_s: float, held: int = HELD):
     """The sampled error chain ë = c with its loop delay, exactly under the
     zero-order hold, with the compensator's integrals: x_{k+1} = A x_k + B c_k
@@ -98,11 +107,8 @@ def error_chain(period_s: float, delay_s: float, held: int = HELD):
 
     A delay τ = n T + f (0 ≤ f < T) applies c_{k-n-1} over the first f of the
     period [t_k, t_k + T) and c_{k-n} over the rest, r = T - f."""
-    T, tau = mpmath.mpf(period_s), mpmath.mpf(delay_s)
-    n = int(mpmath.floor(tau / T + mpmath.mpf("1e-9")))
-    f = max(tau - n * T, mpmath.mpf(0))
-    if f < T * mpmath.mpf("1e-9"):
-        f = mpmath.mpf(0)
+    T = mpmath.mpf(period_s)
+    n, f = delay_parts(period_s, delay_s)
     r = T - f
     if n + (f > 0) > held:
         raise ValueError(f"a loop delay of {delay_s} s needs more than {held} held commands")
@@ -134,9 +140,8 @@ def error_chain(period_s: float, delay_s: float, held: int = HELD):
 def _sampled_design(roots: tuple, period_s: float, delay_s: float) -> GpiDesign:
     with mpmath.workdps(_DIGITS):
         T = mpmath.mpf(period_s)
-        tau = mpmath.mpf(delay_s)
-        n = int(mpmath.floor(tau / T + mpmath.mpf("1e-9")))
-        held = n + int(tau - n * T > T * mpmath.mpf("1e-9"))
+        n, f = delay_parts(period_s, delay_s)
+        held = n + (f > 0)
         A, B, weights = error_chain(period_s, delay_s, held)
         size = A.rows
         # Placement in the delta operator, δ = (z - 1)/T, where the sampled
@@ -197,8 +202,8 @@ def sampled_loop(design: GpiDesign, period_s: float, delay_s: float) -> np.ndarr
     f and c_{k-n} over the rest of [t_k, t_k + T) for a delay τ = n T + f
     (less than HELD periods). x = [e, ė, the plant's c_{k-1} .. c_{k-HELD},
     the compensator's rows]."""
-    n = int(np.floor(delay_s / period_s + 1e-9))
-    f = delay_s - n * period_s if delay_s - n * period_s > 1e-9 * period_s else 0.0
+    n, f = delay_parts(period_s, delay_s)
+    f = float(f)
     if n + (f > 0) > HELD:
         raise ValueError(f"a loop delay of {delay_s} s is beyond {HELD} periods")
     size = 2 + HELD + COMPENSATOR_ROWS
